@@ -1,0 +1,429 @@
+"""Scenario files: TOML loaded into frozen dataclasses, validated at the boundary.
+
+A scenario is one TOML file. Its sections map one to one onto the dataclasses below;
+defaults live only in these dataclasses. Unknown keys, wrong types and out-of-range
+values raise ``ScenarioError`` with one line naming the file, the key, what was expected
+and what came. ``--set dotted.key=value`` overrides go through the same validation.
+
+A sweep file names a ``base`` scenario (relative to the sweep file) and a ``[grid]``
+of quoted dotted keys to lists of values.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import itertools
+import json
+import tomllib
+import types
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping
+
+from bench.errors import InputError
+from tracker.config import TrackerConfig
+
+__all__ = [
+    "ScenarioError", "Scenario", "SubjectConfig", "MotionConfig", "CamerasConfig",
+    "SilhouettesConfig", "VoxelsConfig", "RenderConfig", "Sweep",
+    "load_scenario", "scenario_from_dict", "scenario_to_dict", "scenario_to_toml",
+    "scenario_hash", "parse_set", "load_sweep", "validate_dataclass",
+]
+
+
+class ScenarioError(InputError):
+    """A scenario or sweep file is invalid; the message is one line for the user."""
+
+
+def _r(lo, hi, **kw):
+    return {"range": (lo, hi), **kw}
+
+
+@dataclass(frozen=True)
+class SubjectConfig:
+    """The person: stature, seeded per-segment variation, optional overrides."""
+
+    height_mm: float = field(default=1750.0, metadata=_r(1000.0, 2300.0))
+    #: relative standard deviation of each segment around the anthropometric table
+    variation: float = field(default=0.03, metadata=_r(0.0, 0.3))
+    #: segment lengths (mm) that replace the table's, by segment name (see bench.humanoid)
+    length_mm: dict[str, float] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class MotionConfig:
+    """What the subject does. ``params`` is the kind's own frozen dataclass."""
+
+    kind: str = "walk"
+    #: start with the acquisition pose (limbs apart), blended into the motion
+    acquisition: bool = True
+    acquisition_s: float = field(default=1.0, metadata=_r(0.0, 10.0))
+    params: Any = None
+
+
+@dataclass(frozen=True)
+class CamerasConfig:
+    """The camera rig (OpenCV pinhole convention: x_cam = R x_world + t)."""
+
+    count: int = field(default=6, metadata=_r(1, 16))
+    layout: str = field(default="ring", metadata={"choices": ("ring", "list")})
+    radius_m: float = field(default=4.0, metadata=_r(0.5, 50.0))
+    height_m: float = field(default=2.2, metadata=_r(0.0, 20.0))
+    #: point every ring camera looks at; empty: the centre of the capture volume
+    target: tuple[float, ...] = ()
+    #: explicit camera centres and targets for layout = "list" (count of each = count)
+    positions: tuple[tuple[float, ...], ...] = ()
+    targets: tuple[tuple[float, ...], ...] = ()
+    width: int = field(default=640, metadata=_r(16, 8192))
+    height: int = field(default=480, metadata=_r(16, 8192))
+    focal_px: float = field(default=420.0, metadata=_r(10.0, 100000.0))
+    #: calibration error of the cameras handed to the tracker (render uses the true ones)
+    rotation_error_deg: float = field(default=0.0, metadata=_r(0.0, 45.0))
+    translation_error_mm: float = field(default=0.0, metadata=_r(0.0, 1000.0))
+
+
+@dataclass(frozen=True)
+class SilhouettesConfig:
+    """How the silhouettes handed to the tracker are made from the rendered masks."""
+
+    mode: str = field(default="exact", metadata={"choices": ("exact", "noisy")})
+    #: noisy: boundary erosion/dilation of up to this many pixels
+    boundary_px: int = field(default=0, metadata=_r(0, 50))
+    #: noisy: fraction of pixels flipped (salt and pepper)
+    salt_pepper_rate: float = field(default=0.0, metadata=_r(0.0, 0.5))
+    #: noisy: number of random holes per image and their radius
+    holes: int = field(default=0, metadata=_r(0, 100))
+    hole_radius_px: int = field(default=6, metadata=_r(1, 200))
+    #: noisy: drop this body part from the silhouette of camera `drop_camera` ("" = none)
+    drop_part: str = ""
+    drop_camera: int = field(default=0, metadata=_r(0, 15))
+
+
+@dataclass(frozen=True)
+class VoxelsConfig:
+    """The visual hull grid."""
+
+    size_mm: float = field(default=25.0, metadata=_r(5.0, 200.0))
+    #: [[xmin, ymin, zmin], [xmax, ymax, zmax]] in metres: the capture volume
+    bounds: tuple[tuple[float, ...], ...] = ((-1.5, -1.5, 0.0), (1.5, 1.5, 2.2))
+    #: a voxel is occupied when seen inside the silhouette by at least this many cameras;
+    #: 0 means all cameras
+    min_views: int = field(default=0, metadata=_r(0, 16))
+
+
+@dataclass(frozen=True)
+class RenderConfig:
+    """Mitsuba settings."""
+
+    variant: str = field(default="llvm_ad_rgb",
+                         metadata={"choices": ("llvm_ad_rgb", "cuda_ad_rgb", "scalar_rgb")})
+    #: render the seat of a sitting motion (an occluder)
+    show_seat: bool = True
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One fully resolved scenario."""
+
+    name: str = "scenario"
+    description: str = ""
+    seed: int = field(default=0, metadata=_r(0, 2**63 - 1))
+    frames: int = field(default=100, metadata=_r(1, 100000))
+    fps: float = field(default=10.0, metadata=_r(5.0, 60.0))
+    subject: SubjectConfig = field(default_factory=SubjectConfig)
+    motion: MotionConfig = field(default_factory=MotionConfig)
+    cameras: CamerasConfig = field(default_factory=CamerasConfig)
+    silhouettes: SilhouettesConfig = field(default_factory=SilhouettesConfig)
+    voxels: VoxelsConfig = field(default_factory=VoxelsConfig)
+    render: RenderConfig = field(default_factory=RenderConfig)
+    tracker: TrackerConfig = field(default_factory=TrackerConfig)
+    #: the file it was loaded from (not part of the resolved scenario)
+    source: str = field(default="", compare=False, metadata={"internal": True})
+
+
+# ----------------------------------------------------------------------------- validation
+
+def _type_name(tp) -> str:
+    return getattr(tp, "__name__", str(tp)).replace("typing.", "")
+
+
+def _describe(v) -> str:
+    s = repr(v)
+    return s if len(s) <= 60 else s[:57] + "..."
+
+
+def _convert(value, tp, key: str, where: str):
+    """Returns value checked and converted to type tp, or raises ScenarioError."""
+    origin = typing.get_origin(tp)
+    bad = lambda what: ScenarioError(f"{key} must be {what}, got {_describe(value)} ({where})")
+    if tp is Any:
+        return value
+    if origin in (typing.Union, types.UnionType):
+        args = [a for a in typing.get_args(tp) if a is not type(None)]
+        if value is None:
+            return None
+        return _convert(value, args[0], key, where)
+    if tp is bool:
+        if not isinstance(value, bool):
+            raise bad("true or false")
+        return value
+    if tp is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise bad("an integer")
+        return value
+    if tp is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise bad("a number")
+        return float(value)
+    if tp is str:
+        if not isinstance(value, str):
+            raise bad("a string")
+        return value
+    if origin is tuple:
+        if not isinstance(value, (list, tuple)):
+            raise bad("a list")
+        args = typing.get_args(tp)
+        elem = args[0]
+        return tuple(_convert(v, elem, f"{key}[{i}]", where) for i, v in enumerate(value))
+    if origin is dict:
+        if not isinstance(value, Mapping):
+            raise bad("a table")
+        _, vt = typing.get_args(tp)
+        return {str(k): _convert(v, vt, f"{key}.{k}", where) for k, v in value.items()}
+    if dataclasses.is_dataclass(tp):
+        if not isinstance(value, Mapping):
+            raise bad("a table")
+        return validate_dataclass(tp, value, key, where)
+    raise TypeError(f"unsupported field type {tp!r} for {key}")
+
+
+def validate_dataclass(cls, data: Mapping, prefix: str, where: str):
+    """Returns ``cls(**data)`` with every key checked (names, types, ranges, choices)."""
+    hints = typing.get_type_hints(cls)
+    known = {f.name: f for f in dataclasses.fields(cls) if not f.metadata.get("internal")}
+    kwargs = {}
+    for k, v in data.items():
+        key = f"{prefix}.{k}" if prefix else k
+        if k not in known:
+            raise ScenarioError(f"unknown key {key!r}; expected one of {sorted(known)} ({where})")
+        f = known[k]
+        val = _convert(v, hints[k], key, where)
+        meta = f.metadata
+        if "range" in meta and val is not None:
+            lo, hi = meta["range"]
+            if not (lo <= val <= hi):
+                raise ScenarioError(f"{key} must be in [{lo}, {hi}], got {_describe(v)} ({where})")
+        if "choices" in meta and val not in meta["choices"]:
+            raise ScenarioError(f"{key} must be one of {list(meta['choices'])}, got {_describe(v)} ({where})")
+        kwargs[k] = val
+    return cls(**kwargs)
+
+
+def _motion_from_dict(d: Mapping, where: str) -> MotionConfig:
+    from bench.motions import motion_kinds, params_class
+    d = dict(d)
+    kind = d.pop("kind", MotionConfig.kind)
+    if not isinstance(kind, str):
+        raise ScenarioError(f"motion.kind must be a string, got {_describe(kind)} ({where})")
+    if kind not in motion_kinds():
+        raise ScenarioError(f"motion.kind must be one of {sorted(motion_kinds())}, got {kind!r} ({where})")
+    common = {k: d.pop(k) for k in ("acquisition", "acquisition_s") if k in d}
+    base = validate_dataclass(MotionConfig, common, "motion", where)
+    params = validate_dataclass(params_class(kind), d, "motion", where)
+    return dataclasses.replace(base, kind=kind, params=params)
+
+
+def scenario_from_dict(d: Mapping, where: str = "<dict>") -> Scenario:
+    """Returns the validated Scenario of a TOML-shaped dict; where names the file."""
+    d = dict(d)
+    motion = d.pop("motion", {})
+    if not isinstance(motion, Mapping):
+        raise ScenarioError(f"motion must be a table, got {_describe(motion)} ({where})")
+    s = validate_dataclass(Scenario, d, "", where)
+    s = dataclasses.replace(s, motion=_motion_from_dict(motion, where), source=str(where))
+    _check_cross(s, where)
+    return s
+
+
+def _check_cross(s: Scenario, where: str) -> None:
+    b = s.voxels.bounds
+    if len(b) != 2 or any(len(r) != 3 for r in b) or any(b[0][i] >= b[1][i] for i in range(3)):
+        raise ScenarioError(f"voxels.bounds must be [[xmin, ymin, zmin], [xmax, ymax, zmax]] with min < max, "
+                            f"got {_describe(b)} ({where})")
+    c = s.cameras
+    if c.target and len(c.target) != 3:
+        raise ScenarioError(f"cameras.target must be [x, y, z], got {_describe(c.target)} ({where})")
+    if c.layout == "list":
+        for key, rows in (("positions", c.positions), ("targets", c.targets)):
+            if len(rows) != c.count or any(len(r) != 3 for r in rows):
+                raise ScenarioError(f"cameras.{key} must be {c.count} points [x, y, z] for layout 'list', "
+                                    f"got {_describe(rows)} ({where})")
+    if s.voxels.min_views > c.count:
+        raise ScenarioError(f"voxels.min_views must be at most cameras.count = {c.count}, "
+                            f"got {s.voxels.min_views} ({where})")
+    t = s.tracker
+    if t.head_min_diameter_m >= t.head_max_diameter_m:
+        raise ScenarioError(f"tracker.head_min_diameter_m must be below tracker.head_max_diameter_m, got "
+                            f"{t.head_min_diameter_m} >= {t.head_max_diameter_m} ({where})")
+
+
+def _read_toml(path: Path) -> dict:
+    try:
+        with open(path, "rb") as f:
+            return tomllib.load(f)
+    except FileNotFoundError:
+        raise ScenarioError(f"file not found: {path}") from None
+    except IsADirectoryError:
+        raise ScenarioError(f"expected a TOML file, got a directory: {path}") from None
+    except tomllib.TOMLDecodeError as e:
+        raise ScenarioError(f"not valid TOML: {e} ({path})") from None
+    except UnicodeDecodeError:
+        raise ScenarioError(f"not valid TOML: not UTF-8 text ({path})") from None
+
+
+def parse_set(item: str) -> tuple[str, Any]:
+    """Returns (dotted key, value) of a ``--set key=value``; the value is read as TOML,
+    a bare word that is not TOML is taken as a string."""
+    if "=" not in item:
+        raise ScenarioError(f"--set expects key=value, got {item!r}")
+    key, raw = item.split("=", 1)
+    key = key.strip()
+    if not key:
+        raise ScenarioError(f"--set expects key=value, got {item!r}")
+    try:
+        value = tomllib.loads(f"v = {raw}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = raw
+    return key, value
+
+
+def _set_dotted(d: dict, key: str, value, where: str) -> None:
+    parts = key.split(".")
+    node = d
+    for p in parts[:-1]:
+        nxt = node.setdefault(p, {})
+        if not isinstance(nxt, dict):
+            raise ScenarioError(f"{key}: {p!r} is not a table ({where})")
+        node = nxt
+    node[parts[-1]] = value
+
+
+def apply_overrides(d: dict, overrides: Mapping[str, Any], where: str) -> dict:
+    """Returns a deep copy of the TOML dict d with dotted-key overrides applied."""
+    d = json.loads(json.dumps(d))
+    for k, v in overrides.items():
+        _set_dotted(d, k, v, where)
+    return d
+
+
+def load_scenario(path, sets: list[str] | tuple[str, ...] = (), overrides: Mapping[str, Any] | None = None) -> Scenario:
+    """Returns the validated scenario of a TOML file, with ``--set`` items and overrides."""
+    path = Path(path)
+    d = _read_toml(path)
+    o = dict(overrides or {})
+    for item in sets:
+        k, v = parse_set(item)
+        o[k] = v
+    return scenario_from_dict(apply_overrides(d, o, f"{path}, --set" if sets else str(path)), str(path))
+
+
+# ----------------------------------------------------------------------------- writing
+
+def _plain(v):
+    if dataclasses.is_dataclass(v):
+        return {f.name: _plain(getattr(v, f.name)) for f in dataclasses.fields(v)
+                if not f.metadata.get("internal") and getattr(v, f.name) is not None}
+    if isinstance(v, (tuple, list)):
+        return [_plain(x) for x in v]
+    if isinstance(v, dict):
+        return {k: _plain(x) for k, x in v.items()}
+    return v
+
+
+def scenario_to_dict(s: Scenario) -> dict:
+    """Returns the TOML-shaped dict of a scenario (motion params flattened into [motion])."""
+    d = _plain(s)
+    m = d.pop("motion")
+    params = m.pop("params", None) or {}
+    d["motion"] = {**m, **params}
+    return d
+
+
+def _toml_value(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (int, float)):
+        return repr(v)
+    if isinstance(v, str):
+        return json.dumps(v, ensure_ascii=False)
+    if isinstance(v, list):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    if isinstance(v, dict):
+        return "{" + ", ".join(f"{json.dumps(k)} = {_toml_value(x)}" for k, x in v.items()) + "}"
+    raise TypeError(f"cannot write {v!r} as TOML")
+
+
+def scenario_to_toml(s: Scenario) -> str:
+    """Returns the fully resolved scenario as TOML text that loads back to the same Scenario."""
+    d = scenario_to_dict(s)
+    lines = [f"{k} = {_toml_value(v)}" for k, v in d.items() if not isinstance(v, dict)]
+    for k, v in d.items():
+        if isinstance(v, dict):
+            lines.append(f"\n[{k}]")
+            lines += [f"{kk} = {_toml_value(vv)}" for kk, vv in v.items()]
+    return "\n".join(lines) + "\n"
+
+
+def scenario_hash(s: Scenario, n: int = 10) -> str:
+    """Returns a short hash of the resolved scenario (same content, same hash)."""
+    blob = json.dumps(scenario_to_dict(s), sort_keys=True).encode()
+    return hashlib.sha256(blob).hexdigest()[:n]
+
+
+# ----------------------------------------------------------------------------- sweeps
+
+@dataclass(frozen=True)
+class Sweep:
+    """A sweep: the base scenario file and the grid of dotted keys to value lists."""
+
+    name: str
+    base: Path
+    grid: dict[str, tuple]
+    source: Path
+
+    def points(self) -> list[dict[str, Any]]:
+        """Returns the cartesian product of the grid as a list of {dotted key: value}."""
+        keys = list(self.grid)
+        return [dict(zip(keys, combo)) for combo in itertools.product(*(self.grid[k] for k in keys))]
+
+    def scenarios(self) -> list[tuple[dict[str, Any], Scenario]]:
+        """Returns (grid values, validated scenario) for every point of the grid."""
+        d = _read_toml(self.base)
+        out = []
+        for pt in self.points():
+            where = f"{self.source} grid {pt}"
+            out.append((pt, scenario_from_dict(apply_overrides(d, pt, where), where)))
+        return out
+
+
+def load_sweep(path) -> Sweep:
+    """Returns the validated sweep of a TOML file (every grid point is validated too)."""
+    path = Path(path)
+    d = _read_toml(path)
+    unknown = set(d) - {"name", "description", "base", "grid"}
+    if unknown:
+        raise ScenarioError(f"unknown key {sorted(unknown)[0]!r} in sweep; expected name, description, base, grid ({path})")
+    if not isinstance(d.get("base"), str):
+        raise ScenarioError(f"base must be the path of a scenario file, got {_describe(d.get('base'))} ({path})")
+    grid = d.get("grid", {})
+    if not isinstance(grid, Mapping) or not grid:
+        raise ScenarioError(f"grid must be a table of dotted keys to lists of values, got {_describe(grid)} ({path})")
+    for k, v in grid.items():
+        if not isinstance(v, list) or not v:
+            raise ScenarioError(f"grid.{k!r} must be a non-empty list, got {_describe(v)} ({path})")
+    sw = Sweep(name=str(d.get("name", path.stem)), base=(path.parent / d["base"]).resolve(),
+               grid={k: tuple(v) for k, v in grid.items()}, source=path)
+    sw.scenarios()   # validate every point now, before anything runs
+    return sw

@@ -1,0 +1,57 @@
+"""The voxel grid: the only thing the tracker sees of the world.
+
+Index (i, j, k) has its centre at ``origin + (i + 0.5, j + 0.5, k + 0.5) * voxel_size``
+(metres, world frame, z up).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["VoxelGrid"]
+
+
+@dataclass(frozen=True, eq=False)
+class VoxelGrid:
+    """occupancy : (nx, ny, nz) bool; origin : (3,) m, the grid's minimum corner;
+    voxel_size : edge length in m."""
+
+    occupancy: np.ndarray
+    origin: np.ndarray
+    voxel_size: float
+
+    @property
+    def shape(self) -> tuple[int, int, int]:
+        return tuple(self.occupancy.shape)
+
+    def occupied_indices(self) -> np.ndarray:
+        """Returns the (M, 3) integer indices of occupied voxels (C order)."""
+        return np.argwhere(self.occupancy)
+
+    def centers(self, idx: np.ndarray) -> np.ndarray:
+        """Returns the (M, 3) world centres of voxel indices idx (M, 3)."""
+        return np.asarray(self.origin) + (np.asarray(idx) + 0.5) * self.voxel_size
+
+    def occupied_points(self) -> np.ndarray:
+        """Returns the (M, 3) world centres of occupied voxels, in occupied_indices order."""
+        return self.centers(self.occupied_indices())
+
+    @classmethod
+    def empty_like(cls, bounds_min, bounds_max, voxel_size: float) -> "VoxelGrid":
+        """Returns an empty grid covering [bounds_min, bounds_max] with cubes of voxel_size."""
+        lo = np.asarray(bounds_min, float)
+        n = np.maximum(1, np.ceil((np.asarray(bounds_max, float) - lo) / voxel_size - 1e-9).astype(int))
+        return cls(np.zeros(tuple(n), bool), lo, float(voxel_size))
+
+    def save(self, path) -> None:
+        """Writes the grid as .npz with occupancy, origin, voxel_size."""
+        np.savez_compressed(path, occupancy=self.occupancy, origin=np.asarray(self.origin, float),
+                            voxel_size=np.float64(self.voxel_size))
+
+    @classmethod
+    def load(cls, path) -> "VoxelGrid":
+        """Returns the grid written by save."""
+        with np.load(path) as f:
+            return cls(f["occupancy"].astype(bool), f["origin"].astype(float), float(f["voxel_size"]))

@@ -1,0 +1,197 @@
+"""Forward kinematics of the twist model by the product of exponentials, and its Jacobian.
+
+Symbols
+-------
+x : (23,) state [t (3, m, world), q (4, w x y z, torso orientation), θ (16, rad)]
+p : (23, 3) the POINT_NAMES points in world coordinates (m)
+J : (69, 23) d p.ravel() / d x, row 3·i + c is coordinate c of point i
+
+A point with chain (axes i1 .. im, proximal first) is at (paper eqs. 4-7)
+``p_world = R0 · (T_i1 · ... · T_im · p_torso(0)) + t0`` with ``T_k = exp(ξ_k θ_k)``,
+``ξ_k = (ω_k, -ω_k × q_k)`` and ``R0 = R(q / |q|)``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+
+from .body import AXES, N_STATE, POINT_CHAIN, POINT_NAMES, BodyModel
+
+__all__ = ["points", "jacobian", "points_and_jacobian", "part_poses", "quat_to_matrix",
+           "rotation_exp", "joint_transforms"]
+
+_OMEGA = np.array([a.omega for a in AXES], dtype=float)                  # (16, 3)
+
+
+def _hat(w: np.ndarray) -> np.ndarray:
+    """Returns the skew matrices (..., 3, 3) of vectors w (..., 3): hat(w) @ v = w × v."""
+    z = np.zeros(w.shape[:-1])
+    return np.stack([np.stack([z, -w[..., 2], w[..., 1]], -1),
+                     np.stack([w[..., 2], z, -w[..., 0]], -1),
+                     np.stack([-w[..., 1], w[..., 0], z], -1)], -2)
+
+
+_K = _hat(_OMEGA)                    # (16, 3, 3)
+_K2 = _K @ _K
+
+
+def rotation_exp(omega_hat: np.ndarray, omega_hat2: np.ndarray, theta: np.ndarray) -> np.ndarray:
+    """Returns exp(ω̂θ) = I + ω̂ sinθ + ω̂²(1 - cosθ) (paper eq. 3), batched over θ's shape."""
+    s = np.sin(theta)[..., None, None]
+    c = np.cos(theta)[..., None, None]
+    return np.eye(3) + omega_hat * s + omega_hat2 * (1.0 - c)
+
+
+def quat_to_matrix(q: np.ndarray) -> np.ndarray:
+    """Returns the 3x3 rotation matrix of quaternion q = (w, x, y, z), normalised first."""
+    w, x, y, z = np.asarray(q, dtype=float) / np.linalg.norm(q)
+    return np.array([
+        [w * w + x * x - y * y - z * z, 2 * (x * y - w * z), 2 * (x * z + w * y)],
+        [2 * (x * y + w * z), w * w - x * x + y * y - z * z, 2 * (y * z - w * x)],
+        [2 * (x * z - w * y), 2 * (y * z + w * x), w * w - x * x - y * y + z * z],
+    ])
+
+
+def _quat_matrix_derivs(qn: np.ndarray) -> np.ndarray:
+    """Returns dR/dq_j (4, 3, 3) of the quadratic-form rotation matrix at qn."""
+    w, x, y, z = qn
+    return 2.0 * np.array([
+        [[w, -z, y], [z, w, -x], [-y, x, w]],
+        [[x, y, z], [y, -x, -w], [z, w, -x]],
+        [[-y, x, w], [x, y, z], [-w, z, -y]],
+        [[-z, -w, x], [w, -z, y], [x, y, z]],
+    ])
+
+
+@dataclass(frozen=True)
+class _Topology:
+    """Index arrays of the kinematic tree, independent of the body's dimensions."""
+
+    levels: tuple[tuple[np.ndarray, np.ndarray], ...]   # (child axes, parent slot) by depth
+    point_last: np.ndarray     # (23,) slot of the distal-most axis of each point's chain
+    pair_point: np.ndarray     # (P,) point index of each (point, axis) pair of the Jacobian
+    pair_axis: np.ndarray      # (P,) axis index
+    pair_parent: np.ndarray    # (P,) slot of the axis' parent
+
+
+@lru_cache(maxsize=1)
+def _topology() -> _Topology:
+    # Slot 16 is the identity (the torso); slot k < 16 is the cumulative transform up to
+    # and including axis k.
+    ident = len(AXES)
+    idx = {a.name: i for i, a in enumerate(AXES)}
+    parent = np.array([idx[a.parent] if a.parent else ident for a in AXES])
+    depth = np.zeros(len(AXES), int)
+    for i, a in enumerate(AXES):
+        p, d = a.parent, 0
+        while p is not None:
+            d += 1
+            p = AXES[idx[p]].parent
+        depth[i] = d
+    levels = tuple((np.flatnonzero(depth == d), parent[depth == d]) for d in range(depth.max() + 1))
+    point_last = np.array([idx[POINT_CHAIN[p][-1]] if POINT_CHAIN[p] else ident for p in POINT_NAMES])
+    pp, pa = [], []
+    for i, p in enumerate(POINT_NAMES):
+        for name in POINT_CHAIN[p]:
+            pp.append(i)
+            pa.append(idx[name])
+    pa = np.array(pa)
+    return _Topology(levels, point_last, np.array(pp), pa, parent[pa])
+
+
+@lru_cache(maxsize=64)
+def _body_constants(body: BodyModel) -> tuple[np.ndarray, np.ndarray]:
+    """Returns (q (16, 3) axis points, p0 (23, 3) points) at zero configuration."""
+    joints = body.joints_zero()
+    q = np.array([joints[a.joint] for a in AXES])
+    return q, body.points_zero()
+
+
+def joint_transforms(body: BodyModel, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Returns the cumulative transforms (R (17, 3, 3), t (17, 3)) in the torso frame.
+
+    Slot k < 16 maps a point's zero-configuration torso coordinates to its current torso
+    coordinates through the chain up to and including axis k: ``p = R[k] @ p0 + t[k]``;
+    slot 16 is the identity.
+    """
+    topo = _topology()
+    q, _ = _body_constants(body)
+    Rk = rotation_exp(_K, _K2, np.asarray(theta, dtype=float))                 # (16, 3, 3)
+    tk = q - (Rk @ q[..., None])[..., 0]                                     # exp(ξθ) translation
+    R = np.empty((17, 3, 3))
+    t = np.empty((17, 3))
+    R[16] = np.eye(3)
+    t[16] = 0.0
+    for child, par in topo.levels:
+        Rp = R[par]
+        R[child] = Rp @ Rk[child]
+        t[child] = (Rp @ tk[child][..., None])[..., 0] + t[par]
+    return R, t
+
+
+def _forward(body: BodyModel, x: np.ndarray):
+    x = np.asarray(x, dtype=float)
+    topo = _topology()
+    _, p0 = _body_constants(body)
+    R, t = joint_transforms(body, x[7:])
+    last = topo.point_last
+    p_torso = (R[last] @ p0[..., None])[..., 0] + t[last]                   # (23, 3)
+    qn_norm = np.linalg.norm(x[3:7])
+    qn = x[3:7] / qn_norm
+    R0 = quat_to_matrix(qn)
+    return p_torso @ R0.T + x[:3], (R, t, p_torso, R0, qn, qn_norm)
+
+
+def points(body: BodyModel, x: np.ndarray) -> np.ndarray:
+    """Returns the (23, 3) world positions of POINT_NAMES for state x (quaternion normalised)."""
+    return _forward(body, x)[0]
+
+
+def points_and_jacobian(body: BodyModel, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Returns (points (23, 3), J (69, 23)), J the exact derivative of points(...).ravel()."""
+    p, (R, t, p_torso, R0, qn, qn_norm) = _forward(body, x)
+    topo = _topology()
+    q, _ = _body_constants(body)
+    J = np.zeros((len(POINT_NAMES), 3, N_STATE))
+    J[:, 0, 0] = J[:, 1, 1] = J[:, 2, 2] = 1.0
+    # Quaternion columns: dR(qn)/dqn · p_torso, times the normalisation (I - qn qnᵀ)/|q|.
+    dR = _quat_matrix_derivs(qn)                                                 # (4, 3, 3)
+    dp_dqn = (dR.reshape(12, 3) @ p_torso.T).reshape(4, 3, -1).transpose(2, 1, 0)                               # (23, 3, 4)
+    P = (np.eye(4) - np.outer(qn, qn)) / qn_norm
+    J[:, :, 3:7] = dp_dqn @ P
+    # Angle columns: the axis moved by the proximal chain, ω' = R_par ω, q' = R_par q + t_par;
+    # dp_torso/dθ = ω' × (p_torso - q'), then rotated into the world by R0.
+    par, ax, pt = topo.pair_parent, topo.pair_axis, topo.pair_point
+    Rpar = R[par]
+    w_cur = (Rpar @ _OMEGA[ax][..., None])[..., 0]
+    q_cur = (Rpar @ q[ax][..., None])[..., 0] + t[par]
+    d = np.cross(w_cur, p_torso[pt] - q_cur) @ R0.T
+    J[pt, :, 7 + ax] = d
+    return p, J.reshape(3 * len(POINT_NAMES), N_STATE)
+
+
+def jacobian(body: BodyModel, x: np.ndarray) -> np.ndarray:
+    """Returns J (69, 23) = d points(body, x).ravel() / dx, computed analytically."""
+    return points_and_jacobian(body, x)[1]
+
+
+def part_poses(body: BodyModel, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Returns each part's world pose (R (10, 3, 3), c (10, 3)): R maps the part's zero-
+    configuration torso-frame axes to world axes, c is the part's centroid."""
+    from .body import PART_NAMES, CHAINS
+    x = np.asarray(x, dtype=float)
+    R, t = joint_transforms(body, x[7:])
+    R0 = quat_to_matrix(x[3:7])
+    idx = {a.name: i for i, a in enumerate(AXES)}
+    _, p0 = _body_constants(body)
+    centre_point = {p: POINT_NAMES.index("torso_c" if p == "torso" else f"{p}_c") for p in PART_NAMES}
+    Rs, cs = [], []
+    for part in PART_NAMES:
+        k = idx[CHAINS[part][-1]] if CHAINS[part] else 16
+        Rs.append(R0 @ R[k])
+        cs.append(R0 @ (R[k] @ p0[centre_point[part]] + t[k]) + x[:3])
+    return np.array(Rs), np.array(cs)
+
