@@ -219,9 +219,13 @@ class BodyModel:
     """
 
     lam: tuple[tuple[float, float, float], ...]
-    d_shoulder: float = 1.44
+    # Model constants (the same for everyone), from the proportions of Drillis & Contini
+    # (Winter, table 4.1): shoulder width 0.259 H over a torso half-width of 0.095 H;
+    # shoulders at 0.818 H on a torso from the hips (0.530 H) to the chin (0.870 H);
+    # hip-joint centres about 0.11 H apart.
+    d_shoulder: float = 1.36
     h_shoulder: float = 0.69
-    d_hip: float = 0.6
+    d_hip: float = 0.58
 
     def __post_init__(self) -> None:
         if len(self.lam) != len(PART_NAMES):
