@@ -1,0 +1,347 @@
+"""How well the tracker did: pure functions from truth and estimate arrays to numbers.
+
+Symbols (N frames)
+------------------
+p_true, p_est : (N, 23, 3) the POINT_NAMES points, world metres
+x_true, x_est : (N, 23) states [t (3, m), q (w, x, y, z), θ (16, rad)] (``STATE_NAMES``)
+len_true : (10,) true part lengths (m); len_est : (N, 10) the tracker's lengths per frame
+modes : (N,) the tracker's mode per frame: acquiring, refining, tracking or lost
+
+Scored frames
+-------------
+Errors are averaged over the *scored* frames: every frame from the first one in which
+the tracker reports ``tracking`` to the end of the sequence, whatever its mode then. A
+frame lost later is scored with the error of whatever the tracker reported for it (a
+re-acquisition does not excuse the frames it spends); the frames of the first model
+acquisition (``acquiring`` and ``refining``) are not scored, since the paper's tracker is
+only meant to follow the body once it has a model. A scored frame whose estimate is not
+finite (a tracker that reported nothing) is left out of the means. When the tracker
+never reaches ``tracking`` every error is ``None``.
+
+Every function here is pure; ``compute_metrics`` assembles ``metrics.json``.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Mapping, Sequence
+
+import numpy as np
+
+from tracker.body import ANGLE_NAMES, PART_NAMES, POINT_NAMES
+from tracker.kinematics import part_poses, quat_to_matrix
+
+__all__ = [
+    "SIZE_TOL", "HEAD_FOUND_TOL_M", "ROTATION_JOINTS", "TIMING_STAGES",
+    "scored_mask", "wrap_angle", "point_errors_mm", "mpjpe_mm", "mpjpe_mm_per_point",
+    "angle_errors_deg", "joint_angle_mae_deg", "joint_angle_rmse_deg",
+    "rotation_angle_deg", "joint_rotations", "joint_rotation_errors_deg",
+    "torso_position_errors_mm", "torso_orientation_errors_deg",
+    "size_errors_pct", "size_converged_frame", "head_found_rate", "label_accuracy",
+    "lost_frames", "reacquisitions", "mean_timings_ms", "compute_metrics", "scalar_metrics",
+]
+
+#: a part length counts as converged when within this fraction of the truth
+SIZE_TOL = 0.05
+#: the head counts as found when the tracker's head centre is this close to the truth (m):
+#: half a typical head radius (the head is ~0.2 m across), so a hit is on the head
+HEAD_FOUND_TOL_M = 0.05
+#: joint -> (parent part, child part): the joint's rotation is the child's relative to the parent
+ROTATION_JOINTS: dict[str, tuple[str, str]] = {
+    "neck": ("torso", "head"),
+    "l_shoulder": ("torso", "l_upper_arm"), "r_shoulder": ("torso", "r_upper_arm"),
+    "l_elbow": ("l_upper_arm", "l_lower_arm"), "r_elbow": ("r_upper_arm", "r_lower_arm"),
+    "l_hip": ("torso", "l_thigh"), "r_hip": ("torso", "r_thigh"),
+    "l_knee": ("l_thigh", "l_calf"), "r_knee": ("r_thigh", "r_calf"),
+}
+#: per-frame timing stages reported in metrics.json (ms)
+TIMING_STAGES = ("simulate", "render", "carve", "acquire", "label", "ekf")
+
+_MODES = ("acquiring", "refining", "tracking", "lost")
+
+
+# ----------------------------------------------------------------------------- frames
+
+def scored_mask(modes: Sequence[str]) -> np.ndarray:
+    """Returns the (N,) bool mask of scored frames: from the first ``tracking`` frame on."""
+    modes = list(modes)
+    mask = np.zeros(len(modes), bool)
+    if "tracking" in modes:
+        mask[modes.index("tracking"):] = True
+    return mask
+
+
+def lost_frames(modes: Sequence[str]) -> int:
+    """Returns how many frames the tracker reported ``lost``."""
+    return int(sum(m == "lost" for m in modes))
+
+
+def reacquisitions(modes: Sequence[str]) -> int:
+    """Returns how many times the tracker started over after its first acquisition.
+
+    Counted at each frame that leaves ``lost`` for another mode, and at each frame that
+    enters ``acquiring`` straight from ``refining`` or ``tracking`` (a restart without a
+    lost frame in between).
+    """
+    n = 0
+    for prev, cur in zip(modes[:-1], modes[1:]):
+        if prev == "lost" and cur != "lost":
+            n += 1
+        elif cur == "acquiring" and prev in ("refining", "tracking"):
+            n += 1
+    return n
+
+
+def _mean_or_none(values: np.ndarray) -> float | None:
+    v = np.asarray(values, float)
+    v = v[np.isfinite(v)]
+    return float(v.mean()) if v.size else None
+
+
+# ----------------------------------------------------------------------------- points
+
+def point_errors_mm(p_true: np.ndarray, p_est: np.ndarray) -> np.ndarray:
+    """Returns the (N, 23) Euclidean error of every point in millimetres."""
+    return 1000.0 * np.linalg.norm(np.asarray(p_est, float) - np.asarray(p_true, float), axis=-1)
+
+
+def mpjpe_mm(err_mm: np.ndarray, scored: np.ndarray) -> float | None:
+    """Returns the mean per-joint position error (HumanEva): the mean of err_mm (N, 23)
+    over the scored frames with a finite estimate and all 23 points."""
+    e = np.asarray(err_mm, float)[np.asarray(scored, bool)]
+    e = e[np.all(np.isfinite(e), axis=1)]
+    return float(e.mean()) if e.size else None
+
+
+def mpjpe_mm_per_point(err_mm: np.ndarray, scored: np.ndarray) -> dict[str, float | None]:
+    """Returns the mean error of each point (mm) over the scored frames, by POINT_NAMES."""
+    e = np.asarray(err_mm, float)[np.asarray(scored, bool)]
+    return {p: _mean_or_none(e[:, i]) for i, p in enumerate(POINT_NAMES)}
+
+
+# ----------------------------------------------------------------------------- angles
+
+def wrap_angle(a: np.ndarray) -> np.ndarray:
+    """Returns angles (rad) wrapped to [-π, π)."""
+    return (np.asarray(a, float) + math.pi) % (2 * math.pi) - math.pi
+
+
+def angle_errors_deg(x_true: np.ndarray, x_est: np.ndarray) -> np.ndarray:
+    """Returns the (N, 16) signed wrapped error estimate - truth of every angle in degrees."""
+    return np.degrees(wrap_angle(np.asarray(x_est, float)[:, 7:] - np.asarray(x_true, float)[:, 7:]))
+
+
+def joint_angle_mae_deg(err_deg: np.ndarray, scored: np.ndarray) -> tuple[float | None, dict[str, float | None]]:
+    """Returns (mean absolute angle error over scored frames and the 16 angles, per angle)."""
+    e = np.abs(np.asarray(err_deg, float)[np.asarray(scored, bool)])
+    rows = e[np.all(np.isfinite(e), axis=1)]
+    total = float(rows.mean()) if rows.size else None
+    return total, {a: _mean_or_none(e[:, i]) for i, a in enumerate(ANGLE_NAMES)}
+
+
+def joint_angle_rmse_deg(err_deg: np.ndarray, scored: np.ndarray) -> tuple[float | None, dict[str, float | None]]:
+    """Returns (root mean square angle error over scored frames and the 16 angles, per angle)."""
+    e = np.asarray(err_deg, float)[np.asarray(scored, bool)]
+    rows = e[np.all(np.isfinite(e), axis=1)]
+    total = float(np.sqrt((rows ** 2).mean())) if rows.size else None
+    per = {}
+    for i, a in enumerate(ANGLE_NAMES):
+        v = e[:, i][np.isfinite(e[:, i])]
+        per[a] = float(np.sqrt((v ** 2).mean())) if v.size else None
+    return total, per
+
+
+# ----------------------------------------------------------------------------- rotations
+
+def rotation_angle_deg(R_a: np.ndarray, R_b: np.ndarray) -> np.ndarray:
+    """Returns the geodesic angle (deg) between rotations R_a and R_b (..., 3, 3):
+    the angle of R_aᵀ R_b, from its trace."""
+    R = np.swapaxes(np.asarray(R_a, float), -1, -2) @ np.asarray(R_b, float)
+    c = (np.trace(R, axis1=-2, axis2=-1) - 1.0) / 2.0
+    return np.degrees(np.arccos(np.clip(c, -1.0, 1.0)))
+
+
+def joint_rotations(body, x: np.ndarray) -> np.ndarray:
+    """Returns (9, 3, 3): for each ROTATION_JOINTS joint, R_parentᵀ R_child, the child
+    part's rotation relative to its parent part (world rotations from ``part_poses``).
+
+    Relative rotations depend on the angles only, not on the body's dimensions nor on the
+    torso pose, so truth and estimate can be compared whatever their bodies.
+    """
+    R, _ = part_poses(body, x)
+    idx = {p: i for i, p in enumerate(PART_NAMES)}
+    return np.array([R[idx[a]].T @ R[idx[b]] for a, b in ROTATION_JOINTS.values()])
+
+
+def joint_rotation_errors_deg(body_true, x_true: np.ndarray, body_est, x_est: np.ndarray) -> np.ndarray:
+    """Returns the (N, 9) geodesic error (deg) of every ROTATION_JOINTS joint's rotation;
+    NaN where the estimate is not finite."""
+    x_true, x_est = np.asarray(x_true, float), np.asarray(x_est, float)
+    out = np.full((len(x_true), len(ROTATION_JOINTS)), np.nan)
+    for f in range(len(x_true)):
+        if np.all(np.isfinite(x_est[f])):
+            out[f] = rotation_angle_deg(joint_rotations(body_true, x_true[f]), joint_rotations(body_est, x_est[f]))
+    return out
+
+
+def torso_position_errors_mm(x_true: np.ndarray, x_est: np.ndarray) -> np.ndarray:
+    """Returns the (N,) distance (mm) between true and estimated torso centroids."""
+    return 1000.0 * np.linalg.norm(np.asarray(x_est, float)[:, :3] - np.asarray(x_true, float)[:, :3], axis=1)
+
+
+def torso_orientation_errors_deg(x_true: np.ndarray, x_est: np.ndarray) -> np.ndarray:
+    """Returns the (N,) geodesic angle (deg) between true and estimated torso orientations."""
+    x_true, x_est = np.asarray(x_true, float), np.asarray(x_est, float)
+    out = np.full(len(x_true), np.nan)
+    for f in range(len(x_true)):
+        if np.all(np.isfinite(x_est[f, 3:7])) and np.linalg.norm(x_est[f, 3:7]) > 0:
+            out[f] = rotation_angle_deg(quat_to_matrix(x_true[f, 3:7]), quat_to_matrix(x_est[f, 3:7]))
+    return out
+
+
+# ----------------------------------------------------------------------------- sizes
+
+def size_errors_pct(len_true: np.ndarray, len_est: np.ndarray) -> np.ndarray:
+    """Returns |len_est - len_true| / len_true in percent, broadcast over len_est's frames."""
+    len_true = np.asarray(len_true, float)
+    return 100.0 * np.abs(np.asarray(len_est, float) - len_true) / len_true
+
+
+def size_converged_frame(len_true: np.ndarray, len_est: np.ndarray, tol: float = SIZE_TOL) -> int | None:
+    """Returns the first frame from which every part length (len_est (N, 10)) stays within
+    tol of the truth to the end of the sequence; None if the last frame is not."""
+    ok = np.all(size_errors_pct(len_true, len_est) <= 100.0 * tol, axis=1)   # NaN -> False
+    if not ok.size or not ok[-1]:
+        return None
+    bad = np.flatnonzero(~ok)
+    return int(bad[-1] + 1) if bad.size else 0
+
+
+# ----------------------------------------------------------------------------- labels, head
+
+def head_found_rate(head_true: np.ndarray, head_est: np.ndarray, tol_m: float = HEAD_FOUND_TOL_M) -> float | None:
+    """Returns the fraction of frames whose estimated head centre (N, 3; NaN where the
+    tracker found no head) lies within tol_m of the true head centre (N, 3)."""
+    d = np.linalg.norm(np.asarray(head_est, float) - np.asarray(head_true, float), axis=1)
+    return float(np.mean(d <= tol_m)) if d.size else None          # NaN compares False
+
+
+def label_accuracy(true_labels: Sequence[np.ndarray], est_labels: Sequence[np.ndarray]) -> float | None:
+    """Returns the fraction of voxels labeled with their true part, pooled over frames.
+
+    Each pair is the per-occupied-voxel label arrays of one frame (part index, -1 = none).
+    Only voxels whose true label is a part count (visual-hull excess voxels belong to no
+    part, so there is nothing to get right there).
+    """
+    correct = total = 0
+    for t, e in zip(true_labels, est_labels):
+        t, e = np.asarray(t), np.asarray(e)
+        if t.shape != e.shape:
+            raise ValueError(f"label arrays differ in length: {t.shape} vs {e.shape}")
+        m = t >= 0
+        correct += int(np.sum(e[m] == t[m]))
+        total += int(m.sum())
+    return correct / total if total else None
+
+
+def mean_timings_ms(timings: Mapping[str, np.ndarray]) -> dict[str, float | None]:
+    """Returns the mean per frame (ms) of every TIMING_STAGES stage present in timings."""
+    return {s: _mean_or_none(timings[s]) for s in TIMING_STAGES if s in timings}
+
+
+# ----------------------------------------------------------------------------- assembly
+
+def compute_metrics(*, body_true, x_true, p_true, x_est, p_est, len_est, modes,
+                    head_est, true_labels=None, est_labels=None, label_frames=None,
+                    timings=None, body_est=None) -> tuple[dict, dict]:
+    """Returns (metrics, per-frame errors) of one run.
+
+    body_true : BodyModel of the subject; body_est : a BodyModel for the estimated
+    rotations (any: relative rotations do not depend on dimensions; default body_true).
+    head_est : (N, 3) the tracker's head centre per frame (NaN where not found).
+    true_labels, est_labels : per-occupied-voxel label arrays of the frames label_frames.
+    timings : {stage: (N,) ms}. The per-frame dict holds (N,)/(N, k) arrays for frames.parquet.
+    """
+    x_true, x_est = np.asarray(x_true, float), np.asarray(x_est, float)
+    modes = [str(m) for m in modes]
+    bad = sorted(set(modes) - set(_MODES))
+    if bad:
+        raise ValueError(f"unknown tracker modes {bad}; expected {_MODES}")
+    n = len(x_true)
+    scored = scored_mask(modes)
+    len_true = np.array([body_true.length(p) for p in PART_NAMES])
+    len_est = np.asarray(len_est, float)
+
+    perr = point_errors_mm(p_true, p_est)
+    aerr = angle_errors_deg(x_true, x_est)
+    rerr = joint_rotation_errors_deg(body_true, x_true, body_est or body_true, x_est)
+    terr = torso_position_errors_mm(x_true, x_est)
+    oerr = torso_orientation_errors_deg(x_true, x_est)
+    serr = size_errors_pct(len_true, len_est)
+    mae, mae_per = joint_angle_mae_deg(aerr, scored)
+    rmse, rmse_per = joint_angle_rmse_deg(aerr, scored)
+    final_size = serr[-1] if n else np.full(len(PART_NAMES), np.nan)
+
+    label_acc_frame = np.full(n, np.nan)
+    acc = None
+    if true_labels is not None:
+        label_frames = list(range(n)) if label_frames is None else list(label_frames)
+        for f, t, e in zip(label_frames, true_labels, est_labels):
+            label_acc_frame[f] = label_accuracy([t], [e]) if np.any(np.asarray(t) >= 0) else np.nan
+        pairs = [(t, e) for f, t, e in zip(label_frames, true_labels, est_labels) if scored[f]]
+        acc = label_accuracy([p[0] for p in pairs], [p[1] for p in pairs])
+
+    head_true = np.asarray(p_true, float)[:, POINT_NAMES.index("head_c")]
+    head_err = 1000.0 * np.linalg.norm(np.asarray(head_est, float) - head_true, axis=1)
+
+    metrics = {
+        "frames": n,
+        "scored_frames": int(scored.sum()),
+        "first_scored_frame": int(np.argmax(scored)) if scored.any() else None,
+        "mpjpe_mm": mpjpe_mm(perr, scored),
+        "mpjpe_mm_per_point": mpjpe_mm_per_point(perr, scored),
+        "joint_angle_mae_deg": mae,
+        "joint_angle_mae_deg_per_angle": mae_per,
+        "joint_angle_rmse_deg": rmse,
+        "joint_angle_rmse_deg_per_angle": rmse_per,
+        "joint_rotation_error_deg": {j: _mean_or_none(rerr[scored, i]) for i, j in enumerate(ROTATION_JOINTS)},
+        "joint_rotation_error_deg_mean": _mean_or_none(rerr[scored]),
+        "torso_position_error_mm": _mean_or_none(terr[scored]),
+        "torso_orientation_error_deg": _mean_or_none(oerr[scored]),
+        "size_error_pct": {p: (float(v) if np.isfinite(v) else None) for p, v in zip(PART_NAMES, final_size)},
+        "size_error_pct_max": float(np.max(final_size)) if np.all(np.isfinite(final_size)) else None,
+        "size_converged_frame": size_converged_frame(len_true, len_est),
+        "head_found_rate": head_found_rate(head_true, head_est),
+        "label_accuracy": acc,
+        "lost_frames": lost_frames(modes),
+        "reacquisitions": reacquisitions(modes),
+        "timing_ms": mean_timings_ms(timings or {}),
+    }
+    per_frame = {
+        "mode": np.array(modes, dtype=object),
+        "scored": scored,
+        "mpjpe_mm": np.where(np.all(np.isfinite(perr), axis=1), perr.mean(axis=1), np.nan) if n else np.zeros(0),
+        "point_err_mm": perr,
+        "angle_err_deg": aerr,
+        "rotation_err_deg": rerr,
+        "torso_position_error_mm": terr,
+        "torso_orientation_error_deg": oerr,
+        "size_error_pct": serr,
+        "head_error_mm": head_err,
+        "label_accuracy": label_acc_frame,
+    }
+    return metrics, per_frame
+
+
+def scalar_metrics(metrics: Mapping) -> dict[str, float | int | None]:
+    """Returns the scalar entries of a metrics dict, nested ones flattened with '.'
+    (``timing_ms.render``); the per-point/per-angle breakdowns are left out."""
+    out: dict[str, float | int | None] = {}
+    for k, v in metrics.items():
+        if isinstance(v, Mapping):
+            if k in ("timing_ms", "joint_rotation_error_deg", "size_error_pct"):
+                for kk, vv in v.items():
+                    out[f"{k}.{kk}"] = vv
+        elif v is None or isinstance(v, (int, float)):
+            out[k] = v
+    return out
