@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 
 from bench.errors import InputError
@@ -25,6 +26,7 @@ COMMANDS = {
     "export": "bench.commands.export",
     "list": "bench.commands.list",
     "perf": "bench.commands.perf",
+    "show": "bench.commands.show",
 }
 
 
@@ -79,6 +81,15 @@ def main(argv=None) -> int:
     except InputError as e:
         print(f"voxbench {args.command}: error: {e}", file=sys.stderr)
         return 2
+    except (FileNotFoundError, IsADirectoryError, PermissionError) as e:
+        print(f"voxbench {args.command}: error: {e.strerror}: {e.filename}", file=sys.stderr)
+        return 2
+    except Exception as e:  # a bug, not bad input: one line unless asked for the traceback
+        if os.environ.get("VOXBENCH_DEBUG"):
+            raise
+        print(f"voxbench {args.command}: internal error: {type(e).__name__}: {e} "
+              f"(set VOXBENCH_DEBUG=1 for the traceback)", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         print(f"voxbench {args.command}: interrupted", file=sys.stderr)
         return 130

@@ -29,7 +29,7 @@ __all__ = [
     "ScenarioError", "Scenario", "SubjectConfig", "MotionConfig", "CamerasConfig",
     "SilhouettesConfig", "VoxelsConfig", "RenderConfig", "Sweep",
     "load_scenario", "scenario_from_dict", "scenario_to_dict", "scenario_to_toml",
-    "scenario_hash", "parse_set", "load_sweep", "validate_dataclass",
+    "scenario_hash", "parse_set", "load_sweep", "validate_dataclass", "read_toml", "apply_overrides",
 ]
 
 
@@ -269,7 +269,8 @@ def _check_cross(s: Scenario, where: str) -> None:
                             f"{t.head_min_diameter_m} >= {t.head_max_diameter_m} ({where})")
 
 
-def _read_toml(path: Path) -> dict:
+def read_toml(path: Path) -> dict:
+    """Returns the parsed TOML file, or raises ScenarioError with one line."""
     try:
         with open(path, "rb") as f:
             return tomllib.load(f)
@@ -321,12 +322,13 @@ def apply_overrides(d: dict, overrides: Mapping[str, Any], where: str) -> dict:
 def load_scenario(path, sets: list[str] | tuple[str, ...] = (), overrides: Mapping[str, Any] | None = None) -> Scenario:
     """Returns the validated scenario of a TOML file, with ``--set`` items and overrides."""
     path = Path(path)
-    d = _read_toml(path)
+    d = read_toml(path)
     o = dict(overrides or {})
     for item in sets:
         k, v = parse_set(item)
         o[k] = v
-    return scenario_from_dict(apply_overrides(d, o, f"{path}, --set" if sets else str(path)), str(path))
+    where = f"{path} with --set" if o else str(path)
+    return dataclasses.replace(scenario_from_dict(apply_overrides(d, o, where), where), source=str(path))
 
 
 # ----------------------------------------------------------------------------- writing
@@ -400,7 +402,7 @@ class Sweep:
 
     def scenarios(self) -> list[tuple[dict[str, Any], Scenario]]:
         """Returns (grid values, validated scenario) for every point of the grid."""
-        d = _read_toml(self.base)
+        d = read_toml(self.base)
         out = []
         for pt in self.points():
             where = f"{self.source} grid {pt}"
@@ -411,7 +413,7 @@ class Sweep:
 def load_sweep(path) -> Sweep:
     """Returns the validated sweep of a TOML file (every grid point is validated too)."""
     path = Path(path)
-    d = _read_toml(path)
+    d = read_toml(path)
     unknown = set(d) - {"name", "description", "base", "grid"}
     if unknown:
         raise ScenarioError(f"unknown key {sorted(unknown)[0]!r} in sweep; expected name, description, base, grid ({path})")

@@ -48,6 +48,8 @@ TABLE = {
     "neck_radius": 0.030,
 }
 SEGMENTS = tuple(TABLE)
+#: the segments stacked from the floor to the vertex when standing straight
+_STACK = ("ankle_height", "calf_length", "thigh_length", "torso_length", "head_length")
 #: the segment names SubjectConfig.length_mm may override, and the table key each replaces
 LENGTH_KEYS = {"head": "head_length", "torso": "torso_length", "upper_arm": "upper_arm_length",
                "lower_arm": "lower_arm_length", "thigh": "thigh_length", "calf": "calf_length",
@@ -102,7 +104,17 @@ def subject_from_stature(height_m: float, factors: dict[str, float] | None = Non
     """Returns the subject of the table at stature height_m, each segment times its factor."""
     factors = factors or {}
     seg = {k: v * height_m * factors.get(k, 1.0) for k, v in TABLE.items()}
-    for k, v in (lengths_m or {}).items():
+    # The variation changes proportions, not stature: the segments stacked from floor to
+    # vertex are rescaled so the subject has the stature asked for (overridden ones kept).
+    lengths_m = lengths_m or {}
+    fixed = {LENGTH_KEYS[k] for k in lengths_m}
+    free = [k for k in _STACK if k not in fixed]
+    rest = height_m - sum(lengths_m[k] for k in lengths_m if LENGTH_KEYS[k] in _STACK)
+    if free and rest > 0:
+        scale = rest / sum(seg[k] for k in free)
+        for k in free:
+            seg[k] *= scale
+    for k, v in lengths_m.items():
         seg[LENGTH_KEYS[k]] = v
     return Subject(height_m=height_m, body=_body_from_segments(seg), ankle_height_m=seg["ankle_height"],
                    foot_length_m=seg["foot_length"], hand_length_m=seg["hand_length"],

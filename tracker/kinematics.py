@@ -45,9 +45,9 @@ def rotation_exp(omega_hat: np.ndarray, omega_hat2: np.ndarray, theta: np.ndarra
     return np.eye(3) + omega_hat * s + omega_hat2 * (1.0 - c)
 
 
-def quat_to_matrix(q: np.ndarray) -> np.ndarray:
-    """Returns the 3x3 rotation matrix of quaternion q = (w, x, y, z), normalised first."""
-    w, x, y, z = np.asarray(q, dtype=float) / np.linalg.norm(q)
+def _quadratic_rotation(q: np.ndarray) -> np.ndarray:
+    """Returns the homogeneous quadratic form R(q) (3, 3); a rotation when |q| = 1."""
+    w, x, y, z = q
     return np.array([
         [w * w + x * x - y * y - z * z, 2 * (x * y - w * z), 2 * (x * z + w * y)],
         [2 * (x * y + w * z), w * w - x * x + y * y - z * z, 2 * (y * z - w * x)],
@@ -55,22 +55,41 @@ def quat_to_matrix(q: np.ndarray) -> np.ndarray:
     ])
 
 
-def _quat_matrix_derivs(qn: np.ndarray) -> np.ndarray:
-    """Returns dR/dq_j (4, 3, 3) of the quadratic-form rotation matrix at qn."""
-    w, x, y, z = qn
-    return 2.0 * np.array([
-        [[w, -z, y], [z, w, -x], [-y, x, w]],
-        [[x, y, z], [y, -x, -w], [z, w, -x]],
-        [[-y, x, w], [x, y, z], [-w, z, -y]],
-        [[-z, -w, x], [w, -z, y], [x, y, z]],
-    ])
+def _quadratic_tensor() -> np.ndarray:
+    """Returns M (3, 3, 4, 4), symmetric in its last two axes, with R(q)_ab = qᵀ M_ab q."""
+    E = np.eye(4)
+    M = np.empty((3, 3, 4, 4))
+    for i in range(4):
+        for j in range(4):
+            M[:, :, i, j] = 0.5 * (_quadratic_rotation(E[i] + E[j]) - _quadratic_rotation(E[i])
+                                   - _quadratic_rotation(E[j]))
+    return M
+
+
+_M = _quadratic_tensor()
+
+
+def quat_to_matrix(q: np.ndarray) -> np.ndarray:
+    """Returns the 3x3 rotation matrix of quaternion q = (w, x, y, z), normalised first."""
+    q = np.asarray(q, dtype=float)
+    qn = q / np.sqrt(q @ q)
+    return (_M @ qn) @ qn
+
+
+_CROSS_A = np.array([1, 2, 0])
+_CROSS_B = np.array([2, 0, 1])
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Returns the row-wise cross products of (n, 3) arrays (np.cross is slow for small n)."""
+    return a[:, _CROSS_A] * b[:, _CROSS_B] - a[:, _CROSS_B] * b[:, _CROSS_A]
 
 
 @dataclass(frozen=True)
 class _Topology:
     """Index arrays of the kinematic tree, independent of the body's dimensions."""
 
-    levels: tuple[tuple[np.ndarray, np.ndarray], ...]   # (child axes, parent slot) by depth
+    chains: np.ndarray         # (17, D) axis indices of each slot's chain, proximal first, padded with 16
     point_last: np.ndarray     # (23,) slot of the distal-most axis of each point's chain
     pair_point: np.ndarray     # (P,) point index of each (point, axis) pair of the Jacobian
     pair_axis: np.ndarray      # (P,) axis index
@@ -84,14 +103,15 @@ def _topology() -> _Topology:
     ident = len(AXES)
     idx = {a.name: i for i, a in enumerate(AXES)}
     parent = np.array([idx[a.parent] if a.parent else ident for a in AXES])
-    depth = np.zeros(len(AXES), int)
-    for i, a in enumerate(AXES):
-        p, d = a.parent, 0
+    chains = []
+    for a in AXES:
+        c, p = [], a.name
         while p is not None:
-            d += 1
+            c.append(idx[p])
             p = AXES[idx[p]].parent
-        depth[i] = d
-    levels = tuple((np.flatnonzero(depth == d), parent[depth == d]) for d in range(depth.max() + 1))
+        chains.append(c[::-1])
+    depth = max(map(len, chains))
+    chains = np.array([c + [ident] * (depth - len(c)) for c in chains] + [[ident] * depth])
     point_last = np.array([idx[POINT_CHAIN[p][-1]] if POINT_CHAIN[p] else ident for p in POINT_NAMES])
     pp, pa = [], []
     for i, p in enumerate(POINT_NAMES):
@@ -99,7 +119,7 @@ def _topology() -> _Topology:
             pp.append(i)
             pa.append(idx[name])
     pa = np.array(pa)
-    return _Topology(levels, point_last, np.array(pp), pa, parent[pa])
+    return _Topology(chains, point_last, np.array(pp), pa, parent[pa])
 
 
 @lru_cache(maxsize=64)
@@ -114,22 +134,21 @@ def joint_transforms(body: BodyModel, theta: np.ndarray) -> tuple[np.ndarray, np
     """Returns the cumulative transforms (R (17, 3, 3), t (17, 3)) in the torso frame.
 
     Slot k < 16 maps a point's zero-configuration torso coordinates to its current torso
-    coordinates through the chain up to and including axis k: ``p = R[k] @ p0 + t[k]``;
-    slot 16 is the identity.
+    coordinates through the chain up to and including axis k, the product of exponentials
+    ``exp(ξ_1 θ_1) ... exp(ξ_k θ_k)``: ``p = R[k] @ p0 + t[k]``; slot 16 is the identity.
     """
     topo = _topology()
     q, _ = _body_constants(body)
-    Rk = rotation_exp(_K, _K2, np.asarray(theta, dtype=float))                 # (16, 3, 3)
-    tk = q - (Rk @ q[..., None])[..., 0]                                     # exp(ξθ) translation
-    R = np.empty((17, 3, 3))
-    t = np.empty((17, 3))
-    R[16] = np.eye(3)
-    t[16] = 0.0
-    for child, par in topo.levels:
-        Rp = R[par]
-        R[child] = Rp @ Rk[child]
-        t[child] = (Rp @ tk[child][..., None])[..., 0] + t[par]
-    return R, t
+    T = np.zeros((17, 4, 4))
+    T[:16, :3, :3] = Rk = rotation_exp(_K, _K2, np.asarray(theta, dtype=float))
+    T[:16, :3, 3] = q - (Rk @ q[..., None])[..., 0]            # exp(ξθ) translation (I - R) q
+    T[:, 3, 3] = 1.0
+    T[16, :3, :3] = np.eye(3)
+    c = topo.chains
+    G = T[c[:, 0]]
+    for j in range(1, c.shape[1]):
+        G = G @ T[c[:, j]]
+    return G[:, :3, :3], G[:, :3, 3]
 
 
 def _forward(body: BodyModel, x: np.ndarray):
@@ -138,11 +157,12 @@ def _forward(body: BodyModel, x: np.ndarray):
     _, p0 = _body_constants(body)
     R, t = joint_transforms(body, x[7:])
     last = topo.point_last
-    p_torso = (R[last] @ p0[..., None])[..., 0] + t[last]                   # (23, 3)
-    qn_norm = np.linalg.norm(x[3:7])
+    p_torso = (R[last] @ p0[..., None])[..., 0] + t[last]                    # (23, 3)
+    qn_norm = np.sqrt(x[3:7] @ x[3:7])
     qn = x[3:7] / qn_norm
-    R0 = quat_to_matrix(qn)
-    return p_torso @ R0.T + x[:3], (R, t, p_torso, R0, qn, qn_norm)
+    Mq = _M @ qn                                                             # (3, 3, 4)
+    R0 = Mq @ qn
+    return p_torso @ R0.T + x[:3], (R, t, p_torso, R0, Mq, qn, qn_norm)
 
 
 def points(body: BodyModel, x: np.ndarray) -> np.ndarray:
@@ -152,14 +172,15 @@ def points(body: BodyModel, x: np.ndarray) -> np.ndarray:
 
 def points_and_jacobian(body: BodyModel, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Returns (points (23, 3), J (69, 23)), J the exact derivative of points(...).ravel()."""
-    p, (R, t, p_torso, R0, qn, qn_norm) = _forward(body, x)
+    p, (R, t, p_torso, R0, Mq, qn, qn_norm) = _forward(body, x)
     topo = _topology()
     q, _ = _body_constants(body)
     J = np.zeros((len(POINT_NAMES), 3, N_STATE))
     J[:, 0, 0] = J[:, 1, 1] = J[:, 2, 2] = 1.0
-    # Quaternion columns: dR(qn)/dqn · p_torso, times the normalisation (I - qn qnᵀ)/|q|.
-    dR = _quat_matrix_derivs(qn)                                                 # (4, 3, 3)
-    dp_dqn = (dR.reshape(12, 3) @ p_torso.T).reshape(4, 3, -1).transpose(2, 1, 0)                               # (23, 3, 4)
+    # Quaternion columns: d(R(qn) p)/dqn = 2 (M qn) p, times the normalisation
+    # d qn / d q = (I - qn qnᵀ) / |q|.
+    dR = 2.0 * Mq                                                            # (3, 3, 4): a, b, j
+    dp_dqn = np.tensordot(p_torso, dR, axes=([1], [1]))                      # (23, 3, 4)
     P = (np.eye(4) - np.outer(qn, qn)) / qn_norm
     J[:, :, 3:7] = dp_dqn @ P
     # Angle columns: the axis moved by the proximal chain, ω' = R_par ω, q' = R_par q + t_par;
@@ -168,8 +189,7 @@ def points_and_jacobian(body: BodyModel, x: np.ndarray) -> tuple[np.ndarray, np.
     Rpar = R[par]
     w_cur = (Rpar @ _OMEGA[ax][..., None])[..., 0]
     q_cur = (Rpar @ q[ax][..., None])[..., 0] + t[par]
-    d = np.cross(w_cur, p_torso[pt] - q_cur) @ R0.T
-    J[pt, :, 7 + ax] = d
+    J[pt, :, 7 + ax] = _cross(w_cur, p_torso[pt] - q_cur) @ R0.T
     return p, J.reshape(3 * len(POINT_NAMES), N_STATE)
 
 

@@ -1,0 +1,28 @@
+"""voxbench show: validate a scenario (or sweep) and print it fully resolved."""
+
+from __future__ import annotations
+
+HELP = "validate a scenario or sweep file and print it fully resolved (defaults filled in)"
+
+
+def add_arguments(p) -> None:
+    p.add_argument("scenario", metavar="FILE", help="scenario or sweep TOML file")
+    p.add_argument("--frames", type=int, metavar="N", help="number of frames (overrides the scenario)")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a scenario key, e.g. --set cameras.count=8 (repeatable)")
+
+
+def run(args) -> int:
+    from bench.cli import scenario_from_args
+    from bench.scenario import load_sweep, read_toml, scenario_hash, scenario_to_toml
+
+    if "grid" in read_toml(args.scenario):
+        sw = load_sweep(args.scenario)
+        print(f"# sweep {sw.name}: base {sw.base}, {len(sw.points())} runs")
+        for values, s in sw.scenarios():
+            print(f"{scenario_hash(s)}  {values}")
+        return 0
+    s = scenario_from_args(args)
+    print(f"# {s.name} ({scenario_hash(s)})")
+    print(scenario_to_toml(s), end="")
+    return 0
