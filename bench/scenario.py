@@ -69,7 +69,9 @@ class CamerasConfig:
 
     count: int = field(default=6, metadata=_r(1, 16))
     layout: str = field(default="ring", metadata={"choices": ("ring", "list")})
-    radius_m: float = field(default=4.0, metadata=_r(0.5, 50.0))
+    #: 4.5 m (not 4): the ring at 2.2 m with focal_px 420 then sees every corner of the default
+    #: 3 x 3 x 2.2 m volume with >= 15 px to spare (bench.cameras.volume_margin_px)
+    radius_m: float = field(default=4.5, metadata=_r(0.5, 50.0))
     height_m: float = field(default=2.2, metadata=_r(0.0, 20.0))
     #: point every ring camera looks at; empty: the centre of the capture volume
     target: tuple[float, ...] = ()
