@@ -1,0 +1,46 @@
+"""voxbench sweep: run the grid of a sweep file (process pool or Dask), resumably, and report it."""
+
+from __future__ import annotations
+
+HELP = "run a sweep (the cartesian product of its [grid] over its base scenario) and write its report"
+
+
+def add_arguments(p) -> None:
+    p.add_argument("sweep", metavar="SWEEP", help="sweep TOML file (see scenarios/sweeps/)")
+    p.add_argument("--out", metavar="DIR", help="output folder (default: reports/sweeps/<name>)")
+    p.add_argument("--executor", choices=("local", "dask"), default="local",
+                   help="local: a process pool on this machine; dask: dask.distributed (default: local)")
+    p.add_argument("--workers", type=int, metavar="N", help="parallel runs (default: the number of CPUs)")
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   help="Dask scheduler address (tcp://host:8786); default: a LocalCluster of --workers")
+    p.add_argument("--resume", action="store_true", help="continue a sweep folder, running only what is missing")
+    p.add_argument("--retry-failed", action="store_true", help="with --resume, also rerun the failed runs")
+
+
+def run(args) -> int:
+    from pathlib import Path
+
+    from bench.errors import InputError
+    from bench.progress import cli_progress
+    from bench.report import write_sweep_report
+    from bench.scenario import load_sweep
+    from bench.sweep import default_sweep_dir, run_sweep
+
+    if args.scheduler and args.executor != "dask":
+        raise InputError("--scheduler needs --executor dask")
+    sweep = load_sweep(args.sweep)
+    out = Path(args.out) if args.out else default_sweep_dir(sweep)
+    progress = cli_progress()
+    try:
+        df = run_sweep(sweep, out, executor=args.executor, workers=args.workers, scheduler=args.scheduler,
+                       resume=args.resume, retry_failed=args.retry_failed, progress=progress)
+    finally:
+        if progress:
+            progress.close()
+    html = write_sweep_report(out)
+    n_ok = int((df["status"] == "ok").sum())
+    print(f"{len(df)} runs ({n_ok} ok, {len(df) - n_ok} failed): {out / 'results.parquet'}")
+    for _, row in df[df["status"] != "ok"].iterrows():
+        print(f"  failed {row['label']}: {row['error']}")
+    print(f"report: {html}")
+    return 0

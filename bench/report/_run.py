@@ -1,0 +1,199 @@
+"""A run's report: the scenario, the headline metrics, the figures, the breakdown tables."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from bench.errors import InputError
+from tracker.body import ANGLE_NAMES, PART_NAMES, POINT_NAMES, BodyModel
+
+from ._html import esc, figure, fmt, html_table, md_table, page
+
+__all__ = ["RunData", "load_run", "write_run_report", "HEADLINE", "SCORED_FRAMES_NOTE"]
+
+#: (metric key, label, unit) of the headline table, in order
+HEADLINE = (
+    ("mpjpe_mm", "Mean per-joint position error (23 points)", "mm"),
+    ("joint_angle_mae_deg", "Joint angle error, mean absolute", "deg"),
+    ("joint_angle_rmse_deg", "Joint angle error, RMS", "deg"),
+    ("joint_rotation_error_deg_mean", "Joint rotation error (geodesic), mean over 9 joints", "deg"),
+    ("torso_position_error_mm", "Torso position error", "mm"),
+    ("torso_orientation_error_deg", "Torso orientation error", "deg"),
+    ("size_error_pct_max", "Largest part length error, last frame", "%"),
+    ("size_converged_frame", "Frame from which all lengths stay within 5%", "frame"),
+    ("head_found_rate", "Frames with the head found within 5 cm", "fraction"),
+    ("label_accuracy", "Voxels labeled with their true part (scored frames)", "fraction"),
+    ("lost_frames", "Frames reported lost", "frames"),
+    ("reacquisitions", "Re-acquisitions", "count"),
+    ("frames", "Frames", ""),
+    ("scored_frames", "Scored frames", ""),
+)
+
+SCORED_FRAMES_NOTE = (
+    "Scored frames: every frame from the first one in which the tracker reports 'tracking' to the end, "
+    "whatever its mode then (a later lost frame is scored with the tracker's estimate for it). The frames of "
+    "the first model acquisition (modes 'acquiring' and 'refining') are not scored. Lengths, the head rate "
+    "and the convergence frame use every frame."
+)
+
+
+@dataclass
+class RunData:
+    """The files of one run folder, read once."""
+
+    dir: Path
+    scenario: object
+    metrics: dict
+    truth: object        # DataFrame (truth.parquet)
+    est: object          # DataFrame (estimates.parquet)
+    frames: object       # DataFrame (frames.parquet)
+    body_true: BodyModel
+    _cams: dict = field(default_factory=dict)
+
+    def frame_index(self, frame: int) -> int:
+        """Returns the row of frame in the per-frame tables."""
+        return int(np.flatnonzero(self.frames["frame"].to_numpy() == frame)[0])
+
+    def has_cameras(self) -> bool:
+        return self._cam_path(0) is not None
+
+    def _cam_path(self, i: int) -> Path | None:
+        for p in (self.dir / "cameras" / "true" / f"cam{i}.yml", self.dir / "cameras" / f"cam{i}.yml"):
+            if p.is_file():
+                return p
+        return None
+
+    def camera(self, i: int) -> dict:
+        """Returns camera i as {K, dist, rvec, tvec, width, height} from its OpenCV YAML
+        (the true camera when written, else the tracker's)."""
+        if i not in self._cams:
+            import cv2
+            path = self._cam_path(i)
+            fs = cv2.FileStorage(str(path), cv2.FILE_STORAGE_READ)
+            try:
+                self._cams[i] = {
+                    "K": fs.getNode("camera_matrix").mat(), "dist": fs.getNode("distortion_coefficients").mat(),
+                    "rvec": fs.getNode("rvec").mat(), "tvec": fs.getNode("tvec").mat(),
+                    "width": int(fs.getNode("image_width").real()), "height": int(fs.getNode("image_height").real()),
+                }
+            finally:
+                fs.release()
+        return self._cams[i]
+
+    def silhouette(self, cam: int, frame: int):
+        """Returns the silhouette image camera cam gave the tracker at frame, or None."""
+        import cv2
+        p = self.dir / "silhouettes" / f"cam{cam}" / f"{frame:05d}.png"
+        return cv2.imread(str(p), cv2.IMREAD_GRAYSCALE) if p.is_file() else None
+
+    def voxels(self, frame: int):
+        """Returns (occupied voxel centres (M, 3), tracker labels (M,), true labels (M,)) of frame;
+        None for what was not written."""
+        from bench.runner import read_labels
+        from tracker.grid import VoxelGrid
+        vp = self.dir / "voxels" / f"{frame:05d}.npz"
+        if not vp.is_file():
+            return None, None, None
+        pts = VoxelGrid.load(vp).occupied_points()
+        return pts, read_labels(self.dir / "tracker_labels" / f"{frame:05d}.npz"), \
+            read_labels(self.dir / "voxel_truth" / f"{frame:05d}.npz")
+
+
+def load_run(run_dir) -> RunData:
+    """Returns the RunData of a finished run folder; InputError when it is not one."""
+    import pandas as pd
+    from bench.scenario import load_scenario
+    d = Path(run_dir)
+    if not d.is_dir():
+        raise InputError(f"expected a run folder, got {'a file' if d.exists() else 'nothing'}: {d}")
+    need = ["scenario.toml", "metrics.json", "truth.parquet", "estimates.parquet", "frames.parquet", "body.json"]
+    missing = [n for n in need if not (d / n).is_file()]
+    if missing:
+        raise InputError(f"{d} is not a finished run folder: missing {', '.join(missing)}")
+    with open(d / "metrics.json", encoding="utf-8") as f:
+        metrics = json.load(f)
+    with open(d / "body.json", encoding="utf-8") as f:
+        body = BodyModel.from_dict(json.load(f))
+    return RunData(dir=d, scenario=load_scenario(d / "scenario.toml"), metrics=metrics,
+                   truth=pd.read_parquet(d / "truth.parquet"), est=pd.read_parquet(d / "estimates.parquet"),
+                   frames=pd.read_parquet(d / "frames.parquet"), body_true=body)
+
+
+def _scenario_rows(scen) -> list[tuple[str, str]]:
+    from bench.scenario import scenario_to_dict
+
+    def flat(prefix, v, out):
+        if isinstance(v, dict):
+            if not v:
+                out.append((prefix, "{}"))
+            for k, x in v.items():
+                flat(f"{prefix}.{k}" if prefix else k, x, out)
+        else:
+            out.append((prefix, json.dumps(v) if isinstance(v, (list, str)) else fmt(v)))
+        return out
+    return flat("", scenario_to_dict(scen), [])
+
+
+def _breakdowns(m: dict) -> list[tuple[str, list[str], list[list]]]:
+    """Returns (title, header, rows) of each breakdown table."""
+    pp = m.get("mpjpe_mm_per_point", {})
+    mae, rmse = m.get("joint_angle_mae_deg_per_angle", {}), m.get("joint_angle_rmse_deg_per_angle", {})
+    rot = m.get("joint_rotation_error_deg", {})
+    size = m.get("size_error_pct", {})
+    t = m.get("timing_ms", {})
+    return [
+        ("Error per point (mm)", ["point", "mean error (mm)"], [[p, pp.get(p)] for p in POINT_NAMES]),
+        ("Error per angle (deg)", ["angle", "MAE (deg)", "RMSE (deg)"], [[a, mae.get(a), rmse.get(a)] for a in ANGLE_NAMES]),
+        ("Joint rotation error (deg)", ["joint", "geodesic error (deg)"], [[j, v] for j, v in rot.items()]),
+        ("Part length error, last frame (%)", ["part", "|est - true| / true (%)"], [[p, size.get(p)] for p in PART_NAMES]),
+        ("Time per frame (ms)", ["stage", "mean (ms)"], [[s, v] for s, v in t.items()]),
+    ]
+
+
+def write_run_report(run_dir) -> Path:
+    """Writes report.html, report.md and their figures into run_dir; returns the HTML path."""
+    from bench.fileio import atomic_write_text
+    from ._run_figures import draw_all
+    run = load_run(run_dir)
+    figs = draw_all(run, run.dir)
+    m = run.metrics
+    s = run.scenario
+    title = f"voxbench run: {s.name}"
+    headline = [[label, m.get(key), unit] for key, label, unit in HEADLINE if key in m]
+    scen_rows = _scenario_rows(s)
+    tables = _breakdowns(m)
+
+    body = [f"<h1>{esc(title)}</h1>"]
+    if s.description:
+        body.append(f"<p>{esc(s.description)}</p>")
+    body.append(f'<p>Folder <code>{esc(run.dir.name)}</code>; rerun with <code>voxbench run '
+                f'{esc(run.dir.name)}/scenario.toml</code>.</p>')
+    body.append("<h2>Headline metrics</h2>")
+    body.append(html_table(["metric", "value", "unit"], headline))
+    body.append(f'<p class="note">{esc(SCORED_FRAMES_NOTE)}</p>')
+    body.append("<h2>Figures</h2>")
+    body += [figure(name, cap) for name, cap in figs]
+    body.append("<h2>Breakdowns</h2><div class=\"grid\">")
+    for t, header, rows in tables:
+        body.append(f"<div><h3>{esc(t)}</h3>{html_table(header, rows)}</div>")
+    body.append("</div>")
+    body.append("<h2>Scenario</h2>")
+    body.append(html_table(["key", "value"], scen_rows))
+    atomic_write_text(run.dir / "report.html", page(title, "\n".join(body)))
+
+    md = [f"# {title}", ""]
+    if s.description:
+        md += [s.description, ""]
+    md += ["## Headline metrics", "", md_table(["metric", "value", "unit"], headline), "", f"> {SCORED_FRAMES_NOTE}", "",
+           "## Figures", ""]
+    md += [f"![{cap}]({name})\n\n*{cap}*\n" for name, cap in figs]
+    md += ["## Breakdowns", ""]
+    for t, header, rows in tables:
+        md += [f"### {t}", "", md_table(header, rows), ""]
+    md += ["## Scenario", "", md_table(["key", "value"], scen_rows), ""]
+    atomic_write_text(run.dir / "report.md", "\n".join(md))
+    return run.dir / "report.html"

@@ -1,0 +1,140 @@
+"""A sweep's report: each metric against each swept factor, and a table of every run."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from bench.errors import InputError
+
+from ._html import esc, figure, fmt, html_table, md_table, page
+
+__all__ = ["write_sweep_report", "SWEEP_METRICS", "LINE_FACTOR_PREFERENCE"]
+
+#: (column, label) of the metrics plotted against each factor
+SWEEP_METRICS = (
+    ("mpjpe_mm", "MPJPE (mm)"),
+    ("joint_angle_mae_deg", "angle MAE (deg)"),
+    ("joint_rotation_error_deg_mean", "joint rotation error (deg)"),
+    ("torso_position_error_mm", "torso position error (mm)"),
+    ("size_error_pct_max", "max length error (%)"),
+    ("size_converged_frame", "size converged (frame)"),
+    ("head_found_rate", "head found rate"),
+    ("label_accuracy", "label accuracy"),
+    ("lost_frames", "lost frames"),
+    ("timing_ms.ekf", "EKF time (ms/frame)"),
+)
+#: the factor drawn as one line each when it is swept and not on the x axis
+LINE_FACTOR_PREFERENCE = ("motion.kind",)
+_TABLE_METRICS = ("mpjpe_mm", "joint_angle_mae_deg", "torso_position_error_mm", "size_error_pct_max",
+                  "head_found_rate", "label_accuracy", "lost_frames")
+
+
+def _plt():
+    import matplotlib
+    matplotlib.use("Agg", force=True)
+    import matplotlib.pyplot as plt
+    return plt
+
+
+def _is_numeric(values) -> bool:
+    return all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values)
+
+
+def _key(v):
+    return json.dumps(v, sort_keys=True) if isinstance(v, (list, dict)) else v
+
+
+def _factor_figure(df, factor, values, line_factor, line_values, metrics, path: Path) -> str:
+    """Draws every metric against factor, one line per value of line_factor (others averaged)."""
+    from bench.fileio import atomic_path
+    plt = _plt()
+    numeric = _is_numeric(values)
+    xs = np.array(values, float) if numeric else np.arange(len(values))
+    ncol = 3
+    nrow = -(-len(metrics) // ncol)
+    fig, axes = plt.subplots(nrow, ncol, figsize=(5 * ncol, 3.4 * nrow), squeeze=False)
+    ok = df[df["status"] == "ok"]
+    groups = [(None, ok)] if line_factor is None else [
+        (lv, ok[ok[line_factor].map(_key) == _key(lv)]) for lv in line_values]
+    for ax, (col, label) in zip(axes.ravel(), metrics):
+        for lv, g in groups:
+            ys = []
+            for v in values:
+                sel = g[g[factor].map(_key) == _key(v)][col] if col in g else []
+                sel = np.asarray(sel, float)
+                sel = sel[np.isfinite(sel)]
+                ys.append(sel.mean() if sel.size else np.nan)
+            ax.plot(xs, ys, marker="o", label=None if lv is None else f"{line_factor}={lv}")
+        ax.set_title(label, fontsize=10)
+        ax.set_xlabel(factor, fontsize=8)
+        if not numeric:
+            ax.set_xticks(xs, [str(v) for v in values], fontsize=8, rotation=20)
+        ax.tick_params(labelsize=8)
+    for ax in axes.ravel()[len(metrics):]:
+        ax.set_axis_off()
+    if line_factor is not None:
+        axes[0, 0].legend(fontsize=7)
+    fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=80, bbox_inches="tight")
+    plt.close(fig)
+    others = "" if line_factor is None else f", one line per {line_factor}"
+    return f"Each metric against {factor}{others}; where more factors are swept, their runs are averaged (ok runs only)."
+
+
+def write_sweep_report(sweep_dir) -> Path:
+    """Writes report.html, report.md and the factor figures of a sweep folder; returns the HTML path."""
+    import pandas as pd
+    from bench.fileio import atomic_write_text
+    from bench.sweep import RESULTS_TABLE, SWEEP_MANIFEST
+    d = Path(sweep_dir)
+    if not (d / SWEEP_MANIFEST).is_file() or not (d / RESULTS_TABLE).is_file():
+        raise InputError(f"{d} is not a sweep folder: missing {SWEEP_MANIFEST} or {RESULTS_TABLE}")
+    with open(d / SWEEP_MANIFEST, encoding="utf-8") as f:
+        man = json.load(f)
+    df = pd.read_parquet(d / RESULTS_TABLE)
+    grid = man["grid"]
+    swept = [k for k, v in grid.items() if len(v) > 1]
+    metrics = [(c, l) for c, l in SWEEP_METRICS if c in df.columns]
+    figs = []
+    if len(df) and metrics:
+        for i, factor in enumerate(swept):
+            others = [k for k in swept if k != factor]
+            line = next((k for k in LINE_FACTOR_PREFERENCE if k in others), others[0] if others else None)
+            name = f"fig_sweep_{i}.png"
+            cap = _factor_figure(df, factor, grid[factor], line, grid.get(line, []), metrics, d / name)
+            figs.append((name, cap))
+
+    n_ok = int((df["status"] == "ok").sum()) if len(df) else 0
+    n_points = len(man["points"])
+    title = f"voxbench sweep: {man['name']}"
+    summary = (f"{n_points} grid points, {len(df)} finished ({n_ok} ok, {len(df) - n_ok} failed, "
+               f"{n_points - len(df)} not run). Source: {man['source']}; base scenario: {man['base']}.")
+    grid_rows = [[k, ", ".join(str(x) for x in v)] for k, v in grid.items()]
+    cols = [c for c in _TABLE_METRICS if c in df.columns]
+    header = ["run", "status", *cols, "error"]
+    rows, classes, md_rows = [], [], []
+    for _, r in df.iterrows():
+        rep = d / r["run_dir"] / "report.html"
+        link = (f'<a href="{esc(Path(r["run_dir"]).as_posix())}/report.html">{esc(r["label"])}</a>'
+                if rep.is_file() else esc(r["label"]))
+        vals = [None if pd.isna(r[c]) else float(r[c]) for c in cols]
+        rows.append([link, r["status"], *vals, r["error"]])
+        classes.append("failed" if r["status"] != "ok" else "")
+        md_rows.append([r["label"], r["status"], *vals, r["error"]])
+
+    body = [f"<h1>{esc(title)}</h1>", f"<p>{esc(summary)}</p>", "<h2>Grid</h2>",
+            html_table(["key", "values"], grid_rows), "<h2>Metrics against each factor</h2>"]
+    body += [figure(n, c) for n, c in figs] or ["<p>No swept factor with more than one value, or no finished run.</p>"]
+    body += ["<h2>All runs</h2>", html_table(header, rows, classes, raw_cols=(0,))]
+    atomic_write_text(d / "report.html", page(title, "\n".join(body)))
+
+    md = [f"# {title}", "", summary, "", "## Grid", "", md_table(["key", "values"], grid_rows), "",
+          "## Metrics against each factor", ""]
+    md += [f"![{c}]({n})\n\n*{c}*\n" for n, c in figs]
+    md += ["## All runs", "", md_table(header, md_rows), ""]
+    atomic_write_text(d / "report.md", "\n".join(md))
+    return d / "report.html"

@@ -1,0 +1,317 @@
+"""Sweeps: the grid of a sweep file run over a process pool or a Dask cluster, resumably.
+
+Layout of a sweep folder ``DIR``::
+
+    DIR/sweep.json              what was asked: name, source, base, grid, every point's hash
+    DIR/runs/<name>-<hash>/     each run's own folder (everything ``voxbench run`` writes)
+    DIR/results/<hash>.json     each run's record, written atomically when the run ends
+    DIR/results.parquet         one row per finished run: grid values, scalar metrics, status
+
+A run is named by the hash of its fully resolved scenario, so a resumed sweep
+(``resume=True``) runs only the points that have no record yet, and nothing is
+duplicated however the previous attempt stopped (Ctrl-C, kill -9): a record is renamed
+into place only once complete. A run that raises is recorded as ``failed`` with its error
+and the sweep goes on.
+
+Executors: ``local`` is a process pool of spawned processes (Dr.Jit's LLVM threads and
+forked processes do not mix); ``dask`` runs the same task function on
+``dask.distributed`` workers: a ``LocalCluster`` when no scheduler address is given, or
+the cluster at ``scheduler`` (its workers must see ``DIR`` on a shared file system).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import time
+import traceback
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable, Mapping, Optional
+
+from bench.errors import InputError
+from bench.fileio import atomic_path, atomic_write_text
+from bench.progress import Progress, report
+
+__all__ = ["SweepTask", "plan_sweep", "run_sweep", "execute_task", "read_records",
+           "results_table", "point_label", "write_json_atomic", "SWEEP_MANIFEST",
+           "RESULTS_DIR", "RESULTS_TABLE", "default_sweep_dir"]
+
+SWEEP_MANIFEST = "sweep.json"
+RESULTS_DIR = "results"
+RESULTS_TABLE = "results.parquet"
+
+#: run_fn(scenario, out_dir) -> metrics dict; must be picklable (a module-level function)
+RunFn = Callable[..., Mapping[str, Any]]
+
+
+def write_json_atomic(path: Path, obj) -> None:
+    """Writes obj as JSON to path through a temporary file and a rename."""
+    atomic_write_text(path, json.dumps(obj, indent=1, allow_nan=False, default=_json_default) + "\n")
+
+
+def _json_default(v):
+    import numpy as np
+    if isinstance(v, np.generic):
+        return v.item()
+    if isinstance(v, np.ndarray):
+        return v.tolist()
+    if isinstance(v, Path):
+        return str(v)
+    raise TypeError(f"not JSON serialisable: {type(v).__name__}")
+
+
+def _fmt(v) -> str:
+    if isinstance(v, float):
+        return f"{v:g}"
+    if isinstance(v, (list, tuple)):
+        return "[" + ",".join(_fmt(x) for x in v) + "]"
+    return str(v)
+
+
+def point_label(point: Mapping[str, Any]) -> str:
+    """Returns the grid point as ``key=value,key=value`` (the run's name in tables and the gate)."""
+    return ",".join(f"{k}={_fmt(v)}" for k, v in point.items())
+
+
+def default_sweep_dir(sweep) -> Path:
+    """Returns ``reports/sweeps/<sweep name>``."""
+    return Path("reports") / "sweeps" / sweep.name
+
+
+@dataclass(frozen=True)
+class SweepTask:
+    """One grid point to run: its resolved scenario (as TOML text) and where it goes."""
+
+    hash: str
+    label: str
+    grid: dict
+    scenario_toml: str
+    run_dir: str          # relative to the sweep folder
+    out_dir: str          # the sweep folder (absolute)
+
+    @property
+    def result_path(self) -> Path:
+        return Path(self.out_dir) / RESULTS_DIR / f"{self.hash}.json"
+
+
+def plan_sweep(sweep, out_dir) -> list[SweepTask]:
+    """Returns one task per grid point; raises InputError when two points resolve to the
+    same scenario (the grid has a key that changes nothing)."""
+    from bench.scenario import scenario_hash, scenario_to_toml
+    out_dir = Path(out_dir).resolve()
+    tasks, seen = [], {}
+    for point, scen in sweep.scenarios():
+        h = scenario_hash(scen)
+        label = point_label(point)
+        if h in seen:
+            raise InputError(f"grid points {seen[h]!r} and {label!r} resolve to the same scenario "
+                             f"({sweep.source})")
+        seen[h] = label
+        tasks.append(SweepTask(hash=h, label=label, grid=dict(point), scenario_toml=scenario_to_toml(scen),
+                               run_dir=f"runs/{scen.name}-{h}", out_dir=str(out_dir)))
+    return tasks
+
+
+def _default_run_fn(scenario, out_dir):
+    from bench.runner import run_scenario
+    return run_scenario(scenario, out_dir)
+
+
+def execute_task(task: SweepTask, run_fn: Optional[RunFn] = None) -> dict:
+    """Runs one task and returns its record, written atomically to task.result_path.
+
+    Any exception of the run is caught and recorded (status ``failed``, the error's one
+    line and its traceback); KeyboardInterrupt and SystemExit are not, so an interrupted
+    run leaves no record and is run again by a resume.
+    """
+    import tomllib
+    from bench.scenario import scenario_from_dict
+    fn = run_fn or _default_run_fn
+    run_dir = Path(task.out_dir) / task.run_dir
+    t0 = time.perf_counter()
+    record = {"hash": task.hash, "label": task.label, "grid": task.grid, "run_dir": task.run_dir,
+              "status": "ok", "error": None, "traceback": None, "metrics": None}
+    try:
+        scen = scenario_from_dict(tomllib.loads(task.scenario_toml), f"{task.run_dir}/scenario.toml")
+        record["metrics"] = _plain(dict(fn(scen, run_dir)))
+    except Exception as e:        # noqa: BLE001 - a failed run is a result, not a crash
+        record["status"] = "failed"
+        record["error"] = f"{type(e).__name__}: {e}".splitlines()[0][:500]
+        record["traceback"] = traceback.format_exc()
+    record["wall_s"] = round(time.perf_counter() - t0, 3)
+    write_json_atomic(task.result_path, record)
+    return record
+
+
+def _plain(v):
+    """Returns v with NaN/inf replaced by None and numpy scalars as Python numbers."""
+    import math
+    import numpy as np
+    if isinstance(v, Mapping):
+        return {str(k): _plain(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_plain(x) for x in v]
+    if isinstance(v, np.generic):
+        v = v.item()
+    if isinstance(v, float) and not math.isfinite(v):
+        return None
+    return v
+
+
+def read_records(out_dir) -> dict[str, dict]:
+    """Returns the records under out_dir/results by hash (temporary files ignored)."""
+    rdir = Path(out_dir) / RESULTS_DIR
+    out = {}
+    if rdir.is_dir():
+        for p in sorted(rdir.glob("*.json")):
+            if p.name.startswith("."):
+                continue
+            with open(p, encoding="utf-8") as f:
+                rec = json.load(f)
+            out[rec["hash"]] = rec
+    return out
+
+
+def results_table(records, grid_keys):
+    """Returns a DataFrame with one row per record: label, hash, status, error, run_dir,
+    each grid key and each scalar metric (see ``bench.metrics.scalar_metrics``)."""
+    import pandas as pd
+    from bench.metrics import scalar_metrics
+    rows = []
+    for rec in records:
+        row = {"label": rec["label"], "hash": rec["hash"], "status": rec["status"],
+               "error": rec.get("error") or "", "run_dir": rec["run_dir"], "wall_s": rec.get("wall_s")}
+        for k in grid_keys:
+            v = rec["grid"].get(k)
+            row[k] = v if isinstance(v, (int, float, str, bool)) or v is None else json.dumps(v)
+        row.update(scalar_metrics(rec["metrics"] or {}))
+        rows.append(row)
+    df = pd.DataFrame(rows)
+    return df
+
+
+def _write_table(out_dir: Path, tasks, records) -> None:
+    import pandas as pd  # noqa: F401  (results_table needs it)
+    grid_keys = list(tasks[0].grid) if tasks else []
+    order = [records[t.hash] for t in tasks if t.hash in records]
+    df = results_table(order, grid_keys)
+    with atomic_path(out_dir / RESULTS_TABLE) as tmp:
+        df.to_parquet(tmp, index=False)
+
+
+def _manifest(sweep, tasks) -> dict:
+    return {"format": "voxbench-sweep/1", "name": sweep.name, "source": str(sweep.source),
+            "base": str(sweep.base), "grid": {k: list(v) for k, v in sweep.grid.items()},
+            "points": [{"hash": t.hash, "label": t.label, "grid": t.grid, "run_dir": t.run_dir} for t in tasks]}
+
+
+def _init_local_worker(threads: int) -> None:
+    # Each process gets its share of the cores for Dr.Jit's thread pool.
+    try:
+        import drjit
+        drjit.set_thread_count(threads)
+    except Exception:   # noqa: BLE001 - drjit missing or already configured: keep its default
+        pass
+
+
+def run_sweep(sweep, out_dir, *, executor: str = "local", workers: int | None = None,
+              scheduler: str | None = None, resume: bool = False, retry_failed: bool = False,
+              progress: Optional[Progress] = None, run_fn: Optional[RunFn] = None):
+    """Runs every missing point of sweep into out_dir; returns the results DataFrame.
+
+    resume : continue a sweep folder that already has records (else such a folder is an
+    error, so that nothing is mixed up by accident); retry_failed : also rerun the points
+    recorded as failed. progress("sweep", done, total) is called as runs finish.
+    """
+    if executor not in ("local", "dask"):
+        raise InputError(f"--executor must be local or dask, got {executor!r}")
+    if workers is not None and workers < 1:
+        raise InputError(f"--workers must be at least 1, got {workers}")
+    out_dir = Path(out_dir).resolve()
+    tasks = plan_sweep(sweep, out_dir)
+    records = read_records(out_dir)
+    manifest_path = out_dir / SWEEP_MANIFEST
+    if records and not resume:
+        raise InputError(f"{out_dir} already holds {len(records)} run results; pass --resume to continue "
+                         f"that sweep or choose another --out")
+    if manifest_path.exists() and resume:
+        with open(manifest_path, encoding="utf-8") as f:
+            old = json.load(f)
+        if old.get("name") != sweep.name:
+            raise InputError(f"{out_dir} holds sweep {old.get('name')!r}, not {sweep.name!r}; choose another --out")
+    write_json_atomic(manifest_path, _manifest(sweep, tasks))
+    known = {t.hash for t in tasks}
+    records = {h: r for h, r in records.items() if h in known}
+    todo = [t for t in tasks if t.hash not in records or (retry_failed and records[t.hash]["status"] != "ok")]
+    total, done = len(tasks), len(tasks) - len(todo)
+    report(progress, "sweep", done, total)
+    _write_table(out_dir, tasks, records)
+    if not todo:
+        return _read_table(out_dir)
+    n = workers or min(len(todo), os.cpu_count() or 1)
+
+    def finished(rec):
+        nonlocal done
+        records[rec["hash"]] = rec
+        done += 1
+        _write_table(out_dir, tasks, records)
+        report(progress, "sweep", done, total)
+
+    if executor == "local":
+        _run_local(todo, n, run_fn, finished)
+    else:
+        _run_dask(todo, n, scheduler, run_fn, finished)
+    return _read_table(out_dir)
+
+
+def _read_table(out_dir: Path):
+    import pandas as pd
+    return pd.read_parquet(out_dir / RESULTS_TABLE)
+
+
+def _run_local(todo, n, run_fn, finished) -> None:
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+    threads = max(1, (os.cpu_count() or 1) // n)
+    ctx = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(max_workers=n, mp_context=ctx, initializer=_init_local_worker,
+                             initargs=(threads,)) as pool:
+        futs = [pool.submit(execute_task, t, run_fn) for t in todo]
+        try:
+            for fut in as_completed(futs):
+                finished(fut.result())
+        except BaseException:
+            for f in futs:
+                f.cancel()
+            raise
+
+
+def _run_dask(todo, n, scheduler, run_fn, finished) -> None:
+    try:
+        from dask.distributed import Client, LocalCluster, as_completed
+    except ImportError as e:        # pragma: no cover - dask is a dependency
+        raise InputError(f"--executor dask needs dask.distributed: {e}") from None
+    cluster = None
+    try:
+        if scheduler:
+            try:
+                client = Client(scheduler, timeout="20s")
+            except (OSError, TimeoutError) as e:
+                raise InputError(f"cannot reach the Dask scheduler at {scheduler!r}: {e}") from None
+        else:
+            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                   dashboard_address=None)
+            client = Client(cluster)
+        with client:
+            threads = max(1, (os.cpu_count() or 1) // n)
+            if cluster is not None:
+                client.run(_init_local_worker, threads)
+            futs = client.map(execute_task, todo, run_fn=run_fn, pure=False,
+                              key=[f"voxbench-run-{t.hash}" for t in todo])
+            for fut in as_completed(futs):
+                finished(fut.result())
+    finally:
+        if cluster is not None:
+            cluster.close()
