@@ -1,0 +1,206 @@
+"""One run end to end: simulate, render, silhouettes, visual hull, tracker, score, report.
+
+``run_scenario(scenario, out_dir)`` writes into out_dir (default
+``reports/runs/<name>-<hash>/``) everything ``voxbench render`` writes, plus
+
+* ``scenario.toml``: the fully resolved scenario (``voxbench run DIR/scenario.toml`` repeats it);
+* ``estimates.parquet``: per frame the tracker's state (``STATE_NAMES``), its model's 23
+  points (``<point>_x/_y/_z``, world m), its part lengths (``len_<part>``, m), ``mode``,
+  ``head_found``, the head centre it measured (``head_meas_x/_y/_z``, NaN when none),
+  ``n_voxels`` and the time of each stage (``ms_<stage>``);
+* ``tracker_labels/<frame:05d>.npz``: the tracker's label of every occupied voxel;
+* ``frames.parquet``: per frame the errors (see ``bench.metrics``);
+* ``metrics.json``, ``report.html``, ``report.md`` and the report's figures.
+
+Every file is written to a temporary name and renamed, so a failed run keeps what it
+finished and never leaves a half-written file; ``metrics.json`` is written last but the
+report, so its presence means the run was scored.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Optional
+
+import numpy as np
+
+from bench.fileio import atomic_path, atomic_write_text
+from bench.progress import Progress, report
+from tracker.body import PART_NAMES, POINT_NAMES, STATE_NAMES, BodyModel
+
+__all__ = ["EstimateLog", "run_scenario", "default_run_dir", "score_run", "finish_run",
+           "estimates_table", "frames_table", "write_labels", "read_labels", "STAGES"]
+
+#: stages timed per frame (ms); simulate is the sequence's generation time divided by its frames
+STAGES = ("simulate", "render", "carve", "acquire", "label", "ekf")
+
+
+def default_run_dir(scenario) -> Path:
+    """Returns ``reports/runs/<name>-<scenario hash>``."""
+    from bench.scenario import scenario_hash
+    return Path("reports") / "runs" / f"{scenario.name}-{scenario_hash(scenario)}"
+
+
+# ----------------------------------------------------------------------------- labels files
+
+def write_labels(path, labels: np.ndarray) -> None:
+    """Writes per-occupied-voxel labels (part index, -1 none) as .npz key ``labels`` (int8)."""
+    with atomic_path(path) as tmp:
+        with open(tmp, "wb") as f:
+            np.savez_compressed(f, labels=np.asarray(labels, np.int8))
+
+
+def read_labels(path) -> Optional[np.ndarray]:
+    """Returns the labels array of a labels .npz (key ``labels``), or None when absent."""
+    path = Path(path)
+    if not path.is_file():
+        return None
+    with np.load(path) as f:
+        return f["labels"].astype(np.int64)
+
+
+# ----------------------------------------------------------------------------- the log
+
+@dataclass
+class EstimateLog:
+    """What the tracker reported, frame by frame (append one frame at a time)."""
+
+    x: list = field(default_factory=list)             # (23,) each
+    points: list = field(default_factory=list)        # (23, 3) model points
+    lengths: list = field(default_factory=list)       # (10,) m
+    mode: list = field(default_factory=list)
+    head_found: list = field(default_factory=list)
+    head_meas: list = field(default_factory=list)     # (3,) or NaN
+    n_voxels: list = field(default_factory=list)
+    ms: dict = field(default_factory=lambda: {s: [] for s in STAGES})
+
+    def append(self, *, x, points, lengths, mode, head_found, head_meas, n_voxels, ms: dict) -> None:
+        self.x.append(np.asarray(x, float))
+        self.points.append(np.asarray(points, float))
+        self.lengths.append(np.asarray(lengths, float))
+        self.mode.append(str(mode))
+        self.head_found.append(bool(head_found))
+        self.head_meas.append(np.asarray(head_meas, float))
+        self.n_voxels.append(int(n_voxels))
+        for s in STAGES:
+            self.ms[s].append(float(ms.get(s, np.nan)))
+
+
+def estimates_table(log: EstimateLog, times: np.ndarray):
+    """Returns the estimates.parquet DataFrame of a log."""
+    import pandas as pd
+    n = len(log.mode)
+    X, P, L = np.array(log.x).reshape(n, 23), np.array(log.points).reshape(n, 23, 3), np.array(log.lengths).reshape(n, 10)
+    H = np.array(log.head_meas).reshape(n, 3)
+    cols = {"frame": np.arange(n), "time_s": np.asarray(times, float)[:n]}
+    for j, name in enumerate(STATE_NAMES):
+        cols[name] = X[:, j]
+    for j, name in enumerate(POINT_NAMES):
+        for c, ax in enumerate("xyz"):
+            cols[f"{name}_{ax}"] = P[:, j, c]
+    for j, part in enumerate(PART_NAMES):
+        cols[f"len_{part}"] = L[:, j]
+    cols["mode"] = log.mode
+    cols["head_found"] = log.head_found
+    for c, ax in enumerate("xyz"):
+        cols[f"head_meas_{ax}"] = H[:, c]
+    cols["n_voxels"] = log.n_voxels
+    for s in STAGES:
+        cols[f"ms_{s}"] = log.ms[s]
+    return pd.DataFrame(cols)
+
+
+def _points_of(df) -> np.ndarray:
+    return np.stack([df[[f"{p}_x", f"{p}_y", f"{p}_z"]].to_numpy(float) for p in POINT_NAMES], axis=1)
+
+
+def frames_table(per_frame: dict, times):
+    """Returns the frames.parquet DataFrame of compute_metrics' per-frame errors."""
+    import pandas as pd
+    from bench.metrics import ROTATION_JOINTS
+    from tracker.body import ANGLE_NAMES
+    n = len(per_frame["mode"])
+    cols = {"frame": np.arange(n), "time_s": np.asarray(times, float)[:n], "mode": list(per_frame["mode"]),
+            "scored": per_frame["scored"], "mpjpe_mm": per_frame["mpjpe_mm"]}
+    for j, p in enumerate(POINT_NAMES):
+        cols[f"err_{p}_mm"] = per_frame["point_err_mm"][:, j]
+    for j, a in enumerate(ANGLE_NAMES):
+        cols[f"err_{a}_deg"] = per_frame["angle_err_deg"][:, j]
+    for j, jn in enumerate(ROTATION_JOINTS):
+        cols[f"rot_err_{jn}_deg"] = per_frame["rotation_err_deg"][:, j]
+    for k in ("torso_position_error_mm", "torso_orientation_error_deg", "head_error_mm", "label_accuracy"):
+        cols[k] = per_frame[k]
+    for j, part in enumerate(PART_NAMES):
+        cols[f"size_err_{part}_pct"] = per_frame["size_error_pct"][:, j]
+    return pd.DataFrame(cols)
+
+
+# ----------------------------------------------------------------------------- scoring
+
+def score_run(run_dir) -> tuple[dict, object]:
+    """Returns (metrics, frames DataFrame) of a run folder from its files alone
+    (truth.parquet, body.json, estimates.parquet, voxel_truth/, tracker_labels/)."""
+    import pandas as pd
+    from bench.metrics import compute_metrics
+    d = Path(run_dir)
+    truth = pd.read_parquet(d / "truth.parquet")
+    est = pd.read_parquet(d / "estimates.parquet")
+    with open(d / "body.json", encoding="utf-8") as f:
+        body = BodyModel.from_dict(json.load(f))
+    frames = est["frame"].to_numpy()
+    true_l, est_l, lf = [], [], []
+    for fr in frames:
+        t = read_labels(d / "voxel_truth" / f"{fr:05d}.npz")
+        e = read_labels(d / "tracker_labels" / f"{fr:05d}.npz")
+        if t is not None and e is not None and len(t) == len(e):
+            true_l.append(t)
+            est_l.append(e)
+            lf.append(int(fr))
+    timings = {s: est[f"ms_{s}"].to_numpy(float) for s in STAGES if f"ms_{s}" in est}
+    metrics, per = compute_metrics(
+        body_true=body, x_true=truth[list(STATE_NAMES)].to_numpy(float), p_true=_points_of(truth),
+        x_est=est[list(STATE_NAMES)].to_numpy(float), p_est=_points_of(est),
+        len_est=est[[f"len_{p}" for p in PART_NAMES]].to_numpy(float), modes=est["mode"].tolist(),
+        head_est=est[["head_meas_x", "head_meas_y", "head_meas_z"]].to_numpy(float),
+        true_labels=true_l if lf else None, est_labels=est_l if lf else None, label_frames=lf, timings=timings)
+    return metrics, frames_table(per, truth["time_s"].to_numpy(float))
+
+
+def finish_run(run_dir, log: EstimateLog, times: np.ndarray, *, report_html: bool = True) -> dict:
+    """Writes estimates.parquet, scores the run, writes frames.parquet, metrics.json and the
+    report; returns the metrics."""
+    d = Path(run_dir)
+    with atomic_path(d / "estimates.parquet") as tmp:
+        estimates_table(log, times).to_parquet(tmp, index=False)
+    metrics, frames = score_run(d)
+    with atomic_path(d / "frames.parquet") as tmp:
+        frames.to_parquet(tmp, index=False)
+    from bench.sweep import write_json_atomic
+    write_json_atomic(d / "metrics.json", _jsonable(metrics))
+    if report_html:
+        from bench.report import write_run_report
+        write_run_report(d)
+    return metrics
+
+
+def _jsonable(v):
+    import math
+    if isinstance(v, dict):
+        return {k: _jsonable(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_jsonable(x) for x in v]
+    if isinstance(v, np.generic):
+        v = v.item()
+    if isinstance(v, float) and not math.isfinite(v):
+        return None
+    return v
+
+
+# ----------------------------------------------------------------------------- the pipeline
+
+def run_scenario(scenario, out_dir=None, progress: Optional[Progress] = None) -> dict:
+    """Runs the scenario end to end into out_dir (default ``default_run_dir``); returns the metrics."""
+    raise NotImplementedError("the pipeline is wired up once bench.render and tracker land")
