@@ -1,0 +1,467 @@
+"""Mitsuba 3 silhouettes of the humanoid: which pixels the person covers, and which part.
+
+The scene is built once per sequence from the humanoid's geoms (MuJoCo size conventions):
+a sphere is Mitsuba's ``sphere``; a capsule a ``cylinder`` plus two ``sphere`` caps; an
+ellipsoid an ``instance`` of its own ``shapegroup`` holding a unit sphere (an instance may
+scale non-uniformly, a sphere may not); a box an instance of a unit ``cube``. Per frame only
+the ``to_world`` transforms change (``mi.traverse`` + ``params.update()``), never a reload.
+Triangle meshes are avoided on purpose: here updating one mesh's vertices costs ~4 ms per
+mesh in ``params.update()``, a transform ~0.2 ms.
+
+Cameras are Mitsuba ``perspective`` sensors converted from OpenCV (``../shared/TECH-NOTES.md``).
+On the JIT variants each pixel's ray is generated once by ``sensor.sample_ray`` at the pixel
+centre, all cameras in one batch, and each frame is one ``scene.ray_intersect_preliminary``
+of every ray; the hit shape (or instance) pointer, mapped at run time to the geom, gives the
+part. The scalar fallback renders each camera with the ``aov`` integrator instead.
+
+A pixel is silhouette when the first surface its centre ray meets belongs to the person;
+the seat (part "seat") occludes the person but is not silhouette.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterable, Iterator, Sequence
+
+import numpy as np
+
+from tracker.body import PART_NAMES
+from tracker.cameras import Camera
+
+__all__ = ["Renderer", "choose_variant", "select_variant", "mitsuba_sensor", "SEAT", "Capture", "CaptureFrame",
+           "write_capture", "hull_from_tracker_cameras"]
+
+#: the part name of the occluding seat geom
+SEAT = "seat"
+_PART_INDEX = {p: i for i, p in enumerate(PART_NAMES)}
+_SEAT_ID = -2           # internal label of seat pixels (occluder); reported as -1
+
+
+def choose_variant(requested: str, has_llvm: bool, has_cuda: bool) -> tuple[str, str | None]:
+    """Returns (variant, warning or None): the Mitsuba variant to use for the requested one.
+
+    cuda_ad_rgb falls back to llvm_ad_rgb without CUDA, llvm_ad_rgb to scalar_rgb without
+    LLVM (each with a warning); scalar_rgb is always available.
+    """
+    if requested not in ("llvm_ad_rgb", "cuda_ad_rgb", "scalar_rgb"):
+        raise ValueError(f"render.variant must be llvm_ad_rgb, cuda_ad_rgb or scalar_rgb, got {requested!r}")
+    if requested == "cuda_ad_rgb":
+        if has_cuda:
+            return requested, None
+        if has_llvm:
+            return "llvm_ad_rgb", "cuda_ad_rgb asked for but no CUDA device: rendering with llvm_ad_rgb"
+        return "scalar_rgb", "cuda_ad_rgb asked for but neither CUDA nor LLVM is available: rendering with scalar_rgb (slow)"
+    if requested == "llvm_ad_rgb" and not has_llvm:
+        return "scalar_rgb", ("llvm_ad_rgb asked for but no LLVM library was found (set DRJIT_LIBLLVM_PATH): "
+                              "rendering with scalar_rgb (slow)")
+    return requested, None
+
+
+def select_variant(requested: str = "llvm_ad_rgb") -> str:
+    """Returns the variant to use on this machine (choose_variant with probed backends),
+    warning (warnings.warn) when it is not the requested one."""
+    import drjit as dr
+    import mitsuba as mi
+
+    avail = set(mi.variants())
+
+    def has(backend, variant):
+        if variant not in avail:
+            return False
+        try:
+            return bool(dr.has_backend(backend))
+        except Exception:       # a backend whose library fails to load is simply absent
+            return False
+
+    variant, warning = choose_variant(requested, has(dr.JitBackend.LLVM, "llvm_ad_rgb"),
+                                      has(dr.JitBackend.CUDA, "cuda_ad_rgb"))
+    if warning:
+        warnings.warn(warning, RuntimeWarning, stacklevel=2)
+    return variant
+
+
+def mitsuba_sensor(cam: Camera) -> dict:
+    """Returns the Mitsuba ``perspective`` sensor dict of an undistorted OpenCV camera.
+
+    fov = 2 atan(W / (2 fx)) along x; principal point offsets (W/2 - (cx + 0.5)) / W and
+    (H/2 - (cy + 0.5)) / H; to_world = inverse([R | t]) · diag(-1, -1, 1, 1) (Mitsuba's camera
+    looks along +z with +x left and +y up). A box filter and a non-jittered 1-sample
+    stratified sampler put each pixel's one sample at its centre.
+    """
+    import mitsuba as mi
+
+    K, W, H = cam.K, cam.width, cam.height
+    if np.any(cam.dist != 0):
+        raise ValueError("the renderer needs undistorted cameras (distortion_coefficients all zero)")
+    if not np.isclose(K[0, 0], K[1, 1]) or K[0, 1] != 0:
+        raise ValueError(f"the renderer needs square pixels without skew, got camera_matrix {K.tolist()}")
+    T_cam_world = np.eye(4)
+    T_cam_world[:3, :3] = cam.R_cam_world
+    T_cam_world[:3, 3] = cam.t_cam_world
+    to_world = np.linalg.inv(T_cam_world) @ np.diag([-1.0, -1.0, 1.0, 1.0])
+    return {
+        "type": "perspective",
+        "fov": float(np.degrees(2 * np.arctan(W / (2 * K[0, 0])))),
+        "fov_axis": "x",
+        "principal_point_offset_x": float((W / 2 - (K[0, 2] + 0.5)) / W),
+        "principal_point_offset_y": float((H / 2 - (K[1, 2] + 0.5)) / H),
+        "near_clip": 0.01,
+        "far_clip": 1000.0,
+        "to_world": mi.ScalarTransform4f(to_world.tolist()),
+        "film": {"type": "hdrfilm", "width": int(W), "height": int(H), "rfilter": {"type": "box"},
+                 "pixel_format": "rgb"},
+        "sampler": {"type": "stratified", "sample_count": 1, "jitter": False},
+    }
+
+
+def _affine(M: np.ndarray, p: np.ndarray) -> np.ndarray:
+    T = np.eye(4)
+    T[:3, :3] = M
+    T[:3, 3] = p
+    return T
+
+
+def _shape_transforms(gtype: str, size, xpos: np.ndarray, xmat: np.ndarray) -> list[np.ndarray]:
+    """Returns the 4x4 to_world of each Mitsuba object of one posed geom (see _geom_objects)."""
+    s = np.asarray(size, float)
+    if gtype == "sphere":
+        return [_affine(np.eye(3) * s[0], xpos)]
+    if gtype == "capsule":
+        r, h = s[0], s[1]
+        axis = xmat[:, 2]
+        caps = [_affine(np.eye(3) * r, xpos + axis * h), _affine(np.eye(3) * r, xpos - axis * h)]
+        if h <= 0:
+            return caps
+        # Mitsuba's unit cylinder runs from z = 0 to z = 1 with radius 1
+        return [_affine(xmat @ np.diag([r, r, 2 * h]), xpos - axis * h)] + caps
+    if gtype in ("ellipsoid", "box"):
+        return [_affine(xmat @ np.diag(s), xpos)]
+    raise ValueError(f"unsupported geom type {gtype!r}")
+
+
+def _geom_objects(name: str, gtype: str, size) -> dict:
+    """Returns the scene-dict entries (key -> plugin dict) of one geom, in _shape_transforms order."""
+    if gtype == "sphere":
+        return {f"{name}__0": {"type": "sphere"}}
+    if gtype == "capsule":
+        out = {f"{name}__0": {"type": "cylinder"}} if size[1] > 0 else {}
+        out.update({f"{name}__{len(out)}": {"type": "sphere"}, f"{name}__{len(out) + 1}": {"type": "sphere"}})
+        return out
+    inner = {"type": "sphere"} if gtype == "ellipsoid" else {"type": "cube"}
+    return {f"{name}__group": {"type": "shapegroup", "inner": inner},
+            f"{name}__0": {"type": "instance", "shapegroup": {"type": "ref", "id": f"{name}__group"}}}
+
+
+class Renderer:
+    """Silhouettes and part maps of posed geoms, seen by a fixed rig.
+
+    cameras : sequence of tracker.cameras.Camera (undistorted, square pixels), each W x H;
+    geoms : bench.humanoid GeomInfo-like objects (name, part, type, size); part is a PART_NAMES
+    name or "seat"; visible : optional (G,) bool, geoms left out of the scene (a hidden seat).
+    """
+
+    def __init__(self, cameras: Sequence[Camera], width: int, height: int, geoms, variant: str = "llvm_ad_rgb",
+                 visible: Sequence[bool] | None = None):
+        import drjit as dr
+        import mitsuba as mi
+
+        if len(cameras) == 0:
+            raise ValueError("the renderer needs at least one camera, got none")
+        for i, c in enumerate(cameras):
+            if (c.width, c.height) != (width, height):
+                raise ValueError(f"camera {i} is {c.width}x{c.height}, expected {width}x{height}")
+        self.width, self.height = int(width), int(height)
+        self.geoms = tuple(geoms)
+        self.visible = np.ones(len(self.geoms), bool) if visible is None else np.asarray(visible, bool)
+        for g in self.geoms:
+            if g.part not in _PART_INDEX and g.part != SEAT:
+                raise ValueError(f"geom {g.name!r} has part {g.part!r}, expected one of {list(PART_NAMES) + [SEAT]}")
+        self.variant = select_variant(variant)
+        mi.set_variant(self.variant)
+        self._mi, self._dr = mi, dr
+        self.n_cameras = len(cameras)
+
+        scene: dict = {"type": "scene"}
+        self._keys: list[list[str]] = []             # per geom: its objects' keys with a to_world
+        owner: dict[str, int] = {}
+        for gi, g in enumerate(self.geoms):
+            if not self.visible[gi]:
+                self._keys.append([])
+                continue
+            name = f"g{gi}"
+            objs = _geom_objects(name, g.type, g.size)
+            scene.update(objs)
+            keys = [k for k in objs if not k.endswith("__group")]
+            self._keys.append(keys)
+            owner.update({k: gi for k in keys})
+        for i, c in enumerate(cameras):
+            scene[f"camera{i}"] = mitsuba_sensor(c)
+        if not self.jit:
+            scene["integrator"] = {"type": "aov", "aovs": "sid:shape_index"}
+        self.scene = mi.load_dict(scene)
+        self.params = mi.traverse(self.scene)
+
+        label = np.array([_PART_INDEX.get(g.part, _SEAT_ID) for g in self.geoms], np.int8)
+        shapes = list(self.scene.shapes())
+        if self.jit:
+            ids = [int(dr.reinterpret_array(mi.UInt32, mi.ShapePtr(s))[0]) for s in shapes]
+        else:
+            ids = [k + 1 for k in range(len(shapes))]    # scalar aov shape_index: 1 + position in shapes()
+        self._lut = np.full(max(ids, default=0) + 1, -1, np.int8)
+        for s, sid in zip(shapes, ids):
+            gi = owner.get(s.id())
+            if gi is not None:
+                self._lut[sid] = label[gi]
+        if self.jit:
+            self._rays = self._pixel_rays()
+
+    @property
+    def jit(self) -> bool:
+        return not self.variant.startswith("scalar")
+
+    def _pixel_rays(self):
+        """Returns one Ray3f holding every camera's pixel-centre rays (camera, row, col order)."""
+        mi, dr = self._mi, self._dr
+        W, H = self.width, self.height
+        col, row = np.meshgrid(np.arange(W), np.arange(H))
+        pos = mi.Point2f(((col.ravel() + 0.5) / W).astype(np.float32), ((row.ravel() + 0.5) / H).astype(np.float32))
+        o, d = [], []
+        for sensor in self.scene.sensors():
+            ray, _ = sensor.sample_ray(0.0, 0.5, pos, mi.Point2f(0.5, 0.5))
+            o.append(np.asarray(ray.o))          # (3, H W)
+            d.append(np.asarray(ray.d))
+        o, d = np.concatenate(o, axis=1), np.concatenate(d, axis=1)
+        return mi.Ray3f(mi.Point3f(o), mi.Vector3f(d))
+
+    def set_pose(self, xpos: np.ndarray, xmat: np.ndarray) -> None:
+        """Moves the geoms to xpos (G, 3), xmat (G, 3, 3) (world, in geoms order)."""
+        mi = self._mi
+        xpos = np.asarray(xpos, float)
+        xmat = np.asarray(xmat, float).reshape(-1, 3, 3)
+        if xpos.shape != (len(self.geoms), 3) or xmat.shape[0] != len(self.geoms):
+            raise ValueError(f"expected poses of {len(self.geoms)} geoms, got xpos {xpos.shape}, xmat {xmat.shape}")
+        for gi, g in enumerate(self.geoms):
+            keys = self._keys[gi]
+            if keys:
+                for k, T in zip(keys, _shape_transforms(g.type, g.size, xpos[gi], xmat[gi])):
+                    self.params[f"{k}.to_world"] = mi.Transform4f(T)
+        self.params.update()
+
+    def render(self, xpos: np.ndarray, xmat: np.ndarray, frame: int = 0) -> tuple[np.ndarray, np.ndarray]:
+        """Returns (masks (C, H, W) bool, part_ids (C, H, W) int8: PART_NAMES index or -1) of the
+        geoms posed at xpos (G, 3), xmat (G, 3, 3). frame seeds the renderer (results do not
+        depend on it: every pixel is sampled at its centre)."""
+        self.set_pose(xpos, xmat)
+        C, H, W = self.n_cameras, self.height, self.width
+        if self.jit:
+            mi, dr = self._mi, self._dr
+            pi = self.scene.ray_intersect_preliminary(self._rays)
+            inst = dr.reinterpret_array(mi.UInt32, pi.instance)
+            sid = dr.select(inst != 0, inst, dr.reinterpret_array(mi.UInt32, pi.shape))
+            ids = np.asarray(sid)
+        else:
+            ids = np.stack([np.asarray(self._mi.render(self.scene, sensor=i, spp=1, seed=int(frame)))[..., 0]
+                            for i in range(C)]).round().astype(np.int64).ravel()
+        known = ids < len(self._lut)
+        labels = np.where(known, self._lut[np.where(known, ids, 0)], -1).reshape(C, H, W)
+        masks = labels >= 0
+        return masks, np.where(masks, labels, -1).astype(np.int8)
+
+
+# ----------------------------------------------------------------------------- the capture pipeline
+
+@dataclass(frozen=True, eq=False)
+class CaptureFrame:
+    """One captured frame.
+
+    view : what the true cameras saw (bench.silhouettes.RenderedView); silhouettes : (C, H, W)
+    bool, as handed to the tracker; hull : tracker.visual_hull.HullResult carved with the
+    tracker's cameras; truth : (M,) int8 part label of each occupied voxel (-1 inside no geom),
+    in ``hull.grid.occupied_indices()`` order; ms : wall time of each stage (render,
+    silhouettes, carve, truth) in ms.
+    """
+
+    frame: int
+    view: object
+    silhouettes: np.ndarray
+    hull: object
+    truth: np.ndarray
+    ms: dict
+
+
+class Capture:
+    """The cameras, renderer, silhouette model and visual hull of one scenario's sequence.
+
+    Built once per sequence (the Mitsuba scene and the hull's lookups are made here);
+    ``frames()`` then yields CaptureFrame in order. true_cameras render; tracker_cameras
+    (the true ones with the scenario's seeded calibration error, unless given, e.g. as read
+    back from the written files) carve.
+    """
+
+    def __init__(self, scenario, seq, tracker_cameras: Sequence[Camera] | None = None):
+        from bench.cameras import make_rig, perturb_rig
+        from bench.silhouettes import make_silhouette_model
+
+        cc, vc = scenario.cameras, scenario.voxels
+        self.scenario, self.seq = scenario, seq
+        self.true_cameras = make_rig(cc, vc.bounds)
+        if tracker_cameras is None:
+            rng = np.random.default_rng((int(scenario.seed), 0xCA11B))
+            tracker_cameras = perturb_rig(self.true_cameras, cc.rotation_error_deg, cc.translation_error_mm, rng)
+        self.tracker_cameras = list(tracker_cameras)
+        geoms = seq.humanoid.geoms
+        visible = [g.part != SEAT or (seq.seat_visible and scenario.render.show_seat) for g in geoms]
+        self.renderer = Renderer(self.true_cameras, cc.width, cc.height, geoms, scenario.render.variant, visible)
+        self.silhouette_model = make_silhouette_model(scenario.silhouettes, scenario.seed, cc.count)
+        self.hull = hull_from_tracker_cameras(self.tracker_cameras, vc)
+
+    def frames(self, indices: Iterable[int] | None = None) -> Iterator[CaptureFrame]:
+        """Yields the CaptureFrame of each frame index (default: all, in order)."""
+        import time
+
+        from bench.silhouettes import RenderedView
+        from bench.voxel_truth import voxel_truth
+
+        seq = self.seq
+        for i in (range(len(seq.times)) if indices is None else indices):
+            t0 = time.perf_counter()
+            masks, part_ids = self.renderer.render(seq.geom_xpos[i], seq.geom_xmat[i], frame=i)
+            view = RenderedView(masks, part_ids)
+            t1 = time.perf_counter()
+            sil = self.silhouette_model(i, view)
+            t2 = time.perf_counter()
+            hull = self.hull.carve(sil)
+            t3 = time.perf_counter()
+            truth = voxel_truth(hull.grid, seq.humanoid.geoms, seq.geom_xpos[i], seq.geom_xmat[i])
+            t4 = time.perf_counter()
+            ms = {"render": 1e3 * (t1 - t0), "silhouettes": 1e3 * (t2 - t1), "carve": 1e3 * (t3 - t2),
+                  "truth": 1e3 * (t4 - t3)}
+            yield CaptureFrame(i, view, sil, hull, truth, ms)
+
+
+def hull_from_tracker_cameras(cameras, voxels_cfg):
+    """Returns the tracker's VisualHull for ``[voxels]`` (bad input raises bench InputError)."""
+    from bench.errors import InputError
+    from tracker.errors import TrackerInputError
+    from tracker.visual_hull import VisualHull
+
+    try:
+        return VisualHull(cameras, voxels_cfg.bounds, voxels_cfg.size_mm * 1e-3, voxels_cfg.min_views or None)
+    except TrackerInputError as e:
+        raise InputError(f"{e} ([voxels] / cameras)") from None
+
+
+def write_capture(scenario, seq, out_dir, progress=None, views_frame: int | None = None) -> dict:
+    """Writes the capture of a sequence into out_dir; returns a summary (per-stage median ms).
+
+    Files: cameras/cam<i>.yml (handed to the tracker), cameras/true/cam<i>.yml (rendered with),
+    silhouettes/cam<i>/<frame:05d>.png (0/255), voxels/<frame:05d>.npz (tracker.grid.VoxelGrid),
+    voxel_truth/<frame:05d>.npz (bench.voxel_truth), views.png (views_frame, default the middle).
+    The hull is carved with the cameras read back from cameras/cam<i>.yml, as the tracker would.
+    """
+    import cv2
+
+    from bench.cameras import make_rig, perturb_rig, read_rig_files
+    from bench.fileio import atomic_path
+    from bench.progress import report
+    from bench.voxel_truth import save_voxel_truth
+    from tracker.cameras import write_rig
+
+    out = Path(out_dir)
+    cc = scenario.cameras
+    true_cams = make_rig(cc, scenario.voxels.bounds)
+    rng = np.random.default_rng((int(scenario.seed), 0xCA11B))
+    write_rig(true_cams, out / "cameras" / "true")
+    write_rig(perturb_rig(true_cams, cc.rotation_error_deg, cc.translation_error_mm, rng), out / "cameras")
+    capture = Capture(scenario, seq, tracker_cameras=read_rig_files(out / "cameras"))
+    n = len(seq.times)
+    views_frame = n // 2 if views_frame is None else views_frame
+    for c in range(cc.count):
+        (out / "silhouettes" / f"cam{c}").mkdir(parents=True, exist_ok=True)
+    (out / "voxels").mkdir(exist_ok=True)
+    (out / "voxel_truth").mkdir(exist_ok=True)
+    ms = {k: [] for k in ("render", "silhouettes", "carve", "truth")}
+    report(progress, "render", 0, n)
+    for f in capture.frames():
+        for c in range(cc.count):
+            with atomic_path(out / "silhouettes" / f"cam{c}" / f"{f.frame:05d}.png") as tmp:
+                if not cv2.imwrite(str(tmp), f.silhouettes[c].astype(np.uint8) * 255):
+                    raise OSError(f"could not write {tmp}")
+        with atomic_path(out / "voxels" / f"{f.frame:05d}.npz") as tmp:
+            with open(tmp, "wb") as fh:
+                f.hull.grid.save(fh)
+        with atomic_path(out / "voxel_truth" / f"{f.frame:05d}.npz") as tmp:
+            with open(tmp, "wb") as fh:
+                save_voxel_truth(fh, f.hull.grid, f.truth)
+        if f.frame == views_frame:
+            with atomic_path(out / "views.png") as tmp:
+                plot_views(f, tmp)
+        for k, v in f.ms.items():
+            ms[k].append(v)
+        report(progress, "render", f.frame + 1, n)
+    return {"frames": n, "variant": capture.renderer.variant,
+            "median_ms": {k: float(np.median(v)) for k, v in ms.items() if v}}
+
+
+def plot_views(f: CaptureFrame, path) -> None:
+    """Draws one frame: each camera's silhouette (person pixels coloured by part where the
+    renderer saw them) side by side, and a 3D view of the hull's voxels coloured by truth label."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    C = f.silhouettes.shape[0]
+    cols = min(C, 4)
+    rows = -(-C // cols)
+    palette = np.array(plt.get_cmap("tab10").colors)
+    palette[7] = (0.0, 0.0, 0.5)                  # tab10's grey would read as "no geom"
+    fig = plt.figure(figsize=(3.2 * cols + 6, 2.6 * rows + 0.6))
+    gs = fig.add_gridspec(rows, cols + 2)
+    for c in range(C):
+        ax = fig.add_subplot(gs[c // cols, c % cols])
+        img = np.ones(f.silhouettes[c].shape + (3,))
+        part = f.view.part_ids[c]
+        sil = f.silhouettes[c]
+        img[sil] = 0.25
+        seen = sil & (part >= 0)
+        img[seen] = palette[part[seen] % 10]
+        rr, cc_ = np.nonzero(sil)
+        H, W = sil.shape
+        ax.imshow(img, interpolation="nearest")
+        if rr.size:     # crop to the person with a margin, keeping the image's aspect
+            half = max(np.ptp(rr), np.ptp(cc_) * H / W) / 2 + 0.08 * H
+            r0, q0 = (rr.min() + rr.max()) / 2, (cc_.min() + cc_.max()) / 2
+            ax.set_ylim(r0 + half, r0 - half)
+            ax.set_xlim(q0 - half * W / H, q0 + half * W / H)
+        ax.set_title(f"camera {c} (cropped)", fontsize=9)
+        ax.set_xticks([])
+        ax.set_yticks([])
+    ax = fig.add_subplot(gs[:, cols:], projection="3d")
+    g = f.hull.grid
+    pts = g.occupied_points()
+    colours = np.where(f.truth[:, None] >= 0, palette[np.maximum(f.truth, 0) % 10], 0.75)
+    step = max(1, len(pts) // 40000)
+    ax.scatter(pts[::step, 0], pts[::step, 1], pts[::step, 2], c=colours[::step], s=2, depthshade=False)
+    if len(pts):
+        mid = 0.5 * (pts.min(axis=0) + pts.max(axis=0))
+        half = 0.5 * np.max(pts.max(axis=0) - pts.min(axis=0)) + g.voxel_size
+        ax.set_xlim(mid[0] - half, mid[0] + half)
+        ax.set_ylim(mid[1] - half, mid[1] + half)
+        ax.set_zlim(max(0.0, mid[2] - half), mid[2] + half)
+    ax.set_box_aspect((1, 1, 1))
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_zlabel("z (m)")
+    excess = float(np.mean(f.truth < 0)) if len(f.truth) else 0.0
+    ax.set_title(f"{len(pts)} voxels of {g.voxel_size * 1e3:.0f} mm, {100 * excess:.0f}% in no geom (grey)",
+                 fontsize=9)
+    handles = [plt.Line2D([], [], ls="", marker="s", color=palette[i % 10], label=p)
+               for i, p in enumerate(PART_NAMES)]
+    fig.legend(handles=handles, loc="lower center", ncol=10, fontsize=8, frameon=False)
+    fig.suptitle(f"frame {f.frame}: silhouettes as handed to the tracker, coloured by the part the renderer saw "
+                 f"(dark grey: silhouette where the renderer saw no person)",
+                 fontsize=10)
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
