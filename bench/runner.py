@@ -201,6 +201,114 @@ def _jsonable(v):
 
 # ----------------------------------------------------------------------------- the pipeline
 
+def _write_png(path: Path, img: np.ndarray) -> None:
+    import cv2
+    ok, buf = cv2.imencode(".png", img)
+    if not ok:                                            # pragma: no cover - cv2 always encodes PNG
+        raise RuntimeError(f"could not encode {path}")
+    from bench.fileio import atomic_write_bytes
+    atomic_write_bytes(path, buf.tobytes())
+
+
+def _save_npz(path: Path, save) -> None:
+    with atomic_path(path) as tmp:
+        save(tmp)
+
+
+def _tracker_outputs(est, body_default) -> dict:
+    """Returns the EstimateLog fields of one tracker Estimate."""
+    from tracker.kinematics import points as model_points
+    body = est.body if est.body is not None else body_default
+    x = np.asarray(est.x, float)
+    ok = body is not None and np.all(np.isfinite(x))
+    head = np.full(3, np.nan)
+    hi = POINT_NAMES.index("head_c")
+    if getattr(est, "head_found", False) and est.points is not None:
+        meas = getattr(est, "measured", None)
+        if meas is None or bool(np.asarray(meas)[hi]):
+            head = np.asarray(est.points, float)[hi]
+    return {
+        "x": x,
+        "points": model_points(body, x) if ok else np.full((23, 3), np.nan),
+        "lengths": np.array([body.length(p) for p in PART_NAMES]) if body is not None else np.full(10, np.nan),
+        "mode": est.mode,
+        "head_found": bool(getattr(est, "head_found", False)),
+        "head_meas": head,
+    }
+
+
 def run_scenario(scenario, out_dir=None, progress: Optional[Progress] = None) -> dict:
-    """Runs the scenario end to end into out_dir (default ``default_run_dir``); returns the metrics."""
-    raise NotImplementedError("the pipeline is wired up once bench.render and tracker land")
+    """Runs the scenario end to end into out_dir (default ``default_run_dir``); returns the metrics.
+
+    progress("simulate" | "track", done, total) is called as the stages advance.
+    """
+    from bench.cameras import make_rig, perturb_rig
+    from bench.render import SEAT, Renderer
+    from bench.scenario import scenario_to_toml
+    from bench.sequence import generate_sequence, write_truth
+    from bench.silhouettes import RenderedView, make_silhouette_model
+    from bench.voxel_truth import save_voxel_truth, voxel_truth
+    from tracker import Tracker
+    from tracker.cameras import write_rig
+    from tracker.visual_hull import VisualHull
+
+    out = Path(out_dir) if out_dir is not None else default_run_dir(scenario)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "metrics.json").unlink(missing_ok=True)        # a rerun is not scored until it is
+    atomic_write_text(out / "scenario.toml", scenario_to_toml(scenario))
+
+    report(progress, "simulate", 0, 1)
+    t0 = time.perf_counter()
+    seq = generate_sequence(scenario)
+    n = len(seq.times)
+    sim_ms = 1000.0 * (time.perf_counter() - t0) / max(n, 1)
+    write_truth(seq, out)
+    report(progress, "simulate", 1, 1)
+
+    cc, vc = scenario.cameras, scenario.voxels
+    rig = make_rig(cc, vc.bounds)
+    cams = perturb_rig(rig, cc.rotation_error_deg, cc.translation_error_mm,
+                       np.random.default_rng([int(scenario.seed), 0xCA1B]))
+    write_rig(cams, out / "cameras")
+    write_rig(rig, out / "cameras" / "true")
+    geoms = seq.humanoid.geoms
+    visible = [g.part != SEAT or (seq.seat_visible and scenario.render.show_seat) for g in geoms]
+    renderer = Renderer(rig, cc.width, cc.height, geoms, scenario.render.variant, visible=visible)
+    silhouettes = make_silhouette_model(scenario.silhouettes, scenario.seed, cc.count)
+    hull = VisualHull(cams, vc.bounds, vc.size_mm / 1000.0, vc.min_views or None)
+    tracker = Tracker(scenario.tracker)
+    for c in range(cc.count):
+        (out / "silhouettes" / f"cam{c}").mkdir(parents=True, exist_ok=True)
+    for sub in ("voxels", "voxel_truth", "tracker_labels"):
+        (out / sub).mkdir(exist_ok=True)
+
+    log = EstimateLog()
+    body = None
+    report(progress, "track", 0, n)
+    for f in range(n):
+        ms = {"simulate": sim_ms}
+        t = time.perf_counter()
+        masks, parts = renderer.render(seq.geom_xpos[f], seq.geom_xmat[f], f)
+        ms["render"] = 1000.0 * (time.perf_counter() - t)
+        sil = silhouettes(f, RenderedView(masks, parts))
+        t = time.perf_counter()
+        hull_result = hull.carve(sil)
+        ms["carve"] = 1000.0 * (time.perf_counter() - t)
+        grid = hull_result.grid
+        est = tracker.step(grid)
+        for k in ("acquire", "label", "ekf"):
+            ms[k] = float(est.timings_ms.get(k, np.nan))
+        body = est.body if est.body is not None else body
+        log.append(**_tracker_outputs(est, body), n_voxels=int(grid.occupancy.sum()), ms=ms)
+
+        stem = f"{f:05d}"
+        for c in range(cc.count):
+            _write_png(out / "silhouettes" / f"cam{c}" / f"{stem}.png", sil[c].astype(np.uint8) * 255)
+        _save_npz(out / "voxels" / f"{stem}.npz", grid.save)
+        truth_labels = voxel_truth(grid, geoms, seq.geom_xpos[f], seq.geom_xmat[f])
+        _save_npz(out / "voxel_truth" / f"{stem}.npz", lambda p: save_voxel_truth(p, grid, truth_labels))
+        labels = np.asarray(est.labels) if est.labels is not None else np.full(len(truth_labels), -1)
+        write_labels(out / "tracker_labels" / f"{stem}.npz", labels)
+        report(progress, "track", f + 1, n)
+
+    return finish_run(out, log, seq.times)

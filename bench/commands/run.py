@@ -1,0 +1,39 @@
+"""voxbench run: one scenario end to end (simulate, render, carve, track, score, report)."""
+
+from __future__ import annotations
+
+HELP = "run a scenario end to end: simulate, render, silhouettes, visual hull, tracker, score, report"
+
+
+def add_arguments(p) -> None:
+    from bench.cli import add_scenario_arguments
+    add_scenario_arguments(p, out_required=False)
+    p.epilog = "--out defaults to reports/runs/<name>-<hash of the resolved scenario>/"
+
+
+def _headline(m: dict) -> str:
+    def f(key, unit="", scale=1.0, digits=1):
+        v = m.get(key)
+        return "-" if v is None else f"{v * scale:.{digits}f}{unit}"
+    return (f"MPJPE {f('mpjpe_mm', ' mm')}, angle MAE {f('joint_angle_mae_deg', ' deg')}, "
+            f"max length error {f('size_error_pct_max', '%')}, head found {f('head_found_rate', '%', 100, 0)}, "
+            f"labels {f('label_accuracy', '%', 100, 0)}, lost frames {m.get('lost_frames')}; "
+            f"scored frames {m.get('scored_frames')} of {m.get('frames')}")
+
+
+def run(args) -> int:
+    from bench.cli import scenario_from_args
+    from bench.progress import cli_progress
+    from bench.runner import default_run_dir, run_scenario
+
+    scenario = scenario_from_args(args)
+    out = args.out or default_run_dir(scenario)
+    progress = cli_progress()
+    try:
+        metrics = run_scenario(scenario, out, progress=progress)
+    finally:
+        if progress:
+            progress.close()
+    print(_headline(metrics))
+    print(f"report: {out}/report.html")
+    return 0
