@@ -1,0 +1,151 @@
+"""The ground-truth sequence of a scenario: the motion's states run through the MuJoCo
+humanoid (qpos + ``mj_kinematics``) into sites and geom poses, physically checked.
+
+``generate_sequence(scenario)`` is the one entry point; ``write_truth(seq, out_dir)``
+writes what ``voxbench simulate`` promises (truth.parquet, checks.json, humanoid.xml,
+body.json, angles.png, poses.png).
+
+Timeline: frame i is at t = i / fps. With ``motion.acquisition`` on, the subject holds the
+acquisition pose for ``acquisition_s`` (``acquisition_frames`` frames), blends into the
+motion over ``motions.acquisition.BLEND_S``, and the motion's own clock starts after it.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from bench.checks import run_checks
+from bench.errors import InputError
+from bench.humanoid import Humanoid, build_humanoid
+from bench.motions import get_motion
+from bench.motions.acquisition import BLEND_S, acquisition_states
+from bench.motions.base import MotionContext
+from bench.subject import Subject, make_subject
+from tracker.body import POINT_NAMES, STATE_NAMES, zero_state
+
+__all__ = ["Sequence", "generate_sequence", "write_truth", "truth_frame", "foot_points",
+           "REPO_ROOT"]
+
+REPO_ROOT = Path(__file__).resolve().parents[1]
+
+
+@dataclass(frozen=True, eq=False)
+class Sequence:
+    """A generated ground-truth sequence.
+
+    times : (N,) s; states : (N, 23) as STATE_NAMES; points : (N, 23, 3) MuJoCo sites, world m;
+    geom_xpos (N, G, 3), geom_xmat (N, G, 3, 3) in ``humanoid.geoms`` order (seat last when present);
+    acquisition_frames : leading frames holding the acquisition pose;
+    checks : the physical checks' figures (and the motion's own, under "motion").
+    """
+
+    subject: Subject
+    humanoid: Humanoid
+    times: np.ndarray
+    states: np.ndarray
+    points: np.ndarray
+    geom_xpos: np.ndarray
+    geom_xmat: np.ndarray
+    seat_visible: bool
+    acquisition_frames: int
+    checks: dict
+    kind: str
+
+
+def foot_points(subject: Subject) -> dict[str, np.ndarray]:
+    """Returns side -> (8, 3) corners of the humanoid's foot box in zero-configuration torso
+    coordinates (the material points the contact solver keeps on the floor)."""
+    from bench.checks import box_corners
+    h = build_humanoid(subject)
+    h.set_state(zero_state())
+    xpos, xmat = h.geom_poses()
+    names = [g.name for g in h.geoms]
+    out = {}
+    for side in "lr":
+        g = names.index(f"{side}_foot_extra")
+        out[side] = box_corners(h.geoms[g].size, xpos[g:g + 1], xmat[g:g + 1])[0]
+    return out
+
+
+def _base_dir(scenario) -> Path:
+    return Path(scenario.source).resolve().parent if scenario.source else Path.cwd()
+
+
+def generate_sequence(scenario) -> Sequence:
+    """Returns the checked ground-truth sequence of a scenario; raises InputError (one line)
+    for an impossible motion or a broken physical check."""
+    mc = scenario.motion
+    try:
+        kind = get_motion(mc.kind)
+    except KeyError as e:
+        raise InputError(str(e.args[0])) from None
+    params = mc.params if mc.params is not None else kind.params_cls()
+    subject = make_subject(scenario.subject, scenario.seed)
+    fps, n = float(scenario.fps), int(scenario.frames)
+    times = np.arange(n) / fps
+    t0 = (mc.acquisition_s + BLEND_S) if mc.acquisition else 0.0
+    tau = times - t0
+    motion = tau >= 0
+    ctx = MotionContext(subject=subject, times=np.concatenate([[0.0], tau[motion]]), fps=fps,
+                        rng=np.random.default_rng([int(scenario.seed), 0x30710]),
+                        foot_points=foot_points(subject), base_dir=_base_dir(scenario))
+    sample = kind.generate(params, ctx)
+    if sample.subject is not None and sample.subject is not subject:
+        subject = sample.subject
+        feet = foot_points(subject)
+    else:
+        feet = ctx.foot_points
+    states = np.empty((n, 23))
+    states[motion] = sample.states[1:]
+    if (~motion).any():
+        states[~motion] = acquisition_states(subject, feet, sample.states[0], times[~motion], mc.acquisition_s)
+    acq_frames = int((times < mc.acquisition_s).sum()) if mc.acquisition else 0
+
+    humanoid = build_humanoid(subject, sample.seat)
+    G = len(humanoid.geoms)
+    points = np.empty((n, 23, 3))
+    xpos = np.empty((n, G, 3))
+    xmat = np.empty((n, G, 3, 3))
+    for i in range(n):
+        humanoid.set_state(states[i])
+        points[i] = humanoid.site_positions()
+        xpos[i], xmat[i] = humanoid.geom_poses()
+    checks = run_checks(humanoid, mc.kind, times, states, xpos, xmat, motion)
+    checks = {"kind": mc.kind, "fps": fps, "acquisition_frames": acq_frames, **checks,
+              "motion": sample.info}
+    return Sequence(subject=subject, humanoid=humanoid, times=times, states=states, points=points,
+                    geom_xpos=xpos, geom_xmat=xmat, seat_visible=bool(sample.seat is not None and sample.seat_visible),
+                    acquisition_frames=acq_frames, checks=checks, kind=mc.kind)
+
+
+def truth_frame(seq: Sequence):
+    """Returns the truth table (pandas DataFrame): frame, time_s, STATE_NAMES, <point>_x/_y/_z."""
+    import pandas as pd
+    cols = {"frame": np.arange(len(seq.times)), "time_s": seq.times}
+    for j, name in enumerate(STATE_NAMES):
+        cols[name] = seq.states[:, j]
+    for j, name in enumerate(POINT_NAMES):
+        for c, ax in enumerate("xyz"):
+            cols[f"{name}_{ax}"] = seq.points[:, j, c]
+    return pd.DataFrame(cols)
+
+
+def write_truth(seq: Sequence, out_dir) -> dict[str, Path]:
+    """Writes truth.parquet, checks.json, humanoid.xml, body.json, angles.png, poses.png into
+    out_dir; returns their paths by name."""
+    from bench.motions.plots import plot_angles, plot_poses
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = {k: out / k for k in ("truth.parquet", "checks.json", "humanoid.xml", "body.json",
+                                  "angles.png", "poses.png")}
+    truth_frame(seq).to_parquet(paths["truth.parquet"], index=False)
+    paths["checks.json"].write_text(json.dumps(seq.checks, indent=2) + "\n")
+    paths["humanoid.xml"].write_text(seq.humanoid.to_xml())
+    paths["body.json"].write_text(json.dumps(seq.subject.body.to_dict(), indent=2) + "\n")
+    plot_angles(seq, paths["angles.png"])
+    plot_poses(seq, paths["poses.png"])
+    return paths
