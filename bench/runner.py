@@ -201,20 +201,6 @@ def _jsonable(v):
 
 # ----------------------------------------------------------------------------- the pipeline
 
-def _write_png(path: Path, img: np.ndarray) -> None:
-    import cv2
-    ok, buf = cv2.imencode(".png", img)
-    if not ok:                                            # pragma: no cover - cv2 always encodes PNG
-        raise RuntimeError(f"could not encode {path}")
-    from bench.fileio import atomic_write_bytes
-    atomic_write_bytes(path, buf.tobytes())
-
-
-def _save_npz(path: Path, save) -> None:
-    with atomic_path(path) as tmp:
-        save(tmp)
-
-
 def _tracker_outputs(est, body_default) -> dict:
     """Returns the EstimateLog fields of one tracker Estimate."""
     from tracker.kinematics import points as model_points
@@ -237,20 +223,47 @@ def _tracker_outputs(est, body_default) -> dict:
     }
 
 
+def _setup_capture(scenario, seq, out: Path):
+    """Writes the rigs as ``voxbench render`` does and returns its Capture (the tracker's
+    cameras read back from the files, as a real system would have them)."""
+    from bench.cameras import make_rig, perturb_rig, read_rig_files
+    from bench.render import Capture
+    from tracker.cameras import write_rig
+    cc = scenario.cameras
+    true_cams = make_rig(cc, scenario.voxels.bounds)
+    rng = np.random.default_rng((int(scenario.seed), 0xCA11B))        # as bench.render.write_capture
+    write_rig(true_cams, out / "cameras" / "true")
+    write_rig(perturb_rig(true_cams, cc.rotation_error_deg, cc.translation_error_mm, rng), out / "cameras")
+    return Capture(scenario, seq, tracker_cameras=read_rig_files(out / "cameras"))
+
+
+def _write_capture_frame(out: Path, f, n_cameras: int) -> None:
+    """Writes one CaptureFrame's silhouettes, voxels and voxel truth (``voxbench render``'s files)."""
+    import cv2
+    from bench.voxel_truth import save_voxel_truth
+    stem = f"{f.frame:05d}"
+    for c in range(n_cameras):
+        with atomic_path(out / "silhouettes" / f"cam{c}" / f"{stem}.png") as tmp:
+            if not cv2.imwrite(str(tmp), f.silhouettes[c].astype(np.uint8) * 255):
+                raise OSError(f"could not write {tmp}")
+    with atomic_path(out / "voxels" / f"{stem}.npz") as tmp:
+        with open(tmp, "wb") as fh:
+            f.hull.grid.save(fh)
+    with atomic_path(out / "voxel_truth" / f"{stem}.npz") as tmp:
+        with open(tmp, "wb") as fh:
+            save_voxel_truth(fh, f.hull.grid, f.truth)
+
+
 def run_scenario(scenario, out_dir=None, progress: Optional[Progress] = None) -> dict:
     """Runs the scenario end to end into out_dir (default ``default_run_dir``); returns the metrics.
 
-    progress("simulate" | "track", done, total) is called as the stages advance.
+    progress(stage, done, total) is called for the stages "simulate" and "track" (render,
+    carve and track, frame by frame).
     """
-    from bench.cameras import make_rig, perturb_rig
-    from bench.render import SEAT, Renderer
+    from bench.render import plot_views
     from bench.scenario import scenario_to_toml
     from bench.sequence import generate_sequence, write_truth
-    from bench.silhouettes import RenderedView, make_silhouette_model
-    from bench.voxel_truth import save_voxel_truth, voxel_truth
     from tracker import Tracker
-    from tracker.cameras import write_rig
-    from tracker.visual_hull import VisualHull
 
     out = Path(out_dir) if out_dir is not None else default_run_dir(scenario)
     out.mkdir(parents=True, exist_ok=True)
@@ -265,17 +278,8 @@ def run_scenario(scenario, out_dir=None, progress: Optional[Progress] = None) ->
     write_truth(seq, out)
     report(progress, "simulate", 1, 1)
 
-    cc, vc = scenario.cameras, scenario.voxels
-    rig = make_rig(cc, vc.bounds)
-    cams = perturb_rig(rig, cc.rotation_error_deg, cc.translation_error_mm,
-                       np.random.default_rng([int(scenario.seed), 0xCA1B]))
-    write_rig(cams, out / "cameras")
-    write_rig(rig, out / "cameras" / "true")
-    geoms = seq.humanoid.geoms
-    visible = [g.part != SEAT or (seq.seat_visible and scenario.render.show_seat) for g in geoms]
-    renderer = Renderer(rig, cc.width, cc.height, geoms, scenario.render.variant, visible=visible)
-    silhouettes = make_silhouette_model(scenario.silhouettes, scenario.seed, cc.count)
-    hull = VisualHull(cams, vc.bounds, vc.size_mm / 1000.0, vc.min_views or None)
+    cc = scenario.cameras
+    capture = _setup_capture(scenario, seq, out)
     tracker = Tracker(scenario.tracker)
     for c in range(cc.count):
         (out / "silhouettes" / f"cam{c}").mkdir(parents=True, exist_ok=True)
@@ -284,31 +288,22 @@ def run_scenario(scenario, out_dir=None, progress: Optional[Progress] = None) ->
 
     log = EstimateLog()
     body = None
+    views_frame = n // 2
     report(progress, "track", 0, n)
-    for f in range(n):
-        ms = {"simulate": sim_ms}
-        t = time.perf_counter()
-        masks, parts = renderer.render(seq.geom_xpos[f], seq.geom_xmat[f], f)
-        ms["render"] = 1000.0 * (time.perf_counter() - t)
-        sil = silhouettes(f, RenderedView(masks, parts))
-        t = time.perf_counter()
-        hull_result = hull.carve(sil)
-        ms["carve"] = 1000.0 * (time.perf_counter() - t)
-        grid = hull_result.grid
+    for f in capture.frames():
+        grid = f.hull.grid
         est = tracker.step(grid)
+        ms = {"simulate": sim_ms, "render": f.ms["render"] + f.ms.get("silhouettes", 0.0), "carve": f.ms["carve"]}
         for k in ("acquire", "label", "ekf"):
             ms[k] = float(est.timings_ms.get(k, np.nan))
         body = est.body if est.body is not None else body
         log.append(**_tracker_outputs(est, body), n_voxels=int(grid.occupancy.sum()), ms=ms)
-
-        stem = f"{f:05d}"
-        for c in range(cc.count):
-            _write_png(out / "silhouettes" / f"cam{c}" / f"{stem}.png", sil[c].astype(np.uint8) * 255)
-        _save_npz(out / "voxels" / f"{stem}.npz", grid.save)
-        truth_labels = voxel_truth(grid, geoms, seq.geom_xpos[f], seq.geom_xmat[f])
-        _save_npz(out / "voxel_truth" / f"{stem}.npz", lambda p: save_voxel_truth(p, grid, truth_labels))
-        labels = np.asarray(est.labels) if est.labels is not None else np.full(len(truth_labels), -1)
-        write_labels(out / "tracker_labels" / f"{stem}.npz", labels)
-        report(progress, "track", f + 1, n)
+        _write_capture_frame(out, f, cc.count)
+        labels = np.asarray(est.labels) if est.labels is not None else np.full(len(f.truth), -1)
+        write_labels(out / "tracker_labels" / f"{f.frame:05d}.npz", labels)
+        if f.frame == views_frame:
+            with atomic_path(out / "views.png") as tmp:
+                plot_views(f, tmp)
+        report(progress, "track", f.frame + 1, n)
 
     return finish_run(out, log, seq.times)
