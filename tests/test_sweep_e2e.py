@@ -1,0 +1,24 @@
+"""A 4-run sweep of the real pipeline with the local and the Dask executor: identical metrics."""
+
+from __future__ import annotations
+
+import pandas as pd
+import pytest
+
+from bench.scenario import load_sweep
+from bench.sweep import run_sweep
+
+
+@pytest.mark.slow
+def test_local_and_dask_sweeps_of_the_pipeline_agree(tmp_path):
+    (tmp_path / "base.toml").write_text('name = "sw"\nframes = 6\n[motion]\nkind = "walk"\n'
+                                        '[cameras]\nwidth = 320\nheight = 240\nfocal_px = 210.0\n')
+    (tmp_path / "s.toml").write_text('name = "e2e"\nbase = "base.toml"\n[grid]\n"seed" = [0, 1]\n'
+                                     '"voxels.size_mm" = [30.0, 40.0]\n')
+    sw = load_sweep(tmp_path / "s.toml")
+    a = run_sweep(sw, tmp_path / "local", executor="local", workers=2)
+    b = run_sweep(sw, tmp_path / "dask", executor="dask", workers=2)
+    assert len(a) == 4 and (a["status"] == "ok").all(), a["error"].tolist()
+    keep = [c for c in a.columns if not c.startswith("timing_ms.") and c != "wall_s"]
+    pd.testing.assert_frame_equal(a[keep], b[keep])
+    assert a["mpjpe_mm"].notna().any() or a["frames"].eq(6).all()
