@@ -4,3 +4,8 @@ It sees only voxel grids and their geometry (and, for the visual hull, silhouett
 calibrations); it never imports ``bench``, ``mujoco`` or ``mitsuba`` and never reads
 ground truth.
 """
+
+from .config import TrackerConfig
+from .tracker import Estimate, Tracker
+
+__all__ = ["Tracker", "Estimate", "TrackerConfig"]

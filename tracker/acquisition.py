@@ -1,0 +1,300 @@
+"""Model acquisition in the first frame (paper section 4.1, Figs. 7 and 8).
+
+Steps, as the paper orders them:
+
+1. **Head**: the spherical crust over the whole volume (``tracker.head``), r_in / r_out half the
+   smallest / largest head diameter expected (``TrackerConfig.head_min/max_diameter_m``).
+   Measured head dimensions (not refined later, paper 4.2): half-length λH2 = half the extent of
+   the head voxels along neck → centre from the neck (+ half a voxel); radius λH0 from their
+   spread about that axis, sqrt(5/2 · mean d⊥²) (a solid ellipsoid of radius a has
+   mean d⊥² = 2a²/5).
+2. **Stature**: the extent of all voxels along the body's up direction (neck → head, after the
+   torso fit) plus one voxel. It sizes the average templates (``anthropometry.average_body``)
+   and gives the network's Height = stature - head length.
+3. **Torso**: the average torso template (round, radius λT1) anchored at the neck, aimed through
+   the centroid of the non-head voxels and fitted; then replaced by a small template (a quarter
+   of the average dimensions) and grown (``templates.grow``, elliptic). Measured λT0, λT1 are
+   the grown half-axes, λT2 half the grown length.
+4. **Limbs**: the four largest 26-connected components of the remaining voxels (with the torso
+   extended down until the legs part when fewer than four are found). Shoulders and
+   hips are the centroids of each component's voxels that touch the torso; a component that
+   does not touch it gets its voxel nearest the torso axis. The two components whose joints are
+   nearer the neck are the arms. The joint is then moved onto the limb component's
+   principal axis line (its projection there): the border lies at the torso template's edge,
+   off the limb's axis. Left and right need the person's facing direction, which the
+   torso's symmetric cross-section cannot give: we take it from the feet (the lowest voxels of
+   each leg lie forward of the leg's axis, as a foot does); with no usable feet, from the knees
+   (a bent knee points forward); failing both, the torso's depth axis with an arbitrary sign
+   (documented fallback; the EKF and tracking then carry on, mirrored).
+5. **Upper arms / thighs**: a small round template (radius one voxel) anchored at the joint,
+   started along the limb component's principal axis, fitted and grown;
+   **lower arms / calves**: the connected component of the rest of the limb nearest the upper
+   part's far end. Its length is its extent from the elbow / knee; the extent includes the hand
+   or the foot below the ankle, which the model does not have, so it is scaled by
+   forearm / (forearm + hand) and calf / (calf + ankle height) of ``anthropometry`` (Winter).
+   Radii: a round part's radius is sqrt(2 · mean d⊥²) of its voxels (solid cylinder).
+   Both sides get the mean of the left and right dimensions (the body is symmetric).
+6. **EKF fit**: from the measured torso frame with zero angles, the iterated EKF update with a
+   broad prior fits the model to the 23 measured points; the angles are clamped after each
+   of ``FIT_ROUNDS`` rounds, so the posture is kinematically valid (Fig. 8j).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import anthropometry as anth
+from . import templates as tp
+from .body import N_STATE, PART_NAMES, POINT_NAMES, BodyModel
+from .ekf import EKF
+from .geometry import frame_from_axes, matrix_to_quat
+from .head import find_head
+from .voxels import VoxelSet
+
+__all__ = ["Acquired", "acquire", "FIT_ROUNDS"]
+
+FIT_ROUNDS = 6
+MIN_LIMB_VOXELS = 5
+_Q = {p: i for i, p in enumerate(POINT_NAMES)}
+
+
+@dataclass(frozen=True)
+class Acquired:
+    """The first frame's model: body, fitted state x (23,), covariance P, measured points and
+    lengths (hidden-node names of the network, m), and the network's Height (m)."""
+
+    body: BodyModel
+    x: np.ndarray
+    P: np.ndarray
+    points: np.ndarray
+    measured: np.ndarray
+    lengths: dict
+    height_m: float
+    stature_m: float
+
+
+def _radius_round(pts: np.ndarray, anchor: np.ndarray, axis: np.ndarray) -> float:
+    d = pts - anchor
+    d = d - np.outer(d @ axis, axis)
+    return float(np.sqrt(2.0 * np.mean(np.sum(d * d, axis=1))))
+
+
+def acquire(vs: VoxelSet, *, head_min_diameter: float, head_max_diameter: float,
+            ekf_kwargs: dict) -> Acquired | None:
+    """Returns the acquired model of one frame, or None when no person can be made out."""
+    if vs.M < 50:
+        return None
+    s = vs.voxel_size
+    pts = vs.pts
+    head = find_head(vs, head_min_diameter / 2, head_max_diameter / 2)
+    if head is None or head.neck is None or head.mask.sum() < MIN_LIMB_VOXELS:
+        return None
+    neck = head.neck
+    h_axis = head.centre - neck
+    if np.linalg.norm(h_axis) < 1e-6:
+        return None
+    h_axis /= np.linalg.norm(h_axis)
+    hp = pts[head.mask]
+    H2 = 0.5 * (float(np.max((hp - neck) @ h_axis)) + 0.5 * s)
+    H0 = min(float(np.sqrt(2.5 * np.mean(np.sum((hp - neck - np.outer((hp - neck) @ h_axis, h_axis)) ** 2, 1)))), H2)
+
+    # torso: average template fitted at the neck, then shrunk and grown
+    rest = np.flatnonzero(~head.mask)
+    if rest.size < MIN_LIMB_VOXELS:
+        return None
+    rp = pts[rest]
+    a0 = rp.mean(axis=0) - neck
+    a0 /= np.linalg.norm(a0)
+    up_guess = -a0
+    ext = pts @ up_guess
+    stature = float(ext.max() - ext.min() + s)
+    avg = anth.average_body(stature)
+    T = avg.half("torso")
+    t_fit, _ = tp.fit(rp, tp.Template(neck, a0, tp.perpendicular(a0), 2 * T[2], T[1], T[1]))
+    small = tp.Template(neck, t_fit.axis, t_fit.u, 0.5 * T[2], 0.25 * T[1] + s, 0.25 * T[1] + s)
+    t_g, in_torso = tp.grow(rp, small, s, elliptic=True, max_length=2.5 * T[2])
+    axis = t_g.axis
+    up = -axis
+    ext = pts @ up
+    stature = float(ext.max() - ext.min() + s)
+    torso_mask = np.zeros(vs.M, bool)
+    torso_mask[rest[in_torso]] = True
+    lamT = tuple(sorted((t_g.r_v, t_g.r_u)) + [max(t_g.length / 2, t_g.r_u)])
+    t_centre = neck + 0.5 * t_g.length * axis
+
+    # limbs: the four largest components of the remaining voxels. Where the grown torso stops
+    # just short of the crotch the legs are still joined below it; the torso is then extended
+    # slab by slab (its own cross-section) until the legs part (the paper: "the growing will
+    # stop at the place where legs part"), by at most half its length.
+    def limb_components(torso_mask):
+        rem = ~head.mask & ~torso_mask
+        comp, n = vs.components(rem)
+        sizes = np.bincount(comp[rem], minlength=n + 1) if n else np.zeros(1, int)
+        order = [k for k in np.argsort(-sizes) if k > 0 and sizes[k] >= MIN_LIMB_VOXELS][:4]
+        return comp, order
+
+    comp, order = limb_components(torso_mask)
+    extra = 0.0
+    while len(order) < 4 and extra < 0.5 * t_g.length:
+        extra += s
+        t_ext = tp.Template(t_g.anchor, t_g.axis, t_g.u, t_g.length + extra, t_g.r_u, t_g.r_v)
+        m_ext = np.zeros(vs.M, bool)
+        m_ext[rest[tp.inside(rp, t_ext)]] = True
+        c2, o2 = limb_components(m_ext)
+        if len(o2) == 4:
+            torso_mask, comp, order = m_ext, c2, o2
+    rem = ~head.mask & ~torso_mask
+    limbs = []
+    for k in order:
+        m = comp == k
+        border = vs.touching(m, torso_mask)
+        if border.any():
+            joint = pts[border].mean(axis=0)
+        else:
+            d = pts[m] - neck
+            perp = np.linalg.norm(d - np.outer(d @ axis, axis), axis=1)
+            joint = pts[m][np.argmin(perp)]
+        limbs.append({"mask": m, "joint": joint, "depth": float((joint - neck) @ axis)})
+    limbs.sort(key=lambda L: L["depth"])
+    for i, L in enumerate(limbs):
+        L["kind"] = "arm" if (len(limbs) == 4 and i < 2) or (len(limbs) < 4 and L["depth"] < t_g.length / 2) else "leg"
+
+    # upper and lower parts of each limb
+    for L in limbs:
+        kind = L["kind"]
+        up_key, low_key = ("upper_arm", "lower_arm") if kind == "arm" else ("thigh", "calf")
+        lp = pts[L["mask"]]
+        li = np.flatnonzero(L["mask"])
+        # the limb's principal axis, pointing away from the joint (the centroid of the voxels
+        # is pulled toward the shoulder or the pelvis by the flesh the torso left over)
+        dl = lp - lp.mean(axis=0)
+        a = np.linalg.eigh(dl.T @ dl)[1][:, -1]
+        if a @ (lp.mean(axis=0) - L["joint"]) < 0:
+            a = -a
+        # the border centroid lies at the torso template's edge, off the limb's axis (at the
+        # shoulder by up to the shoulder's flesh); the template is anchored at its projection
+        # on the limb's principal axis line, which is also the joint measurement
+        c_l = lp.mean(axis=0)
+        L["joint"] = c_l + ((L["joint"] - c_l) @ a) * a
+        r_avg = anth.RADIUS_FRACTION[up_key] * stature
+        l_avg = anth.LENGTH_FRACTION[up_key] * stature
+        t0 = tp.Template(L["joint"], a, tp.perpendicular(a), 0.3 * l_avg, s, s)
+        tu, in_up = tp.grow(lp, t0, s, elliptic=False, max_length=1.6 * l_avg,
+                            length_fill=tp.GROW_FILL_LIMB_LENGTH)
+        L["upper"] = (tu, li[in_up])
+        L["upper_radius"] = _radius_round(lp[in_up], tu.anchor, tu.axis) if in_up.sum() >= 3 else tu.r_u
+        rest_l = np.zeros(vs.M, bool)
+        rest_l[li[~in_up]] = True
+        L["lower"] = None
+        if rest_l.sum() >= MIN_LIMB_VOXELS:
+            c2, n2 = vs.components(rest_l)
+            best, best_d = None, np.inf
+            for k2 in range(1, n2 + 1):
+                mm = c2 == k2
+                if mm.sum() < 3:
+                    continue
+                dmin = float(np.min(np.linalg.norm(pts[mm] - tu.end, axis=1)))
+                if dmin < best_d:
+                    best, best_d = mm, dmin
+            if best is not None and best_d <= 3 * s + tu.r_u:
+                bp = pts[best]
+                al = bp.mean(axis=0) - tu.end
+                al /= max(np.linalg.norm(al), 1e-9)
+                extent = float(np.max((bp - tu.end) @ al)) + 0.5 * s
+                extra = anth.HAND_LENGTH_FRACTION if kind == "arm" else anth.ANKLE_HEIGHT_FRACTION
+                f = anth.LENGTH_FRACTION[low_key]
+                length = extent * f / (f + extra)
+                inside = ((bp - tu.end) @ al) <= length
+                rad = _radius_round(bp[inside], tu.end, al) if inside.sum() >= 3 else anth.RADIUS_FRACTION[low_key] * stature
+                L["lower"] = (np.flatnonzero(best), al, length, rad, bp)
+
+    # facing direction: feet forward of the leg axis, else knees; left = up x forward
+    legs = [L for L in limbs if L["kind"] == "leg"]
+    fwd = np.zeros(3)
+    for L in legs:
+        if L["lower"] is None:
+            continue
+        _, al, length, _, bp = L["lower"]
+        knee = L["upper"][0].end
+        along = (bp - knee) @ al
+        foot = bp[along > length]
+        if len(foot) >= 2:
+            off = foot.mean(axis=0) - (knee + al * along[along > length].mean())
+            fwd += off - (off @ up) * up
+    if np.linalg.norm(fwd) < 0.5 * s:
+        for L in legs:                      # a bent knee points forward
+            tu = L["upper"][0]
+            if L["lower"] is not None:
+                bend = tu.axis - L["lower"][1]
+                fwd += bend - (bend @ up) * up
+    depth_axis = np.cross(axis, t_g.u)
+    if np.linalg.norm(fwd) < 0.5 * s * 0 + 1e-3:
+        fwd = depth_axis
+    fwd = fwd - (fwd @ up) * up
+    fwd /= np.linalg.norm(fwd)
+    left = np.cross(up, fwd)
+    R_torso = frame_from_axes(up, left)
+    for L in limbs:
+        L["side"] = "l" if (L["joint"] - t_centre) @ R_torso[:, 1] > 0 else "r"
+
+    # dimensions: symmetric mean of what was measured, average values where nothing was
+    lam = {"torso": lamT, "head": (H0, H0, max(H2, H0))}
+    lengths_m: dict[str, float | None] = {"Torso": float(2 * lamT[2])}
+    for kind, up_key, low_key, nu, nl in (("arm", "upper_arm", "lower_arm", "UpperArm", "LowerArm"),
+                                          ("leg", "thigh", "calf", "Thigh", "Calf")):
+        Ls = [L for L in limbs if L["kind"] == kind]
+        ul = [L["upper"][0].length for L in Ls]
+        ur = [L["upper_radius"] for L in Ls]
+        ll = [L["lower"][2] for L in Ls if L["lower"] is not None]
+        lr = [L["lower"][3] for L in Ls if L["lower"] is not None]
+        lengths_m[nu] = float(np.mean(ul)) if ul else None
+        lengths_m[nl] = float(np.mean(ll)) if ll else None
+        U = (np.mean(ur) if ur else anth.RADIUS_FRACTION[up_key] * stature,
+             lengths_m[nu] or anth.LENGTH_FRACTION[up_key] * stature)
+        W = (np.mean(lr) if lr else anth.RADIUS_FRACTION[low_key] * stature,
+             lengths_m[nl] or anth.LENGTH_FRACTION[low_key] * stature)
+        for side in "lr":
+            lam[f"{side}_{up_key}"] = (min(U[0], U[1] / 2),) * 2 + (U[1] / 2,)
+            lam[f"{side}_{low_key}"] = (min(W[0], W[1] / 2),) * 2 + (W[1] / 2,)
+    body = BodyModel(lam=tuple(tuple(float(v) for v in lam[p]) for p in PART_NAMES))
+
+    # the 23 points
+    z = np.zeros((len(POINT_NAMES), 3))
+    meas = np.zeros(len(POINT_NAMES), bool)
+
+    def put(name, p):
+        z[_Q[name]] = p
+        meas[_Q[name]] = True
+
+    put("head_c", head.centre)
+    put("neck", neck)
+    put("torso_c", neck + body.lam[0][2] * axis)
+    for L in limbs:
+        sd = L["side"]
+        names = (("shoulder", "upper_arm", "elbow", "lower_arm", "hand") if L["kind"] == "arm"
+                 else ("hip", "thigh", "knee", "calf", "foot"))
+        tu = L["upper"][0]
+        put(f"{sd}_{names[0]}", L["joint"])
+        put(f"{sd}_{names[1]}_c", L["joint"] + 0.5 * tu.length * tu.axis)
+        put(f"{sd}_{names[2]}", tu.end)
+        if L["lower"] is not None:
+            _, al, length, _, _ = L["lower"]
+            put(f"{sd}_{names[3]}_c", tu.end + 0.5 * length * al)
+            put(f"{sd}_{names[4]}", tu.end + length * al)
+
+    # EKF fit to a valid posture
+    x0 = np.zeros(N_STATE)
+    x0[:3] = z[_Q["torso_c"]]
+    x0[3:7] = matrix_to_quat(R_torso)
+    P0 = np.diag(np.concatenate([np.full(3, 0.05 ** 2), np.full(4, 0.1 ** 2), np.full(16, 1.0)]))
+    ekf = EKF(x0, P0, **ekf_kwargs)
+    for _ in range(FIT_ROUNDS):
+        ekf.update(body, z, meas, iterations=3)
+        ekf.reset(ekf.x, P0)
+    x = ekf.x
+    ekf.update(body, z, meas, iterations=1)
+    head_len = 2 * lam["head"][2]
+    return Acquired(body=body, x=x, P=ekf.P, points=z, measured=meas, lengths=lengths_m,
+                    height_m=stature - head_len, stature_m=stature)

@@ -1,0 +1,168 @@
+"""The Gaussian linear Bayesian network of the paper's section 4.2 (Fig. 10) for part lengths.
+
+A linear Gaussian network
+-------------------------
+Every node Y with parents Z is ``p(Y | Z = z) = N(α + βᵀz, σ²)`` (paper eq. 9). The joint is
+Gaussian; writing the network as X = B X + α + ε, ε ~ N(0, D), D = diag(σ²), its information
+form is Λ = (I - B)ᵀ D⁻¹ (I - B), η = (I - B)ᵀ D⁻¹ α. Inference is exact: conditioning on
+observed nodes O gives the hidden nodes' posterior N(Λ_HH⁻¹ (η_H - Λ_HO x_O), Λ_HH⁻¹).
+(The tests check this against the covariance form, μ = (I - B)⁻¹ α, Σ = (I - B)⁻¹ D (I - B)⁻ᵀ,
+conditioned by the Schur complement.)
+
+The length network (Fig. 10)
+----------------------------
+Hidden true lengths (m): Torso, Thigh, Calf, UpperArm, LowerArm. Leaves: the current frame's
+measurements ThM, CM, UAM, LAM (left and right averaged; a part measured on neither side is
+left unobserved), the past leaves Th0, C0, UA0, LA0 (set to the previous frame's posterior
+mean of their parent; unobserved in the first frame) and Height (stature minus head length,
+measured in the first frame). As the paper says, the torso length is not measured (the
+labeling fits the known torso, so its "measurement" is the model's own value).
+
+The text does not list the figure's arrows between the hidden nodes; we use the proportion
+chain Torso → Thigh → Calf and Torso → UpperArm → LowerArm, and Height with parents Torso,
+Thigh, Calf. Parameters, all from ``tracker.anthropometry`` (fractions f of stature, Winter):
+
+* Torso ~ N(f_torso·H_ref, (0.2·f_torso·H_ref)²): a broad prior (H_ref = 1.70 m; ±3 sd covers
+  statures of 0.7-2.7 m), so the scale comes from Height, not from the prior.
+* child | parent ~ N(β·parent, σ²), β = f_child / f_parent, σ = √2·CV·f_child·H_ref: the
+  between-person spread (CV = 4.5 %) of both segments enters the ratio.
+* Height | Torso, Thigh, Calf ~ N(k·(Torso + Thigh + Calf), σ_H²), k = 1 / (1 - a / (1 - h)),
+  a = ankle height 0.039, h = head 0.130 (the model's legs end at the ankle; the stature
+  reaches the floor), σ_H = ``height_sigma_m`` (measurement from voxels; default 3 cm).
+* measured leaf | length ~ N(length, (cv_m·f·H_ref)²), cv_m = ``measurement_cv`` (default 0.2:
+  the paper calls the measured lengths "very inaccurate"; ±20 % is the error the issue sets).
+* past leaf | length ~ N(length, (cv_0·f·H_ref)²), cv_0 = ``past_cv`` (default = cv_m).
+
+With a constant bias b on a measurement the refined length settles at a fraction
+w_m / (w_m + w_prior) of b (the past leaf changes the speed, not the fixed point); with the
+defaults that is ≈ 9 % of the bias.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Mapping
+
+import numpy as np
+
+from . import anthropometry as anth
+
+__all__ = ["Node", "LinearGaussianNetwork", "LengthNetwork", "HIDDEN", "LEAF_OF"]
+
+
+@dataclass(frozen=True)
+class Node:
+    """One node: p(name | parents) = N(alpha + beta · parents, sigma²)."""
+
+    name: str
+    parents: tuple[str, ...] = ()
+    beta: tuple[float, ...] = ()
+    alpha: float = 0.0
+    sigma: float = 1.0
+
+
+class LinearGaussianNetwork:
+    """A Gaussian linear Bayesian network; nodes must be given parents first."""
+
+    def __init__(self, nodes: tuple[Node, ...]):
+        self.nodes = tuple(nodes)
+        self.names = tuple(n.name for n in self.nodes)
+        self.index = {n: i for i, n in enumerate(self.names)}
+        if len(self.index) != len(self.names):
+            raise ValueError("node names must be unique")
+        k = len(self.nodes)
+        self.B = np.zeros((k, k))
+        self.alpha = np.array([n.alpha for n in self.nodes], dtype=float)
+        self.var = np.array([n.sigma ** 2 for n in self.nodes], dtype=float)
+        for i, n in enumerate(self.nodes):
+            if len(n.parents) != len(n.beta):
+                raise ValueError(f"node {n.name}: {len(n.parents)} parents but {len(n.beta)} weights")
+            for p, b in zip(n.parents, n.beta):
+                j = self.index.get(p)
+                if j is None or j >= i:
+                    raise ValueError(f"node {n.name}: parent {p} must be listed before it")
+                self.B[i, j] = b
+        A = np.eye(k) - self.B
+        self._Lam = A.T @ (A / self.var[:, None])
+        self._eta = A.T @ (self.alpha / self.var)
+
+    def information(self) -> tuple[np.ndarray, np.ndarray]:
+        """Returns the joint's information form (Λ (k, k), η (k,))."""
+        return self._Lam.copy(), self._eta.copy()
+
+    def posterior(self, evidence: Mapping[str, float]) -> tuple[tuple[str, ...], np.ndarray, np.ndarray]:
+        """Returns (hidden names, mean, covariance) of the unobserved nodes given ``evidence``."""
+        obs = [self.index[n] for n in evidence]
+        hid = [i for i in range(len(self.names)) if i not in set(obs)]
+        xo = np.array([float(evidence[self.names[i]]) for i in obs])
+        L_hh = self._Lam[np.ix_(hid, hid)]
+        h = self._eta[hid] - (self._Lam[np.ix_(hid, obs)] @ xo if obs else 0.0)
+        cov = np.linalg.inv(L_hh)
+        return tuple(self.names[i] for i in hid), cov @ h, cov
+
+
+HIDDEN = ("Torso", "Thigh", "Calf", "UpperArm", "LowerArm")
+#: the anthropometry key of each hidden length
+_FRACTION_KEY = {"Torso": "torso", "Thigh": "thigh", "Calf": "calf", "UpperArm": "upper_arm",
+                 "LowerArm": "lower_arm"}
+#: hidden node -> (measured leaf, past leaf)
+LEAF_OF = {"Thigh": ("ThM", "Th0"), "Calf": ("CM", "C0"), "UpperArm": ("UAM", "UA0"),
+           "LowerArm": ("LAM", "LA0")}
+_PARENT = {"Thigh": "Torso", "Calf": "Thigh", "UpperArm": "Torso", "LowerArm": "UpperArm"}
+
+
+class LengthNetwork:
+    """The Fig. 10 network with its memory of the previous frame's posterior (the past leaves).
+
+    ``update(measured, height)`` returns the posterior mean of the five lengths (m) as a dict.
+    """
+
+    def __init__(self, measurement_cv: float = 0.2, past_cv: float | None = None,
+                 height_sigma_m: float = 0.03, prior_cv: float = 0.2):
+        f = {h: anth.LENGTH_FRACTION[_FRACTION_KEY[h]] for h in HIDDEN}
+        H = anth.REFERENCE_STATURE_M
+        cv_p = math.sqrt(2.0) * anth.LENGTH_CV
+        past_cv = measurement_cv if past_cv is None else past_cv
+        nodes = [Node("Torso", alpha=f["Torso"] * H, sigma=prior_cv * f["Torso"] * H)]
+        for child in ("Thigh", "Calf", "UpperArm", "LowerArm"):
+            par = _PARENT[child]
+            nodes.append(Node(child, (par,), (f[child] / f[par],), 0.0, cv_p * f[child] * H))
+        k = 1.0 / (1.0 - anth.ANKLE_HEIGHT_FRACTION / (1.0 - anth.LENGTH_FRACTION["head"]))
+        nodes.append(Node("Height", ("Torso", "Thigh", "Calf"), (k, k, k), 0.0, height_sigma_m))
+        for h, (m, p) in LEAF_OF.items():
+            nodes.append(Node(m, (h,), (1.0,), 0.0, measurement_cv * f[h] * H))
+            nodes.append(Node(p, (h,), (1.0,), 0.0, past_cv * f[h] * H))
+        self.net = LinearGaussianNetwork(tuple(nodes))
+        self.height_factor = k
+        self.past: dict[str, float] | None = None
+
+    def reset(self) -> None:
+        """Forgets the past leaves (a new person, or a new acquisition)."""
+        self.past = None
+
+    def evidence(self, measured: Mapping[str, float | None], height: float) -> dict[str, float]:
+        """Returns the evidence dict of one frame (measured: hidden name -> length or None)."""
+        ev = {"Height": float(height)}
+        for h, (m, p) in LEAF_OF.items():
+            v = measured.get(h)
+            if v is not None and np.isfinite(v) and v > 0:
+                ev[m] = float(v)
+            if self.past is not None:
+                ev[p] = self.past[h]
+        return ev
+
+    def update(self, measured: Mapping[str, float | None], height: float) -> dict[str, float]:
+        """Returns the posterior mean lengths (m) given this frame's measurements and Height.
+
+        As the paper says, when the measured limb lengths clearly exceed the Height (the
+        person is not standing up), their sum stands in for it.
+        """
+        total = sum(measured.get(h) or 0.0 for h in ("Torso", "Thigh", "Calf"))
+        if total * self.height_factor > 1.1 * height:
+            height = total * self.height_factor
+        names, mean, _ = self.net.posterior(self.evidence(measured, height))
+        post = dict(zip(names, mean))
+        out = {h: float(post[h]) for h in HIDDEN}
+        self.past = out
+        return out

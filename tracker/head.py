@@ -1,0 +1,114 @@
+"""Locating the head with the spherical-crust template (paper section 3, Fig. 4, and 4.1).
+
+The crust is the shell between an inner radius r_in and an outer radius r_out. Its centre is
+put where it holds the most *surface* voxels; the voxels inside the outer sphere are the
+head, the centre is recomputed as their mean, and the neck is the mean of the head voxels
+that touch a non-head body voxel (26-neighbourhood).
+
+Choices where the paper is silent
+---------------------------------
+* The raw count "surface voxels in the crust" does not single out the head on our bodies: a
+  centre in the chest or between the thighs sees as many surface voxels in a crust of head size
+  (measured: chest 251 vs head 196 at 25 mm). What makes the head a head is that it is a *ball*:
+  in most directions from its centre there is surface in the crust *and free space just beyond
+  it*. The score therefore splits the directions from a candidate centre into 26 bins (the
+  26-neighbour directions) and counts the "open" bins: at least one surface voxel in the crust
+  and no occupied voxel in the collar shell just outside it (r_out .. r_out + collar, collar =
+  max(1.5 voxels, 0.3 r_out)). Ties are broken by the paper's count of surface voxels in the
+  crust. This is orientation-free (no "up" is assumed).
+* Candidate centres are occupied voxel centres (the head centre lies inside the head). At
+  acquisition every other voxel in each axis is tried over the whole volume, then every voxel
+  within two voxels of the best five; when tracking, every voxel within ``search_radius`` of
+  the predicted head centre.
+* The crust is widened by one voxel inward and half a voxel outward: voxel centres of a
+  surface lie up to a voxel inside the true surface.
+* The head voxels are those inside the outer sphere; the centre is recomputed as their mean
+  and the sphere re-cut once around it (the paper's "true centre recomputed from those voxels").
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from .voxels import VoxelSet
+
+__all__ = ["HeadResult", "find_head"]
+
+_DIRS = np.array([[i, j, k] for i in (-1, 0, 1) for j in (-1, 0, 1) for k in (-1, 0, 1)
+                  if (i, j, k) != (0, 0, 0)], dtype=float)
+_DIRS /= np.linalg.norm(_DIRS, axis=1)[:, None]
+
+
+
+@dataclass(frozen=True)
+class HeadResult:
+    """centre (3,), neck (3,) or None, mask (M,) bool head voxels, score (crust count)."""
+
+    centre: np.ndarray
+    neck: np.ndarray | None
+    mask: np.ndarray
+    score: float
+
+
+def find_head(vs: VoxelSet, r_in: float, r_out: float, *, near: np.ndarray | None = None,
+              search_radius: float = 0.0, exclude: np.ndarray | None = None) -> HeadResult | None:
+    """Returns the head found by the crust template, or None when there are no candidates.
+
+    r_in, r_out : crust radii (m); near : predicted centre (3,) to search around, or None for
+    the whole volume; exclude : (M,) bool voxels never taken as a candidate centre.
+    """
+    if vs.M == 0:
+        return None
+    s = vs.voxel_size
+    rin, rout = max(r_in - s, 0.0), r_out + 0.5 * s
+    rcol = rout + max(1.5 * s, 0.3 * rout)
+    surf = vs.surface()
+    allowed = np.ones(vs.M, bool) if exclude is None else ~exclude
+    tree = cKDTree(vs.pts)
+    if near is not None:
+        cand = np.flatnonzero(allowed & (np.linalg.norm(vs.pts - near, axis=1) <= search_radius))
+    else:
+        coarse = allowed & np.all(vs.idx % 2 == 0, axis=1)
+        cand = np.flatnonzero(coarse if coarse.sum() >= 1 else allowed)
+    if cand.size == 0:
+        return None
+    score, crust = _scores(vs, tree, surf, cand, rin, rout, rcol)
+    if near is None:
+        # refine around the five best coarse candidates at full resolution
+        top = vs.pts[cand[np.argsort(-score)[:5]]]
+        near_top = np.unique(np.concatenate(tree.query_ball_point(top, 2.01 * s)).astype(int))
+        cand = near_top[allowed[near_top]]
+        score, crust = _scores(vs, tree, surf, cand, rin, rout, rcol)
+    best = int(np.argmax(score))
+    centre = vs.pts[cand[best]]
+    # head voxels: inside the outer sphere; centre recomputed; sphere re-cut once around it
+    mask = np.linalg.norm(vs.pts - centre, axis=1) <= r_out
+    centre = vs.pts[mask].mean(axis=0)
+    mask = np.linalg.norm(vs.pts - centre, axis=1) <= r_out
+    if mask.any():
+        centre = vs.pts[mask].mean(axis=0)
+    border = vs.touching(mask, ~mask)
+    neck = vs.pts[border].mean(axis=0) if border.any() else None
+    return HeadResult(centre, neck, mask, float(crust[best]))
+
+
+def _scores(vs: VoxelSet, tree: cKDTree, surf: np.ndarray, cand: np.ndarray, rin: float,
+            rout: float, rcol: float) -> tuple[np.ndarray, np.ndarray]:
+    """Returns (score, crust count) of candidate voxels ``cand`` (see the module docstring)."""
+    ct = cKDTree(vs.pts[cand])
+    D = ct.sparse_distance_matrix(tree, rcol, output_type="coo_matrix")
+    i, j, d = D.row, D.col, D.data
+    in_crust = (d > rin) & (d <= rout) & surf[j]
+    in_collar = d > rout
+    keep = in_crust | in_collar
+    i, j, in_crust = i[keep], j[keep], in_crust[keep]
+    b = np.argmax((vs.pts[j] - vs.pts[cand[i]]) @ _DIRS.T, axis=1)
+    n = len(cand)
+    s_b = np.bincount(i[in_crust] * 26 + b[in_crust], minlength=26 * n).reshape(n, 26)
+    o_b = np.bincount(i[~in_crust] * 26 + b[~in_crust], minlength=26 * n).reshape(n, 26)
+    crust = s_b.sum(axis=1)
+    open_bins = ((s_b > 0) & (o_b == 0)).sum(axis=1)
+    return open_bins + crust / (crust.max() + 1.0), crust

@@ -1,0 +1,225 @@
+"""Voxel labeling for tracking (paper section 3, Fig. 6) and the Mahalanobis baseline.
+
+Given the predicted state x̂ and the body dimensions, one frame is labeled in the paper's order:
+
+1. **Head**: the spherical crust (``tracker.head``) with r_in = λH0 (head radius) and
+   r_out = λH2 (half the head length), searched only within ``head_search_radius_m`` of the
+   predicted head centre. Head voxels, head centre and neck as in ``tracker.head``.
+2. **Torso**: the torso template (round cross-section of radius λT1, length 2λT2) anchored at
+   the neck and fitted (``templates.fit``) starting from the predicted torso axis. The torso's
+   twist about its axis, which a round template cannot see, is taken from the principal
+   directions of the cross-section of the voxels inside the *elliptic* template (λT0, λT1)
+   when that cross-section is clearly elongated (ratio of principal spreads >= 1.15), and from
+   the prediction otherwise. The torso voxels are those inside the elliptic template with
+   half a voxel of margin. The torso frame gives torso_c, the shoulders and the hips.
+3. **Limbs moved**: the predicted angles are kept and the torso pose replaced by the measured
+   one, so the predicted limbs follow the new torso (Fig. 6d).
+4. **Limb voxels**: every voxel not head or torso goes to the limb (pair of parts) whose part
+   is nearest in normalised distance (``geometry.normalised_distances``: the part's ellipsoid
+   inflated by one voxel); voxels farther than ``limb_gate`` (in units of the inflated part)
+   from every limb part stay unassigned (-1). This is the paper's Mahalanobis assignment with
+   the part's own dimensions as its covariance.
+5. **Upper arm / thigh**: a template of the part's length and radius + one voxel, anchored at
+   the shoulder / hip, fitted from the moved prediction's direction inside the limb's voxels.
+   The elbow / knee is its far end. The rest of the limb is lower arm / calf; its template is
+   anchored at the elbow / knee and fitted the same way; the hand / foot point is its far end.
+6. **Points**: part centroids are the template midpoints, joints the template ends (the paper's
+   "centroids and endpoints of appropriate blobs"). A part with fewer than ``MIN_VOXELS``
+   voxels inside its template is not measured, nor are the points that depend on it.
+
+The baseline ``labeling = "mahalanobis"`` (the paper's earlier method) labels every voxel by
+step 4 against all ten *predicted* parts (no head search, no torso fit, no moved limbs) and
+measures each part's centroid (mean of its voxels) and its two ends (centroid ± λ2 along the
+principal axis of its voxels, oriented like the prediction).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .body import PART_NAMES, POINT_NAMES, BodyModel
+from .geometry import frame_from_axes, matrix_to_quat, normalised_distances, part_frames
+from .head import find_head
+from .kinematics import points as model_points
+from .kinematics import quat_to_matrix
+from . import templates as tp
+from .voxels import VoxelSet
+
+__all__ = ["FrameLabels", "label_paper", "label_mahalanobis", "LIMBS", "MIN_VOXELS"]
+
+MIN_VOXELS = 3
+TWIST_MIN_ELONGATION = 1.15
+P = {p: i for i, p in enumerate(PART_NAMES)}
+Q = {p: i for i, p in enumerate(POINT_NAMES)}
+#: limb -> (upper part, lower part, proximal joint, middle joint, distal point)
+LIMBS = {
+    "l_arm": ("l_upper_arm", "l_lower_arm", "l_shoulder", "l_elbow", "l_hand"),
+    "r_arm": ("r_upper_arm", "r_lower_arm", "r_shoulder", "r_elbow", "r_hand"),
+    "l_leg": ("l_thigh", "l_calf", "l_hip", "l_knee", "l_foot"),
+    "r_leg": ("r_thigh", "r_calf", "r_hip", "r_knee", "r_foot"),
+}
+
+
+@dataclass
+class FrameLabels:
+    """One frame's labeling: labels (M,) int8, points (23, 3), measured (23,) bool, and what
+    the refinement needs (limb voxel masks, joint anchors and fitted axes)."""
+
+    labels: np.ndarray
+    points: np.ndarray
+    measured: np.ndarray
+    head_found: bool
+    torso_R: np.ndarray | None = None
+    limb_masks: dict[str, np.ndarray] = field(default_factory=dict)
+    limb_fit: dict[str, tuple] = field(default_factory=dict)   # limb -> (anchor, upper axis, elbow, lower axis)
+
+
+def _empty(M: int) -> FrameLabels:
+    return FrameLabels(np.full(M, -1, np.int8), np.zeros((len(POINT_NAMES), 3)),
+                       np.zeros(len(POINT_NAMES), bool), False)
+
+
+def label_paper(vs: VoxelSet, body: BodyModel, x_pred: np.ndarray, *, head_search_radius: float,
+                limb_gate: float) -> FrameLabels:
+    """Returns the paper's labeling of one frame (module docstring, steps 1-6)."""
+    out = _empty(vs.M)
+    if vs.M == 0:
+        return out
+    s = vs.voxel_size
+    pts = vs.pts
+    lam = body.lam_array
+    p_pred = model_points(body, x_pred)
+    R_pred = quat_to_matrix(x_pred[3:7])
+    labels = out.labels
+    z, meas = out.points, out.measured
+
+    # 1. head near its prediction
+    head = find_head(vs, lam[1][0], max(lam[1][0], lam[1][2]), near=p_pred[Q["head_c"]],
+                     search_radius=head_search_radius)
+    if head is not None and head.mask.sum() >= MIN_VOXELS:
+        out.head_found = True
+        labels[head.mask] = P["head"]
+        z[Q["head_c"]], meas[Q["head_c"]] = head.centre, True
+        head_mask = head.mask
+        neck = head.neck if head.neck is not None else p_pred[Q["neck"]]
+        if head.neck is not None:
+            z[Q["neck"]], meas[Q["neck"]] = head.neck, True
+    else:
+        head_mask = np.zeros(vs.M, bool)
+        neck = p_pred[Q["neck"]]
+
+    # 2. torso fitted at the neck, from the predicted axis
+    rest = ~head_mask
+    T0, T1, T2 = lam[0]
+    down = -R_pred[:, 2]
+    left_pred = R_pred[:, 1]
+    t_round = tp.Template(neck, down, tp.perpendicular(down, left_pred), 2 * T2, T1, T1)
+    ri = np.flatnonzero(rest)
+    t_fit, _ = tp.fit(pts[ri], t_round)
+    axis = t_fit.axis
+    u = tp.perpendicular(axis, left_pred)
+    t_ell = tp.Template(neck, axis, u, 2 * T2, T1 + 0.5 * s, T0 + 0.5 * s)
+    in_ell = tp.inside(pts[ri], t_ell)
+    u_pca, elong = tp.cross_section_axes(pts[ri], t_ell, in_ell)
+    if elong >= TWIST_MIN_ELONGATION:
+        u = u_pca
+        t_ell = tp.Template(neck, axis, u, 2 * T2, T1 + 0.5 * s, T0 + 0.5 * s)
+        in_ell = tp.inside(pts[ri], t_ell)
+    torso_mask = np.zeros(vs.M, bool)
+    torso_mask[ri[in_ell]] = True
+    labels[torso_mask] = P["torso"]
+    R_torso = frame_from_axes(-axis, u)
+    out.torso_R = R_torso
+    t_torso = neck + T2 * axis
+    x_mod = np.array(x_pred, dtype=float)
+    x_mod[:3] = t_torso
+    x_mod[3:7] = matrix_to_quat(R_torso)
+    p_mod = model_points(body, x_mod)
+    if torso_mask.sum() >= MIN_VOXELS:
+        for name in ("torso_c", "l_shoulder", "r_shoulder", "l_hip", "r_hip"):
+            z[Q[name]], meas[Q[name]] = p_mod[Q[name]], True
+        if not meas[Q["neck"]]:
+            z[Q["neck"]], meas[Q["neck"]] = p_mod[Q["neck"]], True
+
+    # 3-4. limbs moved with the torso; remaining voxels to the nearest limb
+    rem = np.flatnonzero(~head_mask & ~torso_mask)
+    if rem.size == 0:
+        return out
+    limb_parts = tuple(P[p] for limb in LIMBS.values() for p in limb[:2])
+    d = normalised_distances(pts[rem], body, x_mod, s, limb_parts)
+    best = np.argmin(d, axis=1)
+    ok = d[np.arange(len(rem)), best] <= limb_gate
+    limb_of = best // 2
+    _, _, long_mod = part_frames(body, x_mod)
+    for k, (limb, (up, low, j0, j1, j2)) in enumerate(LIMBS.items()):
+        members = rem[ok & (limb_of == k)]
+        mask = np.zeros(vs.M, bool)
+        mask[members] = True
+        out.limb_masks[limb] = mask
+        if members.size < MIN_VOXELS:
+            continue
+        # 5. upper part anchored at the proximal joint, then the lower part at the middle joint
+        anchor = p_mod[Q[j0]]
+        lu = lam[P[up]]
+        t_up = tp.Template(anchor, long_mod[P[up]], tp.perpendicular(long_mod[P[up]]),
+                           2 * lu[2], lu[0] + s, lu[0] + s)
+        t_up, in_up = tp.fit(pts[members], t_up)
+        labels[members] = P[low]
+        labels[members[in_up]] = P[up]
+        if in_up.sum() < MIN_VOXELS:
+            continue
+        elbow = t_up.end
+        z[Q[f"{up}_c"]], meas[Q[f"{up}_c"]] = anchor + lu[2] * t_up.axis, True
+        z[Q[j1]], meas[Q[j1]] = elbow, True
+        lower = members[~in_up]
+        ll = lam[P[low]]
+        a_low = long_mod[P[low]]
+        out.limb_fit[limb] = (anchor, t_up.axis, elbow, None)
+        if lower.size < MIN_VOXELS:
+            continue
+        t_low = tp.Template(elbow, a_low, tp.perpendicular(a_low), 2 * ll[2], ll[0] + s, ll[0] + s)
+        t_low, in_low = tp.fit(pts[lower], t_low)
+        if in_low.sum() < MIN_VOXELS:
+            continue
+        z[Q[f"{low}_c"]], meas[Q[f"{low}_c"]] = elbow + ll[2] * t_low.axis, True
+        z[Q[j2]], meas[Q[j2]] = t_low.end, True
+        out.limb_fit[limb] = (anchor, t_up.axis, elbow, t_low.axis)
+    return out
+
+
+def label_mahalanobis(vs: VoxelSet, body: BodyModel, x_pred: np.ndarray, *, limb_gate: float) -> FrameLabels:
+    """Returns the baseline labeling: every voxel to the nearest predicted part (docstring)."""
+    out = _empty(vs.M)
+    if vs.M == 0:
+        return out
+    pts = vs.pts
+    d = normalised_distances(pts, body, x_pred, vs.voxel_size)
+    best = np.argmin(d, axis=1)
+    ok = d[np.arange(vs.M), best] <= limb_gate
+    out.labels[ok] = best[ok].astype(np.int8)
+    _, _, long_pred = part_frames(body, x_pred)
+    lam = body.lam_array
+    ends: dict[str, tuple[str | None, str | None]] = {"torso": (None, "neck"), "head": (None, None)}
+    for limb in LIMBS.values():
+        ends[limb[0]] = (limb[2], limb[3])
+        ends[limb[1]] = (limb[3], limb[4])
+    for i, part in enumerate(PART_NAMES):
+        m = out.labels == i
+        if m.sum() < MIN_VOXELS:
+            continue
+        c = pts[m].mean(axis=0)
+        cen = "torso_c" if part == "torso" else f"{part}_c"
+        out.points[Q[cen]], out.measured[Q[cen]] = c, True
+        if part == "head":
+            out.head_found = True
+        dd = pts[m] - c
+        w, V = np.linalg.eigh(dd.T @ dd)
+        a = V[:, -1] if V[:, -1] @ long_pred[i] >= 0 else -V[:, -1]
+        prox, dist = ends[part]
+        if part == "torso":
+            out.points[Q["neck"]], out.measured[Q["neck"]] = c + lam[i][2] * a, True
+        elif dist is not None:
+            out.points[Q[dist]], out.measured[Q[dist]] = c + lam[i][2] * a, True
+    return out

@@ -1,0 +1,289 @@
+"""The tracker: acquisition, Bayesian-network refinement and EKF tracking, one frame at a time.
+
+``Tracker(config).step(grid) -> Estimate``. Modes (``Estimate.mode``):
+
+* ``acquiring`` : this frame ran model acquisition (paper 4.1, ``tracker.acquisition``), the
+  first frame and the first non-empty frame after a loss.
+* ``refining`` : tracking with the length network in the loop (paper 4.2,
+  ``tracker.bayes_net``): each frame the labeling's length measurements and the first frame's
+  Height update the five lengths, the model is changed and the EKF fits it. Refinement is turned
+  off when no length changes by more than ``refine_tol_m`` between frames, or after
+  ``refine_max_frames`` frames.
+* ``tracking`` : labeling (paper section 3, ``tracker.labeling``) and the EKF (``tracker.ekf``).
+* ``lost`` : the frame could not be explained (criteria below). The next non-empty frame is
+  re-acquired: first by the cheap route (the head searched over the whole volume with the known
+  head size, the last state moved there and tracked with an inflated covariance), and if that
+  frame does not pass the lost-track test either, by full acquisition. Body dimensions already
+  refined are kept through a loss.
+
+Length measurements during refinement (the paper leaves them to the labeling): for each limb
+whose fitted lower axis is bent by more than ``BENT_DEG`` = 20° from its upper axis (a straight
+limb shows no border between its parts, paper 4.2), the upper length is the extent of the limb's
+voxels along the fitted upper axis from the shoulder / hip (slab-by-slab growth, fill >= 0.5),
+and the lower length the extent of the remaining limb voxels along the lower axis from the
+elbow / knee, scaled by forearm / (forearm + hand) or calf / (calf + ankle height) for the hand
+or foot the model does not have (``anthropometry``). Left and right are averaged.
+
+Lost-track test (beyond the paper; documented criteria): after the update, a frame is lost when
+the model explains fewer than ``lost_explained_fraction`` of the occupied voxels (a voxel is
+explained when it lies within ``EXPLAIN_GATE`` = 1.5 of some part, in units of the part
+inflated by one voxel), or when the normalised innovation squared per measured coordinate
+exceeds ``lost_nis_per_dof``, or when fewer than ``MIN_MEASURED`` points were measured. An
+empty grid is ``lost`` at once, and nothing is invented: the estimate is the prediction with
+no measured points.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import anthropometry as anth
+from .acquisition import acquire
+from .bayes_net import LengthNetwork
+from .body import N_POINTS, N_STATE, PART_NAMES, BodyModel
+from .config import TrackerConfig
+from .ekf import EKF
+from .geometry import normalised_distances
+from .grid import VoxelGrid
+from .head import find_head
+from .kinematics import points as model_points
+from .labeling import LIMBS, FrameLabels, label_mahalanobis, label_paper
+from .voxels import VoxelSet
+
+__all__ = ["Tracker", "Estimate", "EXPLAIN_GATE", "BENT_DEG", "MIN_MEASURED"]
+
+EXPLAIN_GATE = 1.5
+BENT_DEG = 20.0
+MIN_MEASURED = 4
+_HEAD_C = 1
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """One frame's output of the tracker.
+
+    x (23,) state as STATE_NAMES; P (23, 23); body: the current BodyModel; labels (M,) int8 part
+    index (PART_NAMES) or -1 per occupied voxel in ``grid.occupied_indices()`` order; points
+    (23, 3) measured points (rows where ``measured`` is False are zero); measured (23,) bool;
+    mode: acquiring / refining / tracking / lost; timings_ms: stage times; head_found;
+    explained: fraction of occupied voxels the model explains (nan when not computed);
+    nis: normalised innovation squared of the update (nan without one).
+    """
+
+    x: np.ndarray
+    P: np.ndarray
+    body: BodyModel | None
+    labels: np.ndarray
+    points: np.ndarray
+    measured: np.ndarray
+    mode: str
+    timings_ms: dict = field(default_factory=dict)
+    head_found: bool = False
+    explained: float = float("nan")
+    nis: float = float("nan")
+
+
+class Tracker:
+    """The voxel tracker under test (see the module docstring for the modes)."""
+
+    def __init__(self, config: TrackerConfig | None = None):
+        self.config = config or TrackerConfig()
+        c = self.config
+        self._ekf_kwargs = dict(process_model=c.process_model, q_pos_m=c.q_pos_m, q_quat=c.q_quat,
+                                q_angle_rad=c.q_angle_rad, r_point_m=c.r_point_m)
+        self.body: BodyModel | None = None
+        self.ekf: EKF | None = None
+        self.network = LengthNetwork(measurement_cv=c.bn_measurement_cv, height_sigma_m=c.bn_height_sigma_m)
+        self.height_m: float | None = None
+        self.refining = False
+        self.refine_frames = 0
+        self.lost = True
+        self.frame = 0
+
+    # -- public ----------------------------------------------------------------------
+    def step(self, grid: VoxelGrid) -> Estimate:
+        """Returns the estimate of one new frame."""
+        self.frame += 1
+        t0 = time.perf_counter()
+        vs = VoxelSet(grid)
+        timings = {"acquire": 0.0, "label": 0.0, "ekf": 0.0, "refine": 0.0}
+        if vs.M == 0:
+            return self._lost_estimate(vs, timings)
+        if self.ekf is None or self.lost:
+            return self._acquire_or_recover(vs, timings, t0)
+        return self._track(vs, timings)
+
+    # -- stages ----------------------------------------------------------------------
+    def _label(self, vs: VoxelSet, x_pred: np.ndarray, head_search: float | None = None) -> FrameLabels:
+        c = self.config
+        if c.labeling == "mahalanobis":
+            return label_mahalanobis(vs, self.body, x_pred, limb_gate=c.limb_gate)
+        return label_paper(vs, self.body, x_pred, head_search_radius=head_search or c.head_search_radius_m,
+                           limb_gate=c.limb_gate)
+
+    def _track(self, vs: VoxelSet, timings: dict, mode_override: str | None = None) -> Estimate:
+        c = self.config
+        t = time.perf_counter()
+        x_pred = self.ekf.predict()
+        fl = self._label(vs, x_pred)
+        timings["label"] = 1e3 * (time.perf_counter() - t)
+        t = time.perf_counter()
+        x = self.ekf.update(self.body, fl.points, fl.measured, iterations=c.ekf_iterations)
+        timings["ekf"] = 1e3 * (time.perf_counter() - t)
+        mode = "tracking"
+        if self.refining:
+            t = time.perf_counter()
+            self._refine(vs, fl)
+            timings["refine"] = 1e3 * (time.perf_counter() - t)
+            mode = "refining" if self.refining else "tracking"
+        explained = self._explained(vs, x)
+        nis = self.ekf.last_nis
+        if self._is_lost(fl, explained, nis):
+            self.lost = True
+            mode = "lost"
+        return Estimate(x=x, P=self.ekf.P, body=self.body, labels=fl.labels, points=fl.points,
+                        measured=fl.measured, mode=mode_override if mode != "lost" and mode_override else mode,
+                        timings_ms=timings, head_found=fl.head_found, explained=explained, nis=nis)
+
+    def _acquire_or_recover(self, vs: VoxelSet, timings: dict, t0: float) -> Estimate:
+        c = self.config
+        if self.ekf is not None and self.body is not None:
+            # cheap re-acquisition: head anywhere, last posture moved there
+            t = time.perf_counter()
+            lam = self.body.lam_array
+            head = find_head(vs, lam[1][0], max(lam[1][0], lam[1][2]))
+            if head is not None:
+                x = self.ekf.x
+                x[:3] += head.centre - model_points(self.body, x)[_HEAD_C]
+                self.ekf.reset(x, self._broad_P())
+                timings["acquire"] = 1e3 * (time.perf_counter() - t)
+                est = self._track(vs, timings)
+                if est.mode != "lost":
+                    self.lost = False
+                    return Estimate(**{**est.__dict__, "mode": "acquiring"})
+        t = time.perf_counter()
+        acq = acquire(vs, head_min_diameter=c.head_min_diameter_m, head_max_diameter=c.head_max_diameter_m,
+                      ekf_kwargs=self._ekf_kwargs)
+        if acq is None:
+            timings["acquire"] = 1e3 * (time.perf_counter() - t)
+            return self._lost_estimate(vs, timings)
+        first = self.body is None or self.refining
+        if first:
+            self.body = acq.body
+            self.height_m = acq.height_m
+            self.network.reset()
+            self.refining = c.refine_max_frames > 0
+            self.refine_frames = 0
+            if self.refining:
+                self._apply_lengths(self.network.update(acq.lengths, self.height_m))
+        self.ekf = EKF(acq.x, acq.P, **self._ekf_kwargs)
+        # fit the (possibly refined) model to the acquisition's points
+        for _ in range(3):
+            self.ekf.update(self.body, acq.points, acq.measured, iterations=3)
+        timings["acquire"] = 1e3 * (time.perf_counter() - t)
+        x = self.ekf.x
+        t = time.perf_counter()
+        fl = self._label(vs, x)
+        timings["label"] = 1e3 * (time.perf_counter() - t)
+        self.lost = False
+        explained = self._explained(vs, x)
+        return Estimate(x=x, P=self.ekf.P, body=self.body, labels=fl.labels, points=acq.points.copy(),
+                        measured=acq.measured.copy(), mode="acquiring", timings_ms=timings,
+                        head_found=True, explained=explained, nis=self.ekf.last_nis)
+
+    def _lost_estimate(self, vs: VoxelSet, timings: dict) -> Estimate:
+        self.lost = True
+        if self.ekf is not None:
+            x, P = self.ekf.predict(), self.ekf.P
+        else:
+            x, P = np.full(N_STATE, np.nan), np.full((N_STATE, N_STATE), np.nan)
+        return Estimate(x=x, P=P, body=self.body, labels=np.full(vs.M, -1, np.int8),
+                        points=np.zeros((N_POINTS, 3)), measured=np.zeros(N_POINTS, bool), mode="lost",
+                        timings_ms=timings, head_found=False)
+
+    # -- refinement ------------------------------------------------------------------
+    def _refine(self, vs: VoxelSet, fl: FrameLabels) -> None:
+        c = self.config
+        meas = self._measure_lengths(vs, fl)
+        old = self._lengths()
+        new = self.network.update(meas, self.height_m)
+        self._apply_lengths(new)
+        self.refine_frames += 1
+        change = max(abs(new[k] - old[k]) for k in new)
+        if change < c.refine_tol_m or self.refine_frames >= c.refine_max_frames:
+            self.refining = False
+
+    def _lengths(self) -> dict[str, float]:
+        b = self.body
+        return {"Torso": b.length("torso"), "Thigh": b.length("l_thigh"), "Calf": b.length("l_calf"),
+                "UpperArm": b.length("l_upper_arm"), "LowerArm": b.length("l_lower_arm")}
+
+    def _apply_lengths(self, L: dict[str, float]) -> None:
+        parts = {"torso": L["Torso"]}
+        for side in "lr":
+            parts.update({f"{side}_thigh": L["Thigh"], f"{side}_calf": L["Calf"],
+                          f"{side}_upper_arm": L["UpperArm"], f"{side}_lower_arm": L["LowerArm"]})
+        self.body = self.body.with_lengths(parts)
+
+    def _measure_lengths(self, vs: VoxelSet, fl: FrameLabels) -> dict[str, float | None]:
+        s = vs.voxel_size
+        lam = self.body.lam_array
+        acc: dict[str, list[float]] = {"UpperArm": [], "LowerArm": [], "Thigh": [], "Calf": []}
+        cos_bent = np.cos(np.radians(BENT_DEG))
+        for limb, (up, low, *_r) in LIMBS.items():
+            fit = fl.limb_fit.get(limb)
+            if fit is None or fit[3] is None:
+                continue
+            anchor, a_up, elbow, a_low = fit
+            if float(a_up @ a_low) > cos_bent:
+                continue
+            pts = vs.pts[fl.limb_masks[limb]]
+            r = lam[PART_NAMES.index(up)][0] + s
+            L_up = _slab_extent(pts, anchor, a_up, r, s)
+            lower = vs.pts[fl.labels == PART_NAMES.index(low)]
+            if len(lower) < 3:
+                continue
+            ext = float(np.max((lower - elbow) @ a_low)) + 0.5 * s
+            nu, nl = ("UpperArm", "LowerArm") if "arm" in limb else ("Thigh", "Calf")
+            key, extra = (("lower_arm", anth.HAND_LENGTH_FRACTION) if "arm" in limb
+                          else ("calf", anth.ANKLE_HEIGHT_FRACTION))
+            f = anth.LENGTH_FRACTION[key]
+            acc[nu].append(L_up)
+            acc[nl].append(ext * f / (f + extra))
+        return {k: (float(np.mean(v)) if v else None) for k, v in acc.items()}
+
+    # -- lost-track test -------------------------------------------------------------
+    def _explained(self, vs: VoxelSet, x: np.ndarray) -> float:
+        if vs.M == 0 or self.body is None:
+            return 0.0
+        d = normalised_distances(vs.pts, self.body, x, vs.voxel_size)
+        return float(np.mean(d.min(axis=1) <= EXPLAIN_GATE))
+
+    def _is_lost(self, fl: FrameLabels, explained: float, nis: float) -> bool:
+        c = self.config
+        if fl.measured.sum() < MIN_MEASURED or explained < c.lost_explained_fraction:
+            return True
+        dof = max(self.ekf.last_dof, 1)
+        return bool(np.isfinite(nis) and nis / dof > c.lost_nis_per_dof)
+
+    def _broad_P(self) -> np.ndarray:
+        return np.diag(np.concatenate([np.full(3, 0.1 ** 2), np.full(4, 0.2 ** 2), np.full(16, 0.5 ** 2)]))
+
+
+def _slab_extent(pts: np.ndarray, anchor: np.ndarray, axis: np.ndarray, radius: float, s: float,
+                 fill: float = 0.5) -> float:
+    """Returns the length from anchor along axis over which slabs of a radius-``radius`` cylinder
+    stay at least ``fill`` occupied (pts: the candidate voxel centres)."""
+    d = pts - anchor
+    along = d @ axis
+    perp2 = np.sum(d * d, axis=1) - along ** 2
+    near = along[(perp2 <= radius * radius) & (along >= 0)]
+    expected = np.pi * radius * radius * s / s ** 3
+    counts = np.bincount((near / s).astype(int)) if near.size else np.zeros(0, int)
+    n = 0
+    while n < len(counts) and counts[n] >= fill * expected:
+        n += 1
+    return float(n * s)

@@ -1,0 +1,82 @@
+"""One frame's occupied voxels as a point set with grid adjacency: the labeling's raw material.
+
+Symbols
+-------
+idx : (M, 3) int, occupied voxel indices in ``VoxelGrid.occupied_indices()`` order
+pts : (M, 3) their world centres (m)
+lookup : the occupancy of the bounding box (plus one voxel of margin) as voxel numbers, -1 empty
+
+The surface voxels (paper section 3: the head template counts *surface* voxels) are the
+occupied voxels with at least one empty 6-neighbour. They are computed here from the
+occupancy alone by index look-ups in the cropped box, which costs O(M) and not O(volume).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy import ndimage
+
+from .grid import VoxelGrid
+
+__all__ = ["VoxelSet"]
+
+_N6 = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]])
+_N26 = np.array([[i, j, k] for i in (-1, 0, 1) for j in (-1, 0, 1) for k in (-1, 0, 1)
+                 if (i, j, k) != (0, 0, 0)])
+
+
+class VoxelSet:
+    """The occupied voxels of a grid with neighbour look-ups (see the module docstring)."""
+
+    def __init__(self, grid: VoxelGrid):
+        self.grid = grid
+        self.voxel_size = float(grid.voxel_size)
+        self.idx = grid.occupied_indices()
+        self.pts = grid.centers(self.idx)
+        self.M = len(self.idx)
+        if self.M:
+            self.lo = self.idx.min(axis=0) - 1
+            shape = self.idx.max(axis=0) - self.lo + 2
+        else:
+            self.lo = np.zeros(3, int)
+            shape = np.ones(3, int)
+        self.lookup = np.full(tuple(shape), -1, dtype=np.int64)
+        self.local = self.idx - self.lo
+        self.lookup[tuple(self.local.T)] = np.arange(self.M)
+        self._nbr6: np.ndarray | None = None
+        self._nbr26: np.ndarray | None = None
+
+    def neighbours(self, connectivity: int = 6) -> np.ndarray:
+        """Returns (M, 6) or (M, 26) neighbour voxel numbers, -1 where empty."""
+        if connectivity == 6:
+            if self._nbr6 is None:
+                self._nbr6 = self._gather(_N6)
+            return self._nbr6
+        if self._nbr26 is None:
+            self._nbr26 = self._gather(_N26)
+        return self._nbr26
+
+    def _gather(self, offsets: np.ndarray) -> np.ndarray:
+        if self.M == 0:
+            return np.zeros((0, len(offsets)), dtype=np.int64)
+        nb = self.local[:, None, :] + offsets[None, :, :]          # inside the margin-padded box
+        return self.lookup[nb[..., 0], nb[..., 1], nb[..., 2]]
+
+    def surface(self) -> np.ndarray:
+        """Returns (M,) bool: voxels with an empty 6-neighbour."""
+        return (self.neighbours(6) < 0).any(axis=1)
+
+    def touching(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """Returns (M,) bool: voxels in mask a with a 26-neighbour in mask b."""
+        nb = self.neighbours(26)
+        bb = np.concatenate([b, [False]])                          # index -1 -> False
+        return a & bb[nb].any(axis=1)
+
+    def components(self, mask: np.ndarray) -> tuple[np.ndarray, int]:
+        """Returns (labels (M,) int, 0 outside mask, 1..n the 26-connected components, n)."""
+        sub = np.zeros(self.lookup.shape, dtype=bool)
+        sub[tuple(self.local[mask].T)] = True
+        lab, n = ndimage.label(sub, structure=np.ones((3, 3, 3), bool))
+        out = lab[tuple(self.local.T)]
+        out[~mask] = 0
+        return out, n
