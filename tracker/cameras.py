@@ -53,7 +53,8 @@ class Camera:
 
     def to_camera(self, X: np.ndarray) -> np.ndarray:
         """Returns camera coordinates (N, 3) of world points X (N, 3)."""
-        return np.asarray(X) @ self.R_cam_world.T + self.t_cam_world
+        # (R Xᵀ)ᵀ: numpy's matmul is several times faster this way round for (N, 3) inputs
+        return (self.R_cam_world @ np.asarray(X, float).T).T + self.t_cam_world
 
     def project(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Returns (uv (N, 2) pixel coordinates, z (N,) depth in m) of world points X (N, 3).
@@ -142,8 +143,10 @@ def read_camera(path) -> Camera:
         raise TrackerInputError(f"camera file not found: {path}")
     try:
         fs = cv2.FileStorage(str(path), cv2.FILE_STORAGE_READ)
-    except cv2.error as e:
-        msg = str(e).strip().splitlines()[-1] if str(e).strip() else "parse error"
+    except (cv2.error, SystemError) as e:       # OpenCV 5 raises SystemError wrapping cv2.error
+        cause = e.__cause__ if isinstance(e, SystemError) and e.__cause__ is not None else e
+        lines = str(cause).strip().splitlines()
+        msg = lines[-1].strip() if lines else "parse error"
         raise TrackerInputError(f"expected an OpenCV FileStorage YAML camera file, got unreadable text "
                                 f"({msg[:120]}) ({path})") from None
     try:

@@ -1,0 +1,140 @@
+"""The Mitsuba renderer against OpenCV: surface points of every geom projected through the
+written camera files fall inside the rendered silhouette; a sphere's silhouette is centred
+on its projected centre; the seat occludes but is not silhouette; variant selection."""
+
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from bench.cameras import make_rig
+from bench.humanoid import Seat, build_humanoid
+from bench.render import Renderer, choose_variant
+from bench.scenario import CamerasConfig, SubjectConfig, VoxelsConfig
+from bench.subject import make_subject
+from tracker.body import ANGLE_NAMES, PART_NAMES, zero_state
+from tracker.cameras import read_rig, write_rig
+
+BOUNDS = VoxelsConfig().bounds
+
+
+def sample_surface(gtype: str, size, n: int, rng) -> np.ndarray:
+    """Returns (n, 3) points on a MuJoCo geom's surface in its own frame (test oracle,
+    written apart from the renderer's shape construction)."""
+    s = np.asarray(size, float)
+    u = rng.normal(size=(n, 3))
+    u /= np.linalg.norm(u, axis=1, keepdims=True)
+    if gtype == "sphere":
+        return u * s[0]
+    if gtype == "ellipsoid":
+        return u * s
+    if gtype == "capsule":        # points on the cylinder and on the two caps
+        p = u * s[0]
+        p[:, 2] += rng.uniform(-s[1], s[1], n)
+        cap = rng.random(n) < 0.3
+        p[cap] = u[cap] * s[0] + np.where(u[cap, 2:3] > 0, 1, -1) * np.array([0, 0, s[1]])
+        return p
+    if gtype == "box":
+        p = rng.uniform(-1, 1, size=(n, 3))
+        face = rng.integers(0, 3, n)
+        p[np.arange(n), face] = np.sign(rng.normal(size=n))
+        return p * s
+    raise ValueError(gtype)
+
+
+@pytest.fixture(scope="module")
+def humanoid_pose():
+    subject = make_subject(SubjectConfig(), seed=3)
+    hum = build_humanoid(subject, Seat(height_m=0.45, x=-0.45))
+    x = zero_state((0.3, -0.2, subject.standing_tz()))
+    angles = dict.fromkeys(ANGLE_NAMES, 0.0)
+    angles.update(l_shoulder_abd=-1.2, r_shoulder_abd=-0.6, r_shoulder_flex=0.8, l_elbow_flex=1.0,
+                  l_hip_flex=0.5, l_knee_flex=0.8, neck_flex=0.3)
+    x[7:] = [angles[a] for a in ANGLE_NAMES]
+    hum.set_state(x)
+    return hum, *hum.geom_poses()
+
+
+def test_choose_variant_falls_back_with_a_warning():
+    assert choose_variant("llvm_ad_rgb", has_llvm=True, has_cuda=False) == ("llvm_ad_rgb", None)
+    v, w = choose_variant("llvm_ad_rgb", has_llvm=False, has_cuda=False)
+    assert v == "scalar_rgb" and "LLVM" in w
+    assert choose_variant("cuda_ad_rgb", has_llvm=True, has_cuda=True) == ("cuda_ad_rgb", None)
+    v, w = choose_variant("cuda_ad_rgb", has_llvm=True, has_cuda=False)
+    assert v == "llvm_ad_rgb" and "CUDA" in w
+    v, w = choose_variant("cuda_ad_rgb", has_llvm=False, has_cuda=False)
+    assert v == "scalar_rgb" and w
+    assert choose_variant("scalar_rgb", has_llvm=False, has_cuda=False) == ("scalar_rgb", None)
+    with pytest.raises(ValueError):
+        choose_variant("gpu", True, True)
+
+
+def test_surface_points_fall_inside_the_rendered_silhouette(tmp_path, humanoid_pose):
+    hum, xpos, xmat = humanoid_pose
+    rig = make_rig(CamerasConfig(), BOUNDS)
+    write_rig(rig, tmp_path)
+    cams = read_rig(tmp_path)                      # project through the written files
+    person = [g.part != "seat" for g in hum.geoms]
+    r = Renderer(rig, 640, 480, hum.geoms, visible=person)
+    masks, parts = r.render(xpos, xmat)
+    rng = np.random.default_rng(11)
+    import cv2
+    inside = total = 0
+    for gi, g in enumerate(hum.geoms):
+        if not person[gi]:
+            continue
+        X = sample_surface(g.type, g.size, 400, rng) @ xmat[gi].T + xpos[gi]
+        for c, cam in enumerate(cams):
+            uv, _ = cv2.projectPoints(X, cam.rvec, cam.t_cam_world, cam.K, cam.dist)
+            col = np.floor(uv[:, 0, 0] + 0.5).astype(int)
+            row = np.floor(uv[:, 0, 1] + 0.5).astype(int)
+            # a surface point projects onto the silhouette's edge: allow the 3x3 neighbourhood
+            near = np.zeros(len(X), bool)
+            for dr in (-1, 0, 1):
+                for dc in (-1, 0, 1):
+                    near |= masks[c, np.clip(row + dr, 0, 479), np.clip(col + dc, 0, 639)]
+            inside += near.sum()
+            total += len(X)
+    assert inside / total >= 0.999
+    # pixels are labelled with the parts of the person only
+    assert set(np.unique(parts[masks])) <= set(range(len(PART_NAMES)))
+    assert np.all(parts[~masks] == -1)
+
+
+def test_sphere_silhouette_centroid_is_its_projected_centre():
+    rng = np.random.default_rng(5)
+    rig = make_rig(CamerasConfig(), BOUNDS)
+    geoms = [SimpleNamespace(name="ball", part="head", type="sphere", size=(0.12, 0, 0))]
+    r = Renderer(rig, 640, 480, geoms)
+    worst = 0.0
+    for _ in range(4):
+        centre = rng.uniform([-1, -1, 0.3], [1, 1, 1.9])
+        masks, _ = r.render(centre[None], np.eye(3)[None])
+        for c, cam in enumerate(rig):
+            rows, cols = np.nonzero(masks[c])
+            uv, _ = cam.project(centre[None])
+            # a sphere's image is an ellipse whose centre lies slightly off the projected centre
+            # (perspective); for r = 0.12 m at >= 2.5 m it is < 0.05 px, so the bound is the render's
+            worst = max(worst, np.hypot(cols.mean() - uv[0, 0], rows.mean() - uv[0, 1]))
+    assert worst < 0.5
+
+
+def test_pose_updates_without_reload_and_seat_occludes(humanoid_pose):
+    hum, xpos, xmat = humanoid_pose
+    rig = make_rig(CamerasConfig(count=2), BOUNDS)
+    r = Renderer(rig, 640, 480, hum.geoms)
+    scene = r.scene
+    m0, p0 = r.render(xpos, xmat, frame=0)
+    moved = xpos.copy()
+    person = np.array([g.part != "seat" for g in hum.geoms])
+    moved[person] += [0.3, 0.0, 0.0]
+    m1, _ = r.render(moved, xmat, frame=1)
+    assert r.scene is scene and not np.array_equal(m0, m1)
+    m2, p2 = r.render(xpos, xmat, frame=2)
+    np.testing.assert_array_equal(m2, m0)               # same pose, same pixels
+    # the seat is visible but never silhouette; without it, more person pixels show
+    r_noseat = Renderer(rig, 640, 480, hum.geoms, visible=person)
+    m3, _ = r_noseat.render(xpos, xmat)
+    assert np.all(m0 <= m3)
+    assert m3.sum() > m0.sum()
