@@ -144,8 +144,8 @@ def write_truth(seq: Sequence, out_dir) -> dict[str, Path]:
                                   "angles.png", "poses.png")}
     truth_frame(seq).to_parquet(paths["truth.parquet"], index=False)
     paths["checks.json"].write_text(json.dumps(seq.checks, indent=2) + "\n")
-    paths["humanoid.xml"].write_text(seq.humanoid.to_xml())
-    paths["body.json"].write_text(json.dumps(seq.subject.body.to_dict(), indent=2) + "\n")
+    from bench.commands.humanoid import write_humanoid_files
+    write_humanoid_files(seq.humanoid, out)          # humanoid.xml, body.json as `voxbench humanoid`
     plot_angles(seq, paths["angles.png"])
     plot_poses(seq, paths["poses.png"])
     return paths

@@ -1,0 +1,31 @@
+"""voxbench simulate: generate a scenario's ground-truth motion and write it."""
+
+from __future__ import annotations
+
+HELP = "generate the ground-truth motion of a scenario (truth.parquet, checks.json, figures)"
+
+
+def add_arguments(p) -> None:
+    from bench.cli import add_scenario_arguments
+    add_scenario_arguments(p)
+
+
+def run(args) -> int:
+    from bench.cli import scenario_from_args
+    from bench.sequence import generate_sequence, write_truth
+
+    scenario = scenario_from_args(args)
+    seq = generate_sequence(scenario)
+    paths = write_truth(seq, args.out)
+    c = seq.checks
+    slip = c.get("stance_slip", {}).get("max_step_slip_m")
+    extra = f", max stance slip {slip * 100:.1f} cm" if slip is not None else ""
+    if c.get("flight_g_fit"):
+        extra += f", flight g fit {min(c['flight_g_fit']):.2f}..{max(c['flight_g_fit']):.2f} m/s²"
+    res = c.get("motion", {}).get("retarget_mean_residual_mm")
+    if res is not None:
+        extra += f", retargeting mean residual {res:.1f} mm"
+    print(f"{scenario.name}: {c['frames']} frames of {seq.kind} at {c['fps']:g} fps; checks passed "
+          f"(floor {c['floor_max_penetration_m'] * 1000:.1f} mm, self {c['self_max_penetration_m'] * 1000:.1f} mm"
+          f"{extra}) -> {paths['truth.parquet'].parent}")
+    return 0
