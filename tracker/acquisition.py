@@ -27,12 +27,20 @@ Steps, as the paper orders them:
    (a bent knee points forward); failing both, the torso's depth axis with an arbitrary sign
    (documented fallback; the EKF and tracking then carry on, mirrored).
 5. **Upper arms / thighs**: a small round template (radius one voxel) anchored at the joint,
-   started along the limb component's principal axis, fitted and grown;
+   started along the limb component's principal axis, fitted and grown; the voxels nearer the
+   joint than 0.4 of the average part length do not steer its axis (``templates.fit``, skip:
+   the flesh of the shoulder girdle or pelvis the torso left over would turn it);
    **lower arms / calves**: the connected component of the rest of the limb nearest the upper
    part's far end. Its length is its extent from the elbow / knee; the extent includes the hand
    or the foot below the ankle, which the model does not have, so it is scaled by
    forearm / (forearm + hand) and calf / (calf + ankle height) of ``anthropometry`` (Winter).
-   Radii: a round part's radius is sqrt(2 · mean d⊥²) of its voxels (solid cylinder).
+   When no lower part is found or it continues the upper part's axis within ``BENT_DEG`` = 20°,
+   the limb is straight and shows no border between its parts (paper 4.2): its total length
+   (farthest voxel from the joint, i.e. to the fingertips / sole) is split in the table's
+   proportions upper : lower : hand-or-ankle. The network then refines these lengths.
+   Radii: sqrt(2 · mean d⊥²) (a solid cylinder's) of the limb voxels within twice the average
+   radius of the axis over the middle 0.2 .. 0.8 of the part: growth by whole voxels is too
+   coarse for a limb's radius.
    Both sides get the mean of the left and right dimensions (the body is symmetric).
 6. **EKF fit**: from the measured torso frame with zero angles, the iterated EKF update with a
    broad prior fits the model to the 23 measured points; the angles are clamped after each
@@ -56,6 +64,7 @@ from .voxels import VoxelSet
 __all__ = ["Acquired", "acquire", "FIT_ROUNDS"]
 
 FIT_ROUNDS = 6
+BENT_DEG = 20.0
 MIN_LIMB_VOXELS = 5
 _Q = {p: i for i, p in enumerate(POINT_NAMES)}
 
@@ -75,10 +84,17 @@ class Acquired:
     stature_m: float
 
 
-def _radius_round(pts: np.ndarray, anchor: np.ndarray, axis: np.ndarray) -> float:
+def _radius_band(pts: np.ndarray, anchor: np.ndarray, axis: np.ndarray, length: float,
+                 max_r: float) -> float:
+    """Returns sqrt(2 · mean d⊥²) (a solid cylinder's radius) of the points within max_r of the
+    axis over the middle 0.2 .. 0.8 of the segment, or max_r / 2 when there are too few."""
     d = pts - anchor
-    d = d - np.outer(d @ axis, axis)
-    return float(np.sqrt(2.0 * np.mean(np.sum(d * d, axis=1))))
+    along = d @ axis
+    perp2 = np.sum(d * d, axis=1) - along ** 2
+    sel = (along >= 0.2 * length) & (along <= 0.8 * length) & (perp2 <= max_r * max_r)
+    if sel.sum() < 3:
+        return 0.5 * max_r
+    return float(np.sqrt(2.0 * np.mean(perp2[sel])))
 
 
 def acquire(vs: VoxelSet, *, head_min_diameter: float, head_max_diameter: float,
@@ -162,6 +178,7 @@ def acquire(vs: VoxelSet, *, head_min_diameter: float, head_max_diameter: float,
         L["kind"] = "arm" if (len(limbs) == 4 and i < 2) or (len(limbs) < 4 and L["depth"] < t_g.length / 2) else "leg"
 
     # upper and lower parts of each limb
+    cos_bent = np.cos(np.radians(BENT_DEG))
     for L in limbs:
         kind = L["kind"]
         up_key, low_key = ("upper_arm", "lower_arm") if kind == "arm" else ("thigh", "calf")
@@ -182,12 +199,13 @@ def acquire(vs: VoxelSet, *, head_min_diameter: float, head_max_diameter: float,
         l_avg = anth.LENGTH_FRACTION[up_key] * stature
         t0 = tp.Template(L["joint"], a, tp.perpendicular(a), 0.3 * l_avg, s, s)
         tu, in_up = tp.grow(lp, t0, s, elliptic=False, max_length=1.6 * l_avg,
-                            length_fill=tp.GROW_FILL_LIMB_LENGTH)
-        L["upper"] = (tu, li[in_up])
-        L["upper_radius"] = _radius_round(lp[in_up], tu.anchor, tu.axis) if in_up.sum() >= 3 else tu.r_u
+                            length_fill=tp.GROW_FILL_LIMB_LENGTH, skip=0.4 * l_avg)
+        f_up, f_low = anth.LENGTH_FRACTION[up_key], anth.LENGTH_FRACTION[low_key]
+        f_extra = anth.HAND_LENGTH_FRACTION if kind == "arm" else anth.ANKLE_HEIGHT_FRACTION
+        up_len, up_axis = tu.length, tu.axis
+        low = None                                     # (axis, length)
         rest_l = np.zeros(vs.M, bool)
         rest_l[li[~in_up]] = True
-        L["lower"] = None
         if rest_l.sum() >= MIN_LIMB_VOXELS:
             c2, n2 = vs.components(rest_l)
             best, best_d = None, np.inf
@@ -203,34 +221,38 @@ def acquire(vs: VoxelSet, *, head_min_diameter: float, head_max_diameter: float,
                 al = bp.mean(axis=0) - tu.end
                 al /= max(np.linalg.norm(al), 1e-9)
                 extent = float(np.max((bp - tu.end) @ al)) + 0.5 * s
-                extra = anth.HAND_LENGTH_FRACTION if kind == "arm" else anth.ANKLE_HEIGHT_FRACTION
-                f = anth.LENGTH_FRACTION[low_key]
-                length = extent * f / (f + extra)
-                inside = ((bp - tu.end) @ al) <= length
-                rad = _radius_round(bp[inside], tu.end, al) if inside.sum() >= 3 else anth.RADIUS_FRACTION[low_key] * stature
-                L["lower"] = (np.flatnonzero(best), al, length, rad, bp)
+                low = (al, extent * f_low / (f_low + f_extra))
+        total = float(np.max(np.linalg.norm(lp - L["joint"], axis=1))) + 0.5 * s
+        if low is None or float(up_axis @ low[0]) > cos_bent:
+            # a straight limb shows no border between its parts (paper 4.2): its total length
+            # (to the fingertips / sole) is split in the table's proportions
+            up_len = total * f_up / (f_up + f_low + f_extra)
+            low = (up_axis, total * f_low / (f_up + f_low + f_extra))
+        elbow = L["joint"] + up_len * up_axis
+        L["upper"] = (L["joint"], up_axis, up_len, elbow)
+        L["lower"] = low
+        L["upper_radius"] = _radius_band(lp, L["joint"], up_axis, up_len, 2 * r_avg)
+        r_low = anth.RADIUS_FRACTION[low_key] * stature
+        L["lower_radius"] = _radius_band(lp, elbow, low[0], low[1], 2 * r_low)
 
     # facing direction: feet forward of the leg axis, else knees; left = up x forward
     legs = [L for L in limbs if L["kind"] == "leg"]
     fwd = np.zeros(3)
     for L in legs:
-        if L["lower"] is None:
-            continue
-        _, al, length, _, bp = L["lower"]
-        knee = L["upper"][0].end
-        along = (bp - knee) @ al
-        foot = bp[along > length]
-        if len(foot) >= 2:
-            off = foot.mean(axis=0) - (knee + al * along[along > length].mean())
+        al, length = L["lower"]
+        knee = L["upper"][3]
+        lp = pts[L["mask"]]
+        along = (lp - knee) @ al
+        foot = along > length
+        if foot.sum() >= 2:
+            off = lp[foot].mean(axis=0) - (knee + al * along[foot].mean())
             fwd += off - (off @ up) * up
-    if np.linalg.norm(fwd) < 0.5 * s:
+    if np.linalg.norm(fwd) < 1e-3:
         for L in legs:                      # a bent knee points forward
-            tu = L["upper"][0]
-            if L["lower"] is not None:
-                bend = tu.axis - L["lower"][1]
-                fwd += bend - (bend @ up) * up
+            bend = L["upper"][1] - L["lower"][0]
+            fwd += bend - (bend @ up) * up
     depth_axis = np.cross(axis, t_g.u)
-    if np.linalg.norm(fwd) < 0.5 * s * 0 + 1e-3:
+    if np.linalg.norm(fwd) < 1e-3:
         fwd = depth_axis
     fwd = fwd - (fwd @ up) * up
     fwd /= np.linalg.norm(fwd)
@@ -245,15 +267,11 @@ def acquire(vs: VoxelSet, *, head_min_diameter: float, head_max_diameter: float,
     for kind, up_key, low_key, nu, nl in (("arm", "upper_arm", "lower_arm", "UpperArm", "LowerArm"),
                                           ("leg", "thigh", "calf", "Thigh", "Calf")):
         Ls = [L for L in limbs if L["kind"] == kind]
-        ul = [L["upper"][0].length for L in Ls]
-        ur = [L["upper_radius"] for L in Ls]
-        ll = [L["lower"][2] for L in Ls if L["lower"] is not None]
-        lr = [L["lower"][3] for L in Ls if L["lower"] is not None]
-        lengths_m[nu] = float(np.mean(ul)) if ul else None
-        lengths_m[nl] = float(np.mean(ll)) if ll else None
-        U = (np.mean(ur) if ur else anth.RADIUS_FRACTION[up_key] * stature,
+        lengths_m[nu] = float(np.mean([L["upper"][2] for L in Ls])) if Ls else None
+        lengths_m[nl] = float(np.mean([L["lower"][1] for L in Ls])) if Ls else None
+        U = (np.mean([L["upper_radius"] for L in Ls]) if Ls else anth.RADIUS_FRACTION[up_key] * stature,
              lengths_m[nu] or anth.LENGTH_FRACTION[up_key] * stature)
-        W = (np.mean(lr) if lr else anth.RADIUS_FRACTION[low_key] * stature,
+        W = (np.mean([L["lower_radius"] for L in Ls]) if Ls else anth.RADIUS_FRACTION[low_key] * stature,
              lengths_m[nl] or anth.LENGTH_FRACTION[low_key] * stature)
         for side in "lr":
             lam[f"{side}_{up_key}"] = (min(U[0], U[1] / 2),) * 2 + (U[1] / 2,)
@@ -275,14 +293,13 @@ def acquire(vs: VoxelSet, *, head_min_diameter: float, head_max_diameter: float,
         sd = L["side"]
         names = (("shoulder", "upper_arm", "elbow", "lower_arm", "hand") if L["kind"] == "arm"
                  else ("hip", "thigh", "knee", "calf", "foot"))
-        tu = L["upper"][0]
-        put(f"{sd}_{names[0]}", L["joint"])
-        put(f"{sd}_{names[1]}_c", L["joint"] + 0.5 * tu.length * tu.axis)
-        put(f"{sd}_{names[2]}", tu.end)
-        if L["lower"] is not None:
-            _, al, length, _, _ = L["lower"]
-            put(f"{sd}_{names[3]}_c", tu.end + 0.5 * length * al)
-            put(f"{sd}_{names[4]}", tu.end + length * al)
+        joint, ua, ul, elbow = L["upper"]
+        al, ll = L["lower"]
+        put(f"{sd}_{names[0]}", joint)
+        put(f"{sd}_{names[1]}_c", joint + 0.5 * ul * ua)
+        put(f"{sd}_{names[2]}", elbow)
+        put(f"{sd}_{names[3]}_c", elbow + 0.5 * ll * al)
+        put(f"{sd}_{names[4]}", elbow + ll * al)
 
     # EKF fit to a valid posture
     x0 = np.zeros(N_STATE)

@@ -54,11 +54,14 @@ class HeadResult:
 
 
 def find_head(vs: VoxelSet, r_in: float, r_out: float, *, near: np.ndarray | None = None,
-              search_radius: float = 0.0, exclude: np.ndarray | None = None) -> HeadResult | None:
+              search_radius: float = 0.0, exclude: np.ndarray | None = None,
+              label_radius: float | None = None) -> HeadResult | None:
     """Returns the head found by the crust template, or None when there are no candidates.
 
     r_in, r_out : crust radii (m); near : predicted centre (3,) to search around, or None for
-    the whole volume; exclude : (M,) bool voxels never taken as a candidate centre.
+    the whole volume; exclude : (M,) bool voxels never taken as a candidate centre;
+    label_radius : radius of the sphere whose voxels are the head (default r_out). It must
+    cover the whole head, or the top of the head counts as "non-head" and pulls the neck up.
     """
     if vs.M == 0:
         return None
@@ -85,9 +88,10 @@ def find_head(vs: VoxelSet, r_in: float, r_out: float, *, near: np.ndarray | Non
     best = int(np.argmax(score))
     centre = vs.pts[cand[best]]
     # head voxels: inside the outer sphere; centre recomputed; sphere re-cut once around it
-    mask = np.linalg.norm(vs.pts - centre, axis=1) <= r_out
+    r_lab = r_out if label_radius is None else label_radius
+    mask = np.linalg.norm(vs.pts - centre, axis=1) <= r_lab
     centre = vs.pts[mask].mean(axis=0)
-    mask = np.linalg.norm(vs.pts - centre, axis=1) <= r_out
+    mask = np.linalg.norm(vs.pts - centre, axis=1) <= r_lab
     if mask.any():
         centre = vs.pts[mask].mean(axis=0)
     border = vs.touching(mask, ~mask)

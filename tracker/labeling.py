@@ -4,7 +4,8 @@ Given the predicted state x̂ and the body dimensions, one frame is labeled in t
 
 1. **Head**: the spherical crust (``tracker.head``) with r_in = λH0 (head radius) and
    r_out = λH2 (half the head length), searched only within ``head_search_radius_m`` of the
-   predicted head centre. Head voxels, head centre and neck as in ``tracker.head``.
+   predicted head centre. Head voxels (within λH2 + one voxel of the centre, so the sphere
+   covers the whole head), head centre and neck as in ``tracker.head``.
 2. **Torso**: the torso template (round cross-section of radius λT1, length 2λT2) anchored at
    the neck and fitted (``templates.fit``) starting from the predicted torso axis. The torso's
    twist about its axis, which a round template cannot see, is taken from the principal
@@ -20,7 +21,8 @@ Given the predicted state x̂ and the body dimensions, one frame is labeled in t
    from every limb part stay unassigned (-1). This is the paper's Mahalanobis assignment with
    the part's own dimensions as its covariance.
 5. **Upper arm / thigh**: a template of the part's length and radius + one voxel, anchored at
-   the shoulder / hip, fitted from the moved prediction's direction inside the limb's voxels.
+   the shoulder / hip, fitted from the moved prediction's direction inside the limb's voxels
+   (the voxels within two radii of the joint do not steer it: ``templates.fit``, skip).
    The elbow / knee is its far end. The rest of the limb is lower arm / calf; its template is
    anchored at the elbow / knee and fitted the same way; the hand / foot point is its far end.
 6. **Points**: part centroids are the template midpoints, joints the template ends (the paper's
@@ -97,7 +99,7 @@ def label_paper(vs: VoxelSet, body: BodyModel, x_pred: np.ndarray, *, head_searc
 
     # 1. head near its prediction
     head = find_head(vs, lam[1][0], max(lam[1][0], lam[1][2]), near=p_pred[Q["head_c"]],
-                     search_radius=head_search_radius)
+                     search_radius=head_search_radius, label_radius=max(lam[1][0], lam[1][2]) + s)
     if head is not None and head.mask.sum() >= MIN_VOXELS:
         out.head_found = True
         labels[head.mask] = P["head"]
@@ -165,7 +167,7 @@ def label_paper(vs: VoxelSet, body: BodyModel, x_pred: np.ndarray, *, head_searc
         lu = lam[P[up]]
         t_up = tp.Template(anchor, long_mod[P[up]], tp.perpendicular(long_mod[P[up]]),
                            2 * lu[2], lu[0] + s, lu[0] + s)
-        t_up, in_up = tp.fit(pts[members], t_up)
+        t_up, in_up = tp.fit(pts[members], t_up, skip=2 * lu[0])
         labels[members] = P[low]
         labels[members[in_up]] = P[up]
         if in_up.sum() < MIN_VOXELS:

@@ -78,7 +78,11 @@ def inside(pts: np.ndarray, t: Template) -> np.ndarray:
     return (s >= 0.0) & (s <= t.length) & ((pu / t.r_u) ** 2 + (pv / t.r_v) ** 2 <= 1.0)
 
 
-def _aim(pts: np.ndarray, t: Template, mask: np.ndarray) -> Template:
+def _aim(pts: np.ndarray, t: Template, mask: np.ndarray, skip: float = 0.0) -> Template:
+    if skip > 0:
+        mask = mask & (((pts - t.anchor) @ t.axis) >= skip)
+        if mask.sum() < 3:
+            return t
     c = pts[mask].mean(axis=0)
     a = c - t.anchor
     n = np.linalg.norm(a)
@@ -88,14 +92,20 @@ def _aim(pts: np.ndarray, t: Template, mask: np.ndarray) -> Template:
     return Template(t.anchor, a, perpendicular(a, t.u), t.length, t.r_u, t.r_v)
 
 
-def fit(pts: np.ndarray, t: Template, max_iter: int = FIT_MAX_ITER) -> tuple[Template, np.ndarray]:
-    """Returns (fitted template, inside mask): the axis re-aimed through the inside centroid."""
+def fit(pts: np.ndarray, t: Template, max_iter: int = FIT_MAX_ITER,
+        skip: float = 0.0) -> tuple[Template, np.ndarray]:
+    """Returns (fitted template, inside mask): the axis re-aimed through the inside centroid.
+
+    skip : the voxels within this distance of the anchor (along the axis) do not steer the
+    axis (a limb's joint is wrapped in flesh the torso template left over, which would pull a
+    limb template toward the torso's surface); they are still inside the template.
+    """
     mask = inside(pts, t)
     cos_tol = np.cos(np.radians(FIT_TOL_DEG))
     for _ in range(max_iter):
         if not mask.any():
             break
-        t2 = _aim(pts, t, mask)
+        t2 = _aim(pts, t, mask, skip)
         moved = float(t2.axis @ t.axis) < cos_tol
         t = t2
         mask = inside(pts, t)
@@ -124,7 +134,7 @@ def cross_section_axes(pts: np.ndarray, t: Template, mask: np.ndarray) -> tuple[
 
 def grow(pts: np.ndarray, t: Template, voxel_size: float, *, elliptic: bool,
          max_length: float = np.inf, max_steps: int = 200,
-         length_fill: float = GROW_FILL) -> tuple[Template, np.ndarray]:
+         length_fill: float = GROW_FILL, skip: float = 0.0) -> tuple[Template, np.ndarray]:
     """Returns (grown template, inside mask) by the growing procedure of the module docstring.
 
     elliptic : also grow r_u alone after the round growth (torso), or keep the cross-section
@@ -133,7 +143,7 @@ def grow(pts: np.ndarray, t: Template, voxel_size: float, *, elliptic: bool,
     fluctuates with the lattice; beyond the limb's end the fill drops to ~0 anyway).
     """
     s = voxel_size
-    t, mask = fit(pts, t)
+    t, mask = fit(pts, t, skip=skip)
     for _ in range(max_steps):
         grew = False
         dims = ("length", "r", "r_u") if elliptic else ("length", "r")
@@ -164,7 +174,7 @@ def grow(pts: np.ndarray, t: Template, voxel_size: float, *, elliptic: bool,
                 if elliptic and mask.sum() >= 5:
                     u, _ = cross_section_axes(pts, t, mask)
                     t = Template(t.anchor, t.axis, u, t.length, t.r_u, t.r_v)
-                t, mask = fit(pts, t, max_iter=3)
+                t, mask = fit(pts, t, max_iter=3, skip=skip)
                 grew = True
         if not grew:
             break

@@ -154,7 +154,8 @@ class Tracker:
             # cheap re-acquisition: head anywhere, last posture moved there
             t = time.perf_counter()
             lam = self.body.lam_array
-            head = find_head(vs, lam[1][0], max(lam[1][0], lam[1][2]))
+            head = find_head(vs, lam[1][0], max(lam[1][0], lam[1][2]),
+                             label_radius=max(lam[1][0], lam[1][2]) + vs.voxel_size)
             if head is not None:
                 x = self.ekf.x
                 x[:3] += head.centre - model_points(self.body, x)[_HEAD_C]
