@@ -36,7 +36,6 @@ __all__ = ["Renderer", "choose_variant", "select_variant", "mitsuba_sensor", "SE
 #: the part name of the occluding seat geom
 SEAT = "seat"
 _PART_INDEX = {p: i for i, p in enumerate(PART_NAMES)}
-_SEAT_ID = -2           # internal label of seat pixels (occluder); reported as -1
 
 
 def choose_variant(requested: str, has_llvm: bool, has_cuda: bool) -> tuple[str, str | None]:
@@ -203,12 +202,15 @@ class Renderer:
         self.scene = mi.load_dict(scene)
         self.params = mi.traverse(self.scene)
 
-        label = np.array([_PART_INDEX.get(g.part, _SEAT_ID) for g in self.geoms], np.int8)
+        # the seat's pixels get -1 like the background: they occlude, they are not silhouette
+        label = np.array([_PART_INDEX.get(g.part, -1) for g in self.geoms], np.int8)
         shapes = list(self.scene.shapes())
         if self.jit:
             ids = [int(dr.reinterpret_array(mi.UInt32, mi.ShapePtr(s))[0]) for s in shapes]
         else:
             ids = [k + 1 for k in range(len(shapes))]    # scalar aov shape_index: 1 + position in shapes()
+        # every hit is on a scene shape, so every id indexes the table; 0 (no hit) maps to -1
+        assert 0 not in ids
         self._lut = np.full(max(ids, default=0) + 1, -1, np.int8)
         for s, sid in zip(shapes, ids):
             gi = owner.get(s.id())
@@ -246,7 +248,7 @@ class Renderer:
             keys = self._keys[gi]
             if keys:
                 for k, T in zip(keys, _shape_transforms(g.type, g.size, xpos[gi], xmat[gi])):
-                    self.params[f"{k}.to_world"] = mi.Transform4f(T)
+                    self.params[f"{k}.to_world"] = mi.Transform4f(T.tolist())   # 4x faster than from numpy
         self.params.update()
 
     def render(self, xpos: np.ndarray, xmat: np.ndarray, frame: int = 0) -> tuple[np.ndarray, np.ndarray]:
@@ -264,10 +266,8 @@ class Renderer:
         else:
             ids = np.stack([np.asarray(self._mi.render(self.scene, sensor=i, spp=1, seed=int(frame)))[..., 0]
                             for i in range(C)]).round().astype(np.int64).ravel()
-        known = ids < len(self._lut)
-        labels = np.where(known, self._lut[np.where(known, ids, 0)], -1).reshape(C, H, W)
-        masks = labels >= 0
-        return masks, np.where(masks, labels, -1).astype(np.int8)
+        part_ids = self._lut[ids].reshape(C, H, W)
+        return part_ids >= 0, part_ids
 
 
 # ----------------------------------------------------------------------------- the capture pipeline

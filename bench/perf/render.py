@@ -1,0 +1,43 @@
+"""Benchmark: Mitsuba silhouettes of the humanoid, 6 views at 640 x 480 (target >= 15 fps)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from bench.perf.timing import median_times
+
+
+def walking_poses(n: int = 8):
+    """Returns (humanoid, [(xpos, xmat)] * n): the default subject in n walking poses."""
+    import dataclasses
+
+    from bench.scenario import Scenario
+    from bench.sequence import generate_sequence
+
+    s = dataclasses.replace(Scenario(), frames=n + 20)
+    seq = generate_sequence(s)
+    frames = range(20, 20 + n)          # past the acquisition pose
+    return seq.humanoid, [(seq.geom_xpos[i], seq.geom_xmat[i]) for i in frames]
+
+
+def run(quick: bool) -> list[dict]:
+    from bench.cameras import make_rig
+    from bench.render import Renderer
+    from bench.scenario import CamerasConfig, VoxelsConfig
+
+    hum, poses = walking_poses()
+    cfg = CamerasConfig()
+    rig = make_rig(cfg, VoxelsConfig().bounds)
+    r = Renderer(rig, cfg.width, cfg.height, hum.geoms)
+    k = [0]
+
+    def one():
+        xpos, xmat = poses[k[0] % len(poses)]
+        k[0] += 1
+        r.render(xpos, xmat, frame=k[0])
+
+    ts = median_times(one, 5 if quick else 30, warmup=3)
+    med = float(np.median(ts))
+    return [{"name": f"render {cfg.count} views {cfg.width}x{cfg.height} ({len(hum.geoms)} geoms, {r.variant})",
+             "median_ms": med, "target_ms": 1000.0 / 15,
+             "note": f"{1000.0 / med:.1f} frames/s after warm-up"}]
