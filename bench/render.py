@@ -427,7 +427,7 @@ def plot_views(f: CaptureFrame, path) -> None:
         img[sil] = 0.25
         seen = sil & (part >= 0)
         img[seen] = palette[part[seen] % 10]
-        rr, cc_ = np.nonzero(sil)
+        rr, cc_ = np.nonzero(f.view.masks[c])       # crop to the rendered person, not to the noise
         H, W = sil.shape
         ax.imshow(img, interpolation="nearest")
         if rr.size:     # crop to the person with a margin, keeping the image's aspect

@@ -1,0 +1,43 @@
+"""voxbench render end to end: the files it writes, re-carved by the tracker from the files
+alone, and the same scenario twice gives the same bytes."""
+
+import cv2
+import numpy as np
+import pytest
+
+from bench.cli import main
+from bench.voxel_truth import load_voxel_truth
+from tracker.cameras import read_rig
+from tracker.grid import VoxelGrid
+from tracker.visual_hull import VisualHull
+
+
+@pytest.mark.slow
+def test_render_writes_what_the_tracker_can_recarve(tmp_path):
+    scen = tmp_path / "walk.toml"
+    scen.write_text('name = "walk"\nseed = 4\n[motion]\nkind = "walk"\n[cameras]\ntranslation_error_mm = 5.0\n')
+    out = tmp_path / "out"
+    assert main(["render", str(scen), "--out", str(out), "--frames", "3", "--set", "voxels.size_mm=40"]) == 0
+    for name in ("truth.parquet", "views.png", "cameras/true/cam5.yml", "cameras/cam5.yml"):
+        assert (out / name).is_file(), name
+    cams = read_rig(out / "cameras")
+    true = read_rig(out / "cameras" / "true")
+    # the tracker's cameras carry the asked calibration error, the true ones do not
+    for a, b in zip(cams, true):
+        assert np.linalg.norm(a.center - b.center) == pytest.approx(0.005, abs=1e-9)
+    for frame in range(3):
+        sils = np.stack([cv2.imread(str(out / "silhouettes" / f"cam{c}" / f"{frame:05d}.png"), cv2.IMREAD_UNCHANGED)
+                         for c in range(6)])
+        assert sils.dtype == np.uint8 and set(np.unique(sils)) <= {0, 255}
+        grid = VoxelGrid.load(out / "voxels" / f"{frame:05d}.npz")
+        assert grid.voxel_size == pytest.approx(0.04)
+        again = VisualHull(cams, ((-1.5, -1.5, 0.0), (1.5, 1.5, 2.2)), 0.04).carve(sils > 0)
+        np.testing.assert_array_equal(again.grid.occupancy, grid.occupancy)
+        idx, labels = load_voxel_truth(out / "voxel_truth" / f"{frame:05d}.npz")
+        np.testing.assert_array_equal(idx, grid.occupied_indices())
+        # most of a 40 mm hull lies inside the body; the rest is the visual hull's excess
+        assert 0.4 < np.mean(labels >= 0) < 1.0
+    out2 = tmp_path / "out2"
+    assert main(["render", str(scen), "--out", str(out2), "--frames", "3", "--set", "voxels.size_mm=40"]) == 0
+    for rel in ("cameras/cam0.yml", "silhouettes/cam3/00002.png", "voxels/00001.npz", "voxel_truth/00002.npz"):
+        assert (out / rel).read_bytes() == (out2 / rel).read_bytes(), rel
