@@ -43,7 +43,7 @@ class TrackerConfig:
     #: Bayesian-network refinement stops when every length changes less than this (m)
     refine_tol_m: float = field(default=0.005, metadata={"range": (1e-5, 0.1)})
     #: longest refinement (frames) before it is turned off anyway
-    refine_max_frames: int = field(default=15, metadata={"range": (0, 1000)})
+    refine_max_frames: int = field(default=40, metadata={"range": (0, 1000)})
     #: declare the track lost when the fraction of voxels the model explains falls below
     lost_explained_fraction: float = field(default=0.5, metadata={"range": (0.0, 1.0)})
     #: ... or when the normalised innovation squared per measured coordinate exceeds this

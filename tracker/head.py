@@ -16,10 +16,10 @@ Choices where the paper is silent
   and no occupied voxel in the collar shell just outside it (r_out .. r_out + collar, collar =
   max(1.5 voxels, 0.3 r_out)). Ties are broken by the paper's count of surface voxels in the
   crust. This is orientation-free (no "up" is assumed).
-* Candidate centres are occupied voxel centres (the head centre lies inside the head). At
-  acquisition every other voxel in each axis is tried over the whole volume, then every voxel
-  within two voxels of the best five; when tracking, every voxel within ``search_radius`` of
-  the predicted head centre.
+* Candidate centres are occupied voxel centres (the head centre lies inside the head): every
+  other voxel in each axis over the whole volume (acquisition) or within ``search_radius`` of
+  the predicted head centre (tracking), then every voxel next to the ``REFINE_TOP`` = 5 best
+  (coarse to fine: a head is several voxels across, so the coarse lattice cannot miss it).
 * The crust is widened by one voxel inward and half a voxel outward: voxel centres of a
   surface lie up to a voxel inside the true surface.
 * The head voxels are those inside the outer sphere; the centre is recomputed as their mean
@@ -37,6 +37,7 @@ from .voxels import VoxelSet
 
 __all__ = ["HeadResult", "find_head"]
 
+REFINE_TOP = 5
 _DIRS = np.array([[i, j, k] for i in (-1, 0, 1) for j in (-1, 0, 1) for k in (-1, 0, 1)
                   if (i, j, k) != (0, 0, 0)], dtype=float)
 _DIRS /= np.linalg.norm(_DIRS, axis=1)[:, None]
@@ -71,20 +72,19 @@ def find_head(vs: VoxelSet, r_in: float, r_out: float, *, near: np.ndarray | Non
     surf = vs.surface()
     allowed = np.ones(vs.M, bool) if exclude is None else ~exclude
     tree = cKDTree(vs.pts)
+    region = allowed
     if near is not None:
-        cand = np.flatnonzero(allowed & (np.linalg.norm(vs.pts - near, axis=1) <= search_radius))
-    else:
-        coarse = allowed & np.all(vs.idx % 2 == 0, axis=1)
-        cand = np.flatnonzero(coarse if coarse.sum() >= 1 else allowed)
+        region = allowed & (np.linalg.norm(vs.pts - near, axis=1) <= search_radius)
+    coarse = region & np.all(vs.idx % 2 == 0, axis=1)
+    cand = np.flatnonzero(coarse if coarse.any() else region)
     if cand.size == 0:
         return None
     score, crust = _scores(vs, tree, surf, cand, rin, rout, rcol)
-    if near is None:
-        # refine around the five best coarse candidates at full resolution
-        top = vs.pts[cand[np.argsort(-score)[:5]]]
-        near_top = np.unique(np.concatenate(tree.query_ball_point(top, 2.01 * s)).astype(int))
-        cand = near_top[allowed[near_top]]
-        score, crust = _scores(vs, tree, surf, cand, rin, rout, rcol)
+    # refine around the best coarse candidates at full resolution
+    top = vs.pts[cand[np.argsort(-score)[:REFINE_TOP]]]
+    near_top = np.unique(np.concatenate(tree.query_ball_point(top, 1.8 * s)).astype(int))
+    cand = near_top[region[near_top]]
+    score, crust = _scores(vs, tree, surf, cand, rin, rout, rcol)
     best = int(np.argmax(score))
     centre = vs.pts[cand[best]]
     # head voxels: inside the outer sphere; centre recomputed; sphere re-cut once around it
@@ -99,20 +99,45 @@ def find_head(vs: VoxelSet, r_in: float, r_out: float, *, near: np.ndarray | Non
     return HeadResult(centre, neck, mask, float(crust[best]))
 
 
-def _scores(vs: VoxelSet, tree: cKDTree, surf: np.ndarray, cand: np.ndarray, rin: float,
+def _scores(vs: VoxelSet, tree, surf: np.ndarray, cand: np.ndarray, rin: float,
             rout: float, rcol: float) -> tuple[np.ndarray, np.ndarray]:
-    """Returns (score, crust count) of candidate voxels ``cand`` (see the module docstring)."""
-    ct = cKDTree(vs.pts[cand])
-    D = ct.sparse_distance_matrix(tree, rcol, output_type="coo_matrix")
-    i, j, d = D.row, D.col, D.data
-    in_crust = (d > rin) & (d <= rout) & surf[j]
-    in_collar = d > rout
-    keep = in_crust | in_collar
-    i, j, in_crust = i[keep], j[keep], in_crust[keep]
-    b = np.argmax((vs.pts[j] - vs.pts[cand[i]]) @ _DIRS.T, axis=1)
+    """Returns (score, crust count) of candidate voxels ``cand`` (see the module docstring).
+
+    Dense stencil: every lattice offset within rcol is looked up in the occupancy box at once,
+    with its distance and direction bin precomputed.
+    """
+    off, dist, dbin = _stencil(vs.voxel_size, rcol)
+    R = int(np.max(np.abs(off)))
+    padded = vs.padded_lookup(R)
+    strides = np.array([padded.shape[1] * padded.shape[2], padded.shape[2], 1])
+    base = (vs.local[cand] + R) @ strides
+    nb = padded.ravel()[base[:, None] + (off @ strides)[None, :]]     # (n, K) voxel numbers
+    occ = nb >= 0
+    surf_ext = np.concatenate([surf, [False]])
+    in_crust = surf_ext[nb] & occ & (dist > rin) & (dist <= rout)        # (n, K)
+    in_collar = occ & (dist > rout)
     n = len(cand)
-    s_b = np.bincount(i[in_crust] * 26 + b[in_crust], minlength=26 * n).reshape(n, 26)
-    o_b = np.bincount(i[~in_crust] * 26 + b[~in_crust], minlength=26 * n).reshape(n, 26)
+    code = np.arange(n)[:, None] * 26 + dbin[None, :]                  # (n, K) row-major bin id
+    s_b = np.bincount(code[in_crust], minlength=26 * n).reshape(n, 26)
+    o_b = np.bincount(code[in_collar], minlength=26 * n).reshape(n, 26)
     crust = s_b.sum(axis=1)
     open_bins = ((s_b > 0) & (o_b == 0)).sum(axis=1)
     return open_bins + crust / (crust.max() + 1.0), crust
+
+
+_STENCILS: dict = {}
+
+
+def _stencil(s: float, rcol: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Returns (offsets (K, 3) int, distance (K,) m, direction bin (K,)) within rcol."""
+    key = (round(s, 9), round(rcol, 9))
+    if key not in _STENCILS:
+        R = int(np.ceil(rcol / s))
+        g = np.arange(-R, R + 1)
+        off = np.stack(np.meshgrid(g, g, g, indexing="ij"), -1).reshape(-1, 3)
+        dist = np.linalg.norm(off, axis=1) * s
+        keep = (dist <= rcol) & (dist > 0)
+        off, dist = off[keep], dist[keep]
+        dbin = np.argmax(off @ _DIRS.T, axis=1)
+        _STENCILS[key] = (off, dist, dbin)
+    return _STENCILS[key]

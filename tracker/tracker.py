@@ -7,8 +7,9 @@
 * ``refining`` : tracking with the length network in the loop (paper 4.2,
   ``tracker.bayes_net``): each frame the labeling's length measurements and the first frame's
   Height update the five lengths, the model is changed and the EKF fits it. Refinement is turned
-  off when no length changes by more than ``refine_tol_m`` between frames, or after
-  ``refine_max_frames`` frames.
+  off when, in a frame that measured at least one length, no length changed by more than
+  ``refine_tol_m``, or after ``refine_max_frames`` frames (a frame where every limb is
+  straight measures nothing, and "not changing" would then mean nothing).
 * ``tracking`` : labeling (paper section 3, ``tracker.labeling``) and the EKF (``tracker.ekf``).
 * ``lost`` : the frame could not be explained (criteria below). The next non-empty frame is
   re-acquired: first by the cheap route (the head searched over the whole volume with the known
@@ -56,6 +57,7 @@ from .voxels import VoxelSet
 __all__ = ["Tracker", "Estimate", "EXPLAIN_GATE", "BENT_DEG", "MIN_MEASURED"]
 
 EXPLAIN_GATE = 1.5
+EXPLAIN_STRIDE = 4
 BENT_DEG = 20.0
 MIN_MEASURED = 4
 _HEAD_C = 1
@@ -214,7 +216,8 @@ class Tracker:
         self._apply_lengths(new)
         self.refine_frames += 1
         change = max(abs(new[k] - old[k]) for k in new)
-        if change < c.refine_tol_m or self.refine_frames >= c.refine_max_frames:
+        measured_any = any(v is not None for v in meas.values())
+        if (measured_any and change < c.refine_tol_m) or self.refine_frames >= c.refine_max_frames:
             self.refining = False
 
     def _lengths(self) -> dict[str, float]:
@@ -260,7 +263,8 @@ class Tracker:
     def _explained(self, vs: VoxelSet, x: np.ndarray) -> float:
         if vs.M == 0 or self.body is None:
             return 0.0
-        d = normalised_distances(vs.pts, self.body, x, vs.voxel_size)
+        pts = vs.pts[::EXPLAIN_STRIDE]            # a fraction needs no more than a sample
+        d = normalised_distances(pts, self.body, x, vs.voxel_size)
         return float(np.mean(d.min(axis=1) <= EXPLAIN_GATE))
 
     def _is_lost(self, fl: FrameLabels, explained: float, nis: float) -> bool:

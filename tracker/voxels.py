@@ -31,7 +31,9 @@ class VoxelSet:
     def __init__(self, grid: VoxelGrid):
         self.grid = grid
         self.voxel_size = float(grid.voxel_size)
-        self.idx = grid.occupied_indices()
+        occ = np.asarray(grid.occupancy)
+        # flatnonzero + unravel is argwhere's C order (occupied_indices), several times faster
+        self.idx = np.stack(np.unravel_index(np.flatnonzero(occ), occ.shape), axis=1)
         self.pts = grid.centers(self.idx)
         self.M = len(self.idx)
         if self.M:
@@ -43,8 +45,15 @@ class VoxelSet:
         self.lookup = np.full(tuple(shape), -1, dtype=np.int64)
         self.local = self.idx - self.lo
         self.lookup[tuple(self.local.T)] = np.arange(self.M)
+        self._padded: dict[int, np.ndarray] = {}
         self._nbr6: np.ndarray | None = None
         self._nbr26: np.ndarray | None = None
+
+    def padded_lookup(self, R: int) -> np.ndarray:
+        """Returns ``lookup`` padded by R voxels of -1 on every side (int32), cached."""
+        if R not in self._padded:
+            self._padded[R] = np.pad(self.lookup.astype(np.int32), R, constant_values=-1)
+        return self._padded[R]
 
     def neighbours(self, connectivity: int = 6) -> np.ndarray:
         """Returns (M, 6) or (M, 26) neighbour voxel numbers, -1 where empty."""
@@ -68,9 +77,18 @@ class VoxelSet:
 
     def touching(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         """Returns (M,) bool: voxels in mask a with a 26-neighbour in mask b."""
-        nb = self.neighbours(26)
+        ia = np.flatnonzero(a)
+        out = np.zeros(self.M, bool)
+        if ia.size == 0:
+            return out
+        if self._nbr26 is not None:
+            nb = self._nbr26[ia]
+        else:
+            loc = self.local[ia][:, None, :] + _N26[None, :, :]
+            nb = self.lookup[loc[..., 0], loc[..., 1], loc[..., 2]]
         bb = np.concatenate([b, [False]])                          # index -1 -> False
-        return a & bb[nb].any(axis=1)
+        out[ia] = bb[nb].any(axis=1)
+        return out
 
     def components(self, mask: np.ndarray) -> tuple[np.ndarray, int]:
         """Returns (labels (M,) int, 0 outside mask, 1..n the 26-connected components, n)."""
