@@ -138,3 +138,35 @@ def test_pose_updates_without_reload_and_seat_occludes(humanoid_pose):
     m3, _ = r_noseat.render(xpos, xmat)
     assert np.all(m0 <= m3)
     assert m3.sum() > m0.sum()
+
+
+_SMALL_SCENE = """
+import sys, dataclasses, numpy as np
+from types import SimpleNamespace as G
+from bench.cameras import make_rig
+from bench.render import Renderer
+from bench.scenario import CamerasConfig, VoxelsConfig
+cfg = dataclasses.replace(CamerasConfig(), count=2, width=96, height=72, focal_px=63)
+geoms = [G(name="s", part="head", type="sphere", size=(0.25, 0, 0)),
+         G(name="b", part="torso", type="box", size=(0.2, 0.3, 0.4)),
+         G(name="c", part="l_thigh", type="capsule", size=(0.15, 0.3, 0)),
+         G(name="e", part="r_calf", type="ellipsoid", size=(0.1, 0.2, 0.4)),
+         G(name="seat", part="seat", type="box", size=(0.2, 0.2, 0.2))]
+xpos = np.array([[0.3, 0.2, 1.5], [0, 0, 1], [-0.5, 0.3, 0.6], [0.4, -0.5, 0.4], [0.0, 1.0, 0.2]])
+r = Renderer(make_rig(cfg, VoxelsConfig().bounds), 96, 72, geoms, variant=sys.argv[1])
+np.save(sys.argv[2], r.render(xpos, np.stack([np.eye(3)] * 5))[1])
+"""
+
+
+def test_scalar_fallback_renders_what_llvm_renders(tmp_path):
+    # each variant in its own process: Mitsuba's variant is global to a process
+    import subprocess
+    import sys
+    parts = {}
+    for v in ("scalar_rgb", "llvm_ad_rgb"):
+        subprocess.run([sys.executable, "-c", _SMALL_SCENE, v, str(tmp_path / f"{v}.npy")], check=True,
+                       capture_output=True, timeout=300)
+        parts[v] = np.load(tmp_path / f"{v}.npy")
+    # identical up to a few pixels whose centre ray grazes an edge (float rounding)
+    assert np.mean(parts["scalar_rgb"] != parts["llvm_ad_rgb"]) < 1e-3
+    assert set(np.unique(parts["scalar_rgb"])) == {-1, 0, 1, 6, 9}
