@@ -23,9 +23,9 @@ from bench.errors import InputError
 from bench.humanoid import Humanoid, build_humanoid
 from bench.motions import get_motion
 from bench.motions.acquisition import BLEND_S, acquisition_states
-from bench.motions.base import MotionContext
+from bench.motions.base import MotionContext, foot_points
 from bench.subject import Subject, make_subject
-from tracker.body import POINT_NAMES, STATE_NAMES, zero_state
+from tracker.body import POINT_NAMES, STATE_NAMES
 
 __all__ = ["Sequence", "generate_sequence", "write_truth", "truth_frame", "foot_points",
            "REPO_ROOT"]
@@ -54,21 +54,6 @@ class Sequence:
     acquisition_frames: int
     checks: dict
     kind: str
-
-
-def foot_points(subject: Subject) -> dict[str, np.ndarray]:
-    """Returns side -> (8, 3) corners of the humanoid's foot box in zero-configuration torso
-    coordinates (the material points the contact solver keeps on the floor)."""
-    from bench.checks import box_corners
-    h = build_humanoid(subject)
-    h.set_state(zero_state())
-    xpos, xmat = h.geom_poses()
-    names = [g.name for g in h.geoms]
-    out = {}
-    for side in "lr":
-        g = names.index(f"{side}_foot_extra")
-        out[side] = box_corners(h.geoms[g].size, xpos[g:g + 1], xmat[g:g + 1])[0]
-    return out
 
 
 def _base_dir(scenario) -> Path:

@@ -20,7 +20,7 @@ def run(args) -> int:
     c = seq.checks
     slip = c.get("stance_slip", {}).get("max_step_slip_m")
     extra = f", max stance slip {slip * 100:.1f} cm" if slip is not None else ""
-    if c.get("flight_g_fit"):
+    if c.get("flight_g_fit") and seq.kind in ("jump", "run"):
         extra += f", flight g fit {min(c['flight_g_fit']):.2f}..{max(c['flight_g_fit']):.2f} m/s²"
     res = c.get("motion", {}).get("retarget_mean_residual_mm")
     if res is not None:

@@ -37,7 +37,7 @@ from tracker.kinematics import joint_transforms
 
 __all__ = ["G", "SOLVER_HZ", "MotionContext", "MotionSample", "angles_from", "quat_from_euler",
            "yaw_pitch_roll_matrix", "matrix_to_quat", "Track", "smoothstep", "RootPath",
-           "solve_root", "solver_grid", "foot_offsets", "states_from", "ANGLE_INDEX"]
+           "solve_root", "solver_grid", "foot_points", "foot_offsets", "states_from", "ANGLE_INDEX"]
 
 #: gravity, m/s²
 G = 9.81
@@ -165,6 +165,23 @@ class Track:
 
     def __call__(self, t) -> np.ndarray:
         return self._f(np.clip(np.asarray(t, dtype=float), self._t0, self._t1))
+
+
+def foot_points(subject: Subject) -> dict[str, np.ndarray]:
+    """Returns side -> (8, 3) corners of the humanoid's foot box in zero-configuration torso
+    coordinates (the material points the contact solver keeps on the floor)."""
+    from bench.checks import box_corners
+    from bench.humanoid import build_humanoid
+    from tracker.body import zero_state
+    h = build_humanoid(subject)
+    h.set_state(zero_state())
+    xpos, xmat = h.geom_poses()
+    names = [g.name for g in h.geoms]
+    out = {}
+    for side in "lr":
+        g = names.index(f"{side}_foot_extra")
+        out[side] = box_corners(h.geoms[g].size, xpos[g:g + 1], xmat[g:g + 1])[0]
+    return out
 
 
 def foot_offsets(subject: Subject, foot_points: Mapping[str, np.ndarray], theta: np.ndarray,
