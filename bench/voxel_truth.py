@@ -7,7 +7,6 @@ person geom (the visual hull's excess over the body) get label -1.
 
 from __future__ import annotations
 
-from pathlib import Path
 
 import numpy as np
 

@@ -6,7 +6,6 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
-from scipy.spatial.transform import Rotation
 
 from bench.cameras import make_rig
 from bench.humanoid import Seat, build_humanoid
