@@ -15,14 +15,21 @@ Steps, as the paper orders them:
    the centroid of the non-head voxels and fitted; then replaced by a small template (a quarter
    of the average dimensions) and grown (``templates.grow``, elliptic). Measured λT0, λT1 are
    the grown half-axes, λT2 half the grown length.
-4. **Limbs**: the four largest 26-connected components of the remaining voxels (with the torso
-   extended down until the legs part when fewer than four are found). Shoulders and
-   hips are the centroids of each component's voxels that touch the torso; a component that
-   does not touch it gets its voxel nearest the torso axis. The two components whose joints are
-   nearer the neck are the arms. The joint is then moved onto the limb component's
+4. **Limbs**: the largest 26-connected components of the remaining voxels that touch the
+   torso: on its upper half the two largest are the arms, on its lower half the two largest the
+   legs (with the torso extended down until the legs part when only one is found below); the
+   second of a pair must border the torso at least 0.6 of the torso's half-width away from the
+   first, across the torso's axis (else it is a piece of the same side's flesh).
+   Shoulders and hips are the centroids of each component's voxels that touch the torso (a
+   component that does not touch the torso is no limb, nor is one with fewer than
+   ``MIN_LIMB_FRACTION`` = 2.5 % of the voxels: pieces of shoulder or hip flesh, noise; a
+   forearm with its hand is about 3 % of a body's volume, a whole arm 6-7 %). The
+   joint is then moved onto the limb component's
    principal axis line (its projection there): the border lies at the torso template's edge,
    off the limb's axis. Left and right need the person's facing direction, which the
-   torso's symmetric cross-section cannot give: we take it from the feet (the lowest voxels of
+   torso's symmetric cross-section cannot give: left-right is the line through the shoulders
+   (else the hips, else the torso's wider cross-section axis), and the sign of forward comes
+   from the feet (the lowest voxels of
    each leg lie forward of the leg's axis, as a foot does); with no usable feet, from the knees
    (a bent knee points forward); failing both, the torso's depth axis with an arbitrary sign
    (documented fallback; the EKF and tracking then carry on, mirrored).
@@ -66,6 +73,7 @@ __all__ = ["Acquired", "acquire", "FIT_ROUNDS"]
 FIT_ROUNDS = 6
 BENT_DEG = 20.0
 MIN_LIMB_VOXELS = 5
+MIN_LIMB_FRACTION = 0.025
 _Q = {p: i for i, p in enumerate(POINT_NAMES)}
 
 
@@ -140,42 +148,47 @@ def acquire(vs: VoxelSet, *, head_min_diameter: float, head_max_diameter: float,
     lamT = tuple(sorted((t_g.r_v, t_g.r_u)) + [max(t_g.length / 2, t_g.r_u)])
     t_centre = neck + 0.5 * t_g.length * axis
 
-    # limbs: the four largest components of the remaining voxels. Where the grown torso stops
-    # just short of the crotch the legs are still joined below it; the torso is then extended
-    # slab by slab (its own cross-section) until the legs part (the paper: "the growing will
-    # stop at the place where legs part"), by at most half its length.
-    def limb_components(torso_mask):
+    # limbs: the largest components of the remaining voxels; a limb is found where a component
+    # borders the torso, an arm on the upper half of the torso, a leg on the lower half, the
+    # two largest of each. Where the grown torso stops just short of the crotch the legs are
+    # still joined below it (one lower component); the torso is then extended slab by slab (its
+    # own cross-section) until the legs part (the paper: "the growing will stop at the place
+    # where legs part"), by at most half its length.
+    def find_limbs(torso_mask, length):
         rem = ~head.mask & ~torso_mask
         comp, n = vs.components(rem)
-        sizes = np.bincount(comp[rem], minlength=n + 1) if n else np.zeros(1, int)
-        order = [k for k in np.argsort(-sizes) if k > 0 and sizes[k] >= MIN_LIMB_VOXELS][:4]
-        return comp, order
+        sizes = np.bincount(comp[rem], minlength=n + 1)
+        found = {"arm": [], "leg": []}
+        for k in np.argsort(-sizes):
+            if k == 0 or sizes[k] < max(MIN_LIMB_VOXELS, MIN_LIMB_FRACTION * vs.M):
+                continue
+            m = comp == k
+            border = vs.touching(m, torso_mask)
+            if not border.any():
+                continue
+            joint = pts[border].mean(axis=0)
+            depth = float((joint - neck) @ axis)
+            kind = "arm" if depth < 0.5 * length else "leg"
+            if found[kind]:
+                # the second arm / leg is on the other side of the torso axis
+                d = joint - found[kind][0]["joint"]
+                if np.linalg.norm(d - (d @ axis) * axis) < 0.6 * t_g.r_u:
+                    continue
+            if len(found[kind]) < 2:
+                found[kind].append({"mask": m, "joint": joint, "depth": depth, "kind": kind})
+        return found
 
-    comp, order = limb_components(torso_mask)
+    found = find_limbs(torso_mask, t_g.length)
     extra = 0.0
-    while len(order) < 4 and extra < 0.5 * t_g.length:
+    while len(found["leg"]) < 2 and extra < 0.5 * t_g.length:
         extra += s
         t_ext = tp.Template(t_g.anchor, t_g.axis, t_g.u, t_g.length + extra, t_g.r_u, t_g.r_v)
         m_ext = np.zeros(vs.M, bool)
         m_ext[rest[tp.inside(rp, t_ext)]] = True
-        c2, o2 = limb_components(m_ext)
-        if len(o2) == 4:
-            torso_mask, comp, order = m_ext, c2, o2
-    rem = ~head.mask & ~torso_mask
-    limbs = []
-    for k in order:
-        m = comp == k
-        border = vs.touching(m, torso_mask)
-        if border.any():
-            joint = pts[border].mean(axis=0)
-        else:
-            d = pts[m] - neck
-            perp = np.linalg.norm(d - np.outer(d @ axis, axis), axis=1)
-            joint = pts[m][np.argmin(perp)]
-        limbs.append({"mask": m, "joint": joint, "depth": float((joint - neck) @ axis)})
-    limbs.sort(key=lambda L: L["depth"])
-    for i, L in enumerate(limbs):
-        L["kind"] = "arm" if (len(limbs) == 4 and i < 2) or (len(limbs) < 4 and L["depth"] < t_g.length / 2) else "leg"
+        f2 = find_limbs(m_ext, t_g.length)
+        if len(f2["leg"]) == 2:
+            torso_mask, found = m_ext, f2
+    limbs = found["arm"] + found["leg"]
 
     # upper and lower parts of each limb
     cos_bent = np.cos(np.radians(BENT_DEG))
@@ -251,11 +264,19 @@ def acquire(vs: VoxelSet, *, head_min_diameter: float, head_max_diameter: float,
         for L in legs:                      # a bent knee points forward
             bend = L["upper"][1] - L["lower"][0]
             fwd += bend - (bend @ up) * up
-    depth_axis = np.cross(axis, t_g.u)
-    if np.linalg.norm(fwd) < 1e-3:
-        fwd = depth_axis
-    fwd = fwd - (fwd @ up) * up
-    fwd /= np.linalg.norm(fwd)
+    # left-right is the line through the two shoulders (else hips, else the torso's wider
+    # cross-section axis); the feet / knees only pick the sign of forward
+    lateral = t_g.u
+    for kind in ("arm", "leg"):
+        pair = [L["joint"] for L in limbs if L["kind"] == kind]
+        if len(pair) == 2:
+            d = pair[0] - pair[1]
+            d = d - (d @ axis) * axis
+            if np.linalg.norm(d) > s:
+                lateral = d / np.linalg.norm(d)
+                break
+    depth_axis = np.cross(axis, lateral)
+    fwd = depth_axis if fwd @ depth_axis >= 0 else -depth_axis
     left = np.cross(up, fwd)
     R_torso = frame_from_axes(up, left)
     for L in limbs:

@@ -23,7 +23,9 @@ Given the predicted state x̂ and the body dimensions, one frame is labeled in t
 5. **Upper arm / thigh**: a template of the part's length and radius + one voxel, anchored at
    the shoulder / hip, fitted from the moved prediction's direction inside the limb's voxels
    (the voxels within two radii of the joint do not steer it: ``templates.fit``, skip).
-   The elbow / knee is its far end. The rest of the limb is lower arm / calf; its template is
+   The elbow / knee is its far end. Limb voxels outside that template and not beyond the joint
+   by more than the part's radius + one voxel are torso flesh (shoulder girdle, pelvis) and
+   labeled torso. The rest of the limb is lower arm / calf; its template is
    anchored at the elbow / knee and fitted the same way; the hand / foot point is its far end.
 6. **Points**: part centroids are the template midpoints, joints the template ends (the paper's
    "centroids and endpoints of appropriate blobs"). A part with fewer than ``MIN_VOXELS``
@@ -170,6 +172,12 @@ def label_paper(vs: VoxelSet, body: BodyModel, x_pred: np.ndarray, *, head_searc
         t_up, in_up = tp.fit(pts[members], t_up, skip=2 * lu[0])
         labels[members] = P[low]
         labels[members[in_up]] = P[up]
+        # flesh at the joint's level or behind it, outside the upper template, is the torso's
+        # (shoulder girdle, pelvis), which the torso template's round ends do not cover
+        behind = ~in_up & (((pts[members] - anchor) @ t_up.axis) < lu[0] + s)
+        labels[members[behind]] = P["torso"]
+        in_up = in_up[~behind]
+        members = members[~behind]
         if in_up.sum() < MIN_VOXELS:
             continue
         elbow = t_up.end
