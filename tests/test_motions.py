@@ -1,0 +1,191 @@
+"""Ground-truth motions: physical checks on every kind, gait realism, free fall, sitting,
+acquisition segment, determinism, sampling-rate independence, truth files."""
+
+from __future__ import annotations
+
+import json
+
+import mujoco
+import numpy as np
+import pandas as pd
+import pytest
+
+from bench.checks import SLIP_MAX_M, box_corners, geom_lowest_z
+from bench.errors import InputError
+from bench.motions import motion_kinds
+from bench.scenario import ScenarioError, load_scenario, scenario_from_dict
+from bench.sequence import generate_sequence, truth_frame, write_truth
+from tracker.body import ANGLE_NAMES, POINT_NAMES, STATE_NAMES, angle_limits
+from tracker.kinematics import points
+
+PROCEDURAL = ("static", "walk", "run", "jump", "sit", "dance")
+IDX = {n: 7 + i for i, n in enumerate(ANGLE_NAMES)}
+
+
+def _seq(kind, frames=60, fps=10.0, seed=0, **motion):
+    return generate_sequence(scenario_from_dict({"frames": frames, "fps": fps, "seed": seed,
+                                                 "motion": {"kind": kind, **motion}}))
+
+
+@pytest.fixture(scope="module")
+def seqs():
+    return {k: _seq(k, frames=80, fps=15.0) for k in PROCEDURAL}
+
+
+def test_every_kind_is_registered_and_unknown_kind_lists_them():
+    assert set(PROCEDURAL) | {"bvh"} <= set(motion_kinds())
+    with pytest.raises(ScenarioError, match="walk"):
+        scenario_from_dict({"motion": {"kind": "moonwalk"}})
+
+
+@pytest.mark.parametrize("kind", PROCEDURAL)
+def test_physical_checks_hold_on_every_kind(seqs, kind):
+    seq = seqs[kind]
+    lo, hi = angle_limits()
+    assert np.all(seq.states[:, 7:] >= lo - 1e-12) and np.all(seq.states[:, 7:] <= hi + 1e-12)
+    # MuJoCo's floor contacts, independent of the checks' support functions: depth < 1 cm
+    h = seq.humanoid
+    floor = h.model.geom("floor").id
+    deepest = 0.0
+    for x in seq.states:
+        h.set_state(x)
+        mujoco.mj_collision(h.model, h.data)
+        for c in h.data.contact[:h.data.ncon]:
+            if floor in (c.geom1, c.geom2):
+                deepest = max(deepest, -c.dist)
+    assert deepest < 0.01
+    assert seq.checks["passed"] and seq.checks["self_max_penetration_m"] <= seq.checks["self_penetration_limit_m"]
+    # the sites are the tracker's kinematics of the states (two independent computations)
+    for i in range(0, len(seq.states), 17):
+        np.testing.assert_allclose(seq.points[i], points(seq.subject.body, seq.states[i]), atol=1e-9)
+
+
+def test_walk_knee_peak_and_stance_slip():
+    seq = _seq("walk", frames=165, fps=30.0, path="line")
+    # after acquisition (1 s), blend (0.8 s) and the one-cycle ramp-in (1.1 s at 108 steps/min)
+    motion = seq.times >= 3.0
+    for side in "lr":
+        knee = np.degrees(seq.states[motion, IDX[f"{side}_knee_flex"]])
+        assert 50.0 <= knee.max() <= 75.0          # issue: peak swing flexion 50-75 deg
+        # stance foot: its lowest corner, while on the floor, stays put (computed here from
+        # the geom poses, not by bench.checks)
+        g = [x.name for x in seq.humanoid.geoms].index(f"{side}_foot_extra")
+        c = box_corners(seq.humanoid.geoms[g].size, seq.geom_xpos[:, g], seq.geom_xmat[:, g])
+        low = c[:, :, 2].argmin(1)
+        on = (c[:, :, 2].min(1) < 1e-4) & motion
+        moves = [np.linalg.norm(c[i + 1, low[i], :2] - c[i, low[i], :2])
+                 for i in range(len(on) - 1) if on[i] and on[i + 1] and low[i] == low[i + 1]]
+        assert moves and max(moves) < SLIP_MAX_M
+    assert seq.checks["stance_slip"]["max_step_slip_m"] < 0.02
+    # it walks at about the requested speed (1 m/s default)
+    x = seq.states[motion, 0]
+    t = seq.times[motion]
+    assert 0.85 < (x[-1] - x[0]) / (t[-1] - t[0]) < 1.15
+
+
+def test_run_has_flight_and_more_knee_flexion_than_walk(seqs):
+    assert seqs["run"].checks["flight_frames"] > 0
+    knee = lambda s: np.degrees(s.states[:, IDX["l_knee_flex"]]).max()
+    assert knee(seqs["run"]) > knee(seqs["walk"]) + 15
+
+
+def test_jump_flight_is_free_fall():
+    seq = _seq("jump", frames=120, fps=30.0)
+    geoms = seq.humanoid.geoms
+    lowest = geom_lowest_z(geoms, seq.geom_xpos, seq.geom_xmat)
+    flight = (lowest > 1e-3).all(1)
+    runs, i = [], 0
+    while i < len(flight):
+        if flight[i]:
+            j = i
+            while j < len(flight) and flight[j]:
+                j += 1
+            runs.append((i, j))
+            i = j
+        i += 1
+    long = [(a, b) for a, b in runs if b - a >= 5]
+    assert long, "no flight of 5+ frames at 30 fps"
+    for a, b in long:
+        g = -2.0 * np.polyfit(seq.times[a:b], seq.states[a:b, 2], 2)[0]
+        assert abs(g - 9.81) / 9.81 < 0.05
+        rise = seq.states[a:b, 2].max() - seq.states[a, 2]
+        assert 0.1 < rise < 0.3                     # default jump_height_m = 0.25
+
+
+def test_sitting_reaches_hip_and_knee_flexion_and_rests_on_the_seat(seqs):
+    seq = seqs["sit"]
+    for n in ("l_hip_flex", "r_hip_flex", "l_knee_flex", "r_knee_flex"):
+        assert np.degrees(seq.states[:, IDX[n]]).max() >= 80.0
+    assert seq.humanoid.geoms[-1].name == "seat" and seq.seat_visible
+    h = seq.humanoid
+    seat = h.model.geom("seat").id
+    thigh = h.model.geom("l_thigh").id
+    i = int(np.argmax(seq.states[:, IDX["l_knee_flex"]]))
+    h.set_state(seq.states[i])
+    d = mujoco.mj_geomDistance(h.model, h.data, seat, thigh, 1.0, np.zeros(6))
+    assert -0.01 < d < 0.015                        # seated on it, not floating, not inside
+
+
+def test_acquisition_segment_and_turning_it_off():
+    seq = _seq("walk", frames=30)
+    assert seq.acquisition_frames == 10             # acquisition_s = 1 s at 10 fps
+    x0 = np.degrees(seq.states[0])
+    for s in "lr":
+        assert -45.0 <= x0[IDX[f"{s}_shoulder_abd"]] <= -30.0
+        assert 10.0 <= x0[IDX[f"{s}_hip_abd"]] <= 15.0
+    np.testing.assert_array_equal(seq.states[0], seq.states[seq.acquisition_frames - 1])
+    off = _seq("walk", frames=30, acquisition=False)
+    assert off.acquisition_frames == 0
+    assert np.degrees(off.states[0, IDX["l_shoulder_abd"]]) < -60.0       # arms down: no acquisition pose
+
+
+def test_same_scenario_and_seed_are_bit_identical_and_seed_changes_subject():
+    a, b = _seq("dance", frames=40, seed=3), _seq("dance", frames=40, seed=3)
+    assert np.array_equal(a.states, b.states) and np.array_equal(a.points, b.points)
+    c = _seq("dance", frames=40, seed=4)
+    assert a.subject.body != c.subject.body
+
+
+def test_motion_is_continuous_time_whatever_the_rate():
+    # same span (0 .. 3.9 s; the path is centred over the span it covers)
+    slow, fast = _seq("walk", frames=40, fps=10.0), _seq("walk", frames=118, fps=30.0)
+    np.testing.assert_allclose(slow.states, fast.states[::3], atol=1e-9)
+
+
+def test_impossible_parameters_are_clear_errors():
+    with pytest.raises(InputError, match="seat_height_m"):
+        _seq("sit", seat_height_m=0.95)
+    with pytest.raises(InputError, match="speed_mps"):
+        _seq("walk", speed_mps=2.2, cadence_spm=60.0)
+
+
+def test_truth_files(tmp_path, seqs):
+    seq = seqs["sit"]
+    paths = write_truth(seq, tmp_path)
+    df = pd.read_parquet(paths["truth.parquet"])
+    assert list(df.columns[:2]) == ["frame", "time_s"]
+    assert all(n in df.columns for n in STATE_NAMES)
+    np.testing.assert_array_equal(df[list(STATE_NAMES)].to_numpy(), seq.states)
+    j = POINT_NAMES.index("l_knee")
+    np.testing.assert_array_equal(df[["l_knee_x", "l_knee_y", "l_knee_z"]].to_numpy(), seq.points[:, j])
+    checks = json.loads(paths["checks.json"].read_text())
+    assert checks["passed"] and checks["kind"] == "sit"
+    m = mujoco.MjModel.from_xml_path(str(paths["humanoid.xml"]))
+    assert m.geom("seat").id >= 0
+    for k in ("angles.png", "poses.png"):
+        assert paths[k].stat().st_size > 10_000
+    assert len(truth_frame(seq)) == len(seq.times)
+
+
+@pytest.mark.parametrize("name", ["walking", "running", "jumping", "sitting", "dancing", "static"])
+def test_shipped_scenarios_load(name):
+    s = load_scenario(f"scenarios/{name}.toml")
+    assert s.motion.kind in motion_kinds()
+
+
+def test_simulate_cli_bad_input_exits_2(tmp_path, capsys):
+    from bench.cli import main
+    rc = main(["simulate", "scenarios/walking.toml", "--out", str(tmp_path), "--set",
+               "motion.cadence_spm=60", "--set", "motion.speed_mps=2.2"])
+    assert rc == 2
+    assert "speed_mps" in capsys.readouterr().err
