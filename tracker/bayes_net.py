@@ -18,13 +18,16 @@ mean of their parent; unobserved in the first frame) and Height (stature minus h
 measured in the first frame). As the paper says, the torso length is not measured (the
 labeling fits the known torso, so its "measurement" is the model's own value).
 
-The text does not list the figure's arrows between the hidden nodes; we use the proportion
-chain Torso → Thigh → Calf and Torso → UpperArm → LowerArm, and Height with parents Torso,
-Thigh, Calf. Parameters, all from ``tracker.anthropometry`` (fractions f of stature, Winter):
+The text does not list the figure's arrows between the hidden nodes; we make every limb length
+a child of Torso (Torso → Thigh, Calf, UpperArm, LowerArm: each a proportion of the torso),
+and Height a child of Torso, Thigh and Calf. (A chain Torso → UpperArm → LowerArm was tried
+first: it adds the two ratios' spreads for the lower arm, and a +20 % bias on both arm
+measurements then leaked 5.5 % into the lower arm.) Parameters, all from
+``tracker.anthropometry`` (fractions f of stature, Winter):
 
 * Torso ~ N(f_torso·H_ref, (0.2·f_torso·H_ref)²): a broad prior (H_ref = 1.70 m; ±3 sd covers
   statures of 0.7-2.7 m), so the scale comes from Height, not from the prior.
-* child | parent ~ N(β·parent, σ²), β = f_child / f_parent, σ = √2·CV·f_child·H_ref: the
+* limb | Torso ~ N(β·Torso, σ²), β = f_limb / f_torso, σ = √2·CV·f_limb·H_ref: the
   between-person spread (CV = 4.5 %) of both segments enters the ratio.
 * Height | Torso, Thigh, Calf ~ N(k·(Torso + Thigh + Calf), σ_H²), k = 1 / (1 - a / (1 - h)),
   a = ankle height 0.039, h = head 0.130 (the model's legs end at the ankle; the stature
@@ -109,7 +112,7 @@ _FRACTION_KEY = {"Torso": "torso", "Thigh": "thigh", "Calf": "calf", "UpperArm":
 #: hidden node -> (measured leaf, past leaf)
 LEAF_OF = {"Thigh": ("ThM", "Th0"), "Calf": ("CM", "C0"), "UpperArm": ("UAM", "UA0"),
            "LowerArm": ("LAM", "LA0")}
-_PARENT = {"Thigh": "Torso", "Calf": "Thigh", "UpperArm": "Torso", "LowerArm": "UpperArm"}
+_PARENT = {"Thigh": "Torso", "Calf": "Torso", "UpperArm": "Torso", "LowerArm": "Torso"}
 
 
 class LengthNetwork:

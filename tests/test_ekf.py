@@ -1,0 +1,149 @@
+"""The tracker's EKF: equal to a linear Kalman filter where the model is linear, consistent
+(NEES inside its chi-square band) on simulated noise, and keeping the state valid."""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy import stats
+
+from tracker.anthropometry import average_body
+from tracker.body import N_POINTS, N_STATE, angle_limits, zero_state
+from tracker.ekf import EKF
+from tracker.kinematics import points
+
+BODY = average_body(1.75)
+
+
+def _walk_pose() -> np.ndarray:
+    x = zero_state((0.3, -0.2, 1.1))
+    x[7:] = np.radians([5, 0, 20, -80, 0, -20, -80, 0, 30, 30, 20, 5, -10, 5, 40, 10])
+    return x
+
+
+def test_ekf_equals_linear_kalman_filter_for_torso_translation():
+    # Only the translation is uncertain (P and Q zero elsewhere): z = H t + c with H the
+    # stacked identity, which a linear KF on t alone filters exactly.
+    rng = np.random.default_rng(1)
+    x0 = _walk_pose()
+    P0 = np.zeros((N_STATE, N_STATE))
+    P0[:3, :3] = np.diag([0.04, 0.09, 0.01])
+    r, q = 0.03, 0.05
+    ekf = EKF(x0, P0, q_pos_m=q, q_quat=0.0, q_angle_rad=0.0, r_point_m=r)
+    offsets = points(BODY, x0) - x0[:3]                     # c: the points relative to t
+    t_kf, P_kf = x0[:3].copy(), P0[:3, :3].copy()
+    truth = x0.copy()
+    for _ in range(20):
+        truth[:3] += rng.normal(0, q, 3)
+        mask = rng.random(N_POINTS) < 0.7
+        mask[0] = True
+        z = points(BODY, truth) + rng.normal(0, r, (N_POINTS, 3))
+        ekf.predict()
+        ekf.update(BODY, z, mask)
+        # the linear KF
+        P_kf = P_kf + q * q * np.eye(3)
+        H = np.tile(np.eye(3), (mask.sum(), 1))
+        y = (z[mask] - offsets[mask]).ravel()
+        S = H @ P_kf @ H.T + r * r * np.eye(len(y))
+        K = P_kf @ H.T @ np.linalg.inv(S)
+        t_kf = t_kf + K @ (y - H @ t_kf)
+        P_kf = (np.eye(3) - K @ H) @ P_kf
+        np.testing.assert_allclose(ekf.x[:3], t_kf, atol=1e-10)
+        np.testing.assert_allclose(ekf.P[:3, :3], P_kf, atol=1e-12)
+        np.testing.assert_allclose(ekf.x[3:], x0[3:], atol=1e-12)
+
+
+def test_constant_velocity_filter_equals_linear_kalman_filter_for_translation():
+    rng = np.random.default_rng(2)
+    x0 = _walk_pose()
+    P0 = np.zeros((N_STATE, N_STATE))
+    P0[:3, :3] = 0.01 * np.eye(3)
+    r, q = 0.02, 0.03
+    ekf = EKF(x0, P0, process_model="constant_velocity", q_pos_m=q, q_quat=0.0, q_angle_rad=0.0,
+              r_point_m=r)
+    offsets = points(BODY, x0) - x0[:3]
+    # linear KF on [t, v] (6,)
+    F = np.block([[np.eye(3), np.eye(3)], [np.zeros((3, 3)), np.eye(3)]])
+    Q = q * q * np.block([[0.25 * np.eye(3), 0.5 * np.eye(3)], [0.5 * np.eye(3), np.eye(3)]])
+    s = np.concatenate([x0[:3], np.zeros(3)])
+    P = np.zeros((6, 6))
+    P[:3, :3] = P0[:3, :3]
+    P[3:, 3:] = q * q * np.eye(3)
+    truth = x0.copy()
+    v = np.array([0.1, 0.0, 0.0])
+    for _ in range(15):
+        truth[:3] += v
+        z = points(BODY, truth) + rng.normal(0, r, (N_POINTS, 3))
+        mask = np.ones(N_POINTS, bool)
+        ekf.predict()
+        ekf.update(BODY, z, mask)
+        s, P = F @ s, F @ P @ F.T + Q
+        H = np.hstack([np.tile(np.eye(3), (N_POINTS, 1)), np.zeros((3 * N_POINTS, 3))])
+        y = (z - offsets).ravel()
+        S = H @ P @ H.T + r * r * np.eye(len(y))
+        K = P @ H.T @ np.linalg.inv(S)
+        s = s + K @ (y - H @ s)
+        P = (np.eye(6) - K @ H) @ P
+        np.testing.assert_allclose(ekf.x[:3], s[:3], atol=1e-9)
+    # with velocity in the model the estimate follows the constant drift
+    assert np.linalg.norm(ekf.x[:3] - truth[:3]) < 0.02
+
+
+def test_nees_inside_chi_square_band():
+    # Truth evolves by the filter's own random walk (angles well inside their limits, so no
+    # clamping), measurements by its own noise: the mean NEES over runs of the 19 non-
+    # quaternion states must lie in the two-sided 99 % band of chi2(19 N) / N.
+    rng = np.random.default_rng(3)
+    q_pos, q_ang, r = 0.01, 0.02, 0.02
+    runs, steps = 30, 10
+    nees = []
+    idx = np.r_[0:3, 7:23]
+    for _ in range(runs):
+        truth = _walk_pose()
+        P0 = np.diag(np.concatenate([np.full(3, 0.02 ** 2), np.zeros(4), np.full(16, 0.03 ** 2)]))
+        x_est = truth.copy()
+        x_est[idx] += rng.normal(0, np.sqrt(np.diag(P0)[idx]))
+        ekf = EKF(x_est, P0, q_pos_m=q_pos, q_quat=0.0, q_angle_rad=q_ang, r_point_m=r)
+        for _ in range(steps):
+            truth[:3] += rng.normal(0, q_pos, 3)
+            truth[7:] += rng.normal(0, q_ang, 16)
+            z = points(BODY, truth) + rng.normal(0, r, (N_POINTS, 3))
+            ekf.predict()
+            ekf.update(BODY, z, np.ones(N_POINTS, bool), iterations=2)
+        e = (ekf.x - truth)[idx]
+        nees.append(e @ np.linalg.solve(ekf.P[np.ix_(idx, idx)], e))
+    mean = np.mean(nees)
+    lo = stats.chi2.ppf(0.005, 19 * runs) / runs
+    hi = stats.chi2.ppf(0.995, 19 * runs) / runs
+    assert lo <= mean <= hi, (lo, mean, hi)
+
+
+def test_update_keeps_state_valid_and_unmeasured_means_unchanged():
+    rng = np.random.default_rng(4)
+    x0 = _walk_pose()
+    P0 = np.diag(np.concatenate([np.full(3, 0.1), np.full(4, 0.1), np.full(16, 1.0)]))
+    ekf = EKF(x0, P0)
+    before = ekf.x
+    ekf.update(BODY, np.zeros((N_POINTS, 3)), np.zeros(N_POINTS, bool))
+    np.testing.assert_array_equal(ekf.x, before)                 # nothing measured: nothing invented
+    # wild measurements push angles past their limits: they are clamped, q stays unit
+    z = points(BODY, x0) + rng.normal(0, 0.5, (N_POINTS, 3))
+    x = ekf.update(BODY, z, np.ones(N_POINTS, bool))
+    lo, hi = angle_limits()
+    assert np.all(x[7:] >= lo - 1e-12) and np.all(x[7:] <= hi + 1e-12)
+    assert abs(np.linalg.norm(x[3:7]) - 1.0) < 1e-12 and x[3] >= 0
+    # the normalised quaternion's radial direction carries no variance
+    qh = x[3:7]
+    assert abs(qh @ ekf.P[3:7, 3:7] @ qh) < 1e-10
+
+
+def test_iterated_update_fits_exact_points():
+    # Noise-free points of a pose, started 10-20 degrees off: the iterated update converges.
+    rng = np.random.default_rng(5)
+    truth = _walk_pose()
+    x0 = truth.copy()
+    x0[7:] += rng.normal(0, np.radians(10), 16)
+    x0[:3] += 0.03
+    P0 = np.diag(np.concatenate([np.full(3, 0.1 ** 2), np.full(4, 0.1 ** 2), np.full(16, 1.0)]))
+    ekf = EKF(x0, P0, r_point_m=0.001)
+    ekf.update(BODY, points(BODY, truth), np.ones(N_POINTS, bool), iterations=15)
+    assert np.abs(points(BODY, ekf.x) - points(BODY, truth)).max() < 0.005
