@@ -35,7 +35,7 @@ from bench.fileio import atomic_path, atomic_write_text
 from bench.progress import Progress, report
 
 __all__ = ["SweepTask", "plan_sweep", "run_sweep", "execute_task", "read_records",
-           "results_table", "point_label", "write_json_atomic", "SWEEP_MANIFEST",
+           "results_table", "point_label", "format_value", "write_json_atomic", "SWEEP_MANIFEST",
            "RESULTS_DIR", "RESULTS_TABLE", "default_sweep_dir"]
 
 SWEEP_MANIFEST = "sweep.json"
@@ -62,17 +62,24 @@ def _json_default(v):
     raise TypeError(f"not JSON serialisable: {type(v).__name__}")
 
 
-def _fmt(v) -> str:
+def format_value(v) -> str:
+    """Returns a grid value as written in labels: numbers with %g, a table holding only a
+    ``kind`` as that kind (``"motion" = [{kind = "run"}]`` reads motion=run), other tables
+    as {key=value,...}."""
     if isinstance(v, float):
         return f"{v:g}"
     if isinstance(v, (list, tuple)):
-        return "[" + ",".join(_fmt(x) for x in v) + "]"
+        return "[" + ",".join(format_value(x) for x in v) + "]"
+    if isinstance(v, Mapping):
+        if set(v) == {"kind"}:
+            return format_value(v["kind"])
+        return "{" + ",".join(f"{k}={format_value(x)}" for k, x in v.items()) + "}"
     return str(v)
 
 
 def point_label(point: Mapping[str, Any]) -> str:
     """Returns the grid point as ``key=value,key=value`` (the run's name in tables and the gate)."""
-    return ",".join(f"{k}={_fmt(v)}" for k, v in point.items())
+    return ",".join(f"{k}={format_value(v)}" for k, v in point.items())
 
 
 def default_sweep_dir(sweep) -> Path:
@@ -185,7 +192,7 @@ def results_table(records, grid_keys):
                "error": rec.get("error") or "", "run_dir": rec["run_dir"], "wall_s": rec.get("wall_s")}
         for k in grid_keys:
             v = rec["grid"].get(k)
-            row[k] = v if isinstance(v, (int, float, str, bool)) or v is None else json.dumps(v)
+            row[k] = v if isinstance(v, (int, float, str, bool)) or v is None else json.dumps(v, sort_keys=True)
         row.update(scalar_metrics(rec["metrics"] or {}))
         rows.append(row)
     df = pd.DataFrame(rows)

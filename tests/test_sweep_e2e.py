@@ -21,4 +21,4 @@ def test_local_and_dask_sweeps_of_the_pipeline_agree(tmp_path):
     assert len(a) == 4 and (a["status"] == "ok").all(), a["error"].tolist()
     keep = [c for c in a.columns if not c.startswith("timing_ms.") and c != "wall_s"]
     pd.testing.assert_frame_equal(a[keep], b[keep])
-    assert a["mpjpe_mm"].notna().any() or a["frames"].eq(6).all()
+    assert (a["frames"] == 6).all() and a["hash"].is_unique

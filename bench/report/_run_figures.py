@@ -205,6 +205,7 @@ def fig_voxels(run, path: Path, frame: int) -> str:
             ax.set_xlim(c[0] - r, c[0] + r)
             ax.set_ylim(c[1] - r, c[1] + r)
             ax.set_zlim(c[2] - r, c[2] + r)
+            ax.set_box_aspect((1, 1, 1))
         else:
             ax.text2D(0.3, 0.5, "no labels", transform=ax.transAxes)
         ax.set_title(f"{title}, frame {frame}")

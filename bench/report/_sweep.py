@@ -9,7 +9,7 @@ import numpy as np
 
 from bench.errors import InputError
 
-from ._html import esc, figure, fmt, html_table, md_table, page
+from ._html import esc, figure, html_table, md_table, page
 
 __all__ = ["write_sweep_report", "SWEEP_METRICS", "LINE_FACTOR_PREFERENCE"]
 
@@ -27,7 +27,7 @@ SWEEP_METRICS = (
     ("timing_ms.ekf", "EKF time (ms/frame)"),
 )
 #: the factor drawn as one line each when it is swept and not on the x axis
-LINE_FACTOR_PREFERENCE = ("motion.kind",)
+LINE_FACTOR_PREFERENCE = ("motion.kind", "motion")
 _TABLE_METRICS = ("mpjpe_mm", "joint_angle_mae_deg", "torso_position_error_mm", "size_error_pct_max",
                   "head_found_rate", "label_accuracy", "lost_frames")
 
@@ -45,6 +45,11 @@ def _is_numeric(values) -> bool:
 
 def _key(v):
     return json.dumps(v, sort_keys=True) if isinstance(v, (list, dict)) else v
+
+
+def _label(v) -> str:
+    from bench.sweep import format_value
+    return format_value(v)
 
 
 def _factor_figure(df, factor, values, line_factor, line_values, metrics, path: Path) -> str:
@@ -67,11 +72,11 @@ def _factor_figure(df, factor, values, line_factor, line_values, metrics, path: 
                 sel = np.asarray(sel, float)
                 sel = sel[np.isfinite(sel)]
                 ys.append(sel.mean() if sel.size else np.nan)
-            ax.plot(xs, ys, marker="o", label=None if lv is None else f"{line_factor}={lv}")
+            ax.plot(xs, ys, marker="o", label=None if lv is None else f"{line_factor}={_label(lv)}")
         ax.set_title(label, fontsize=10)
         ax.set_xlabel(factor, fontsize=8)
         if not numeric:
-            ax.set_xticks(xs, [str(v) for v in values], fontsize=8, rotation=20)
+            ax.set_xticks(xs, [_label(v) for v in values], fontsize=8, rotation=20)
         ax.tick_params(labelsize=8)
     for ax in axes.ravel()[len(metrics):]:
         ax.set_axis_off()
@@ -113,7 +118,7 @@ def write_sweep_report(sweep_dir) -> Path:
     title = f"voxbench sweep: {man['name']}"
     summary = (f"{n_points} grid points, {len(df)} finished ({n_ok} ok, {len(df) - n_ok} failed, "
                f"{n_points - len(df)} not run). Source: {man['source']}; base scenario: {man['base']}.")
-    grid_rows = [[k, ", ".join(str(x) for x in v)] for k, v in grid.items()]
+    grid_rows = [[k, ", ".join(_label(x) for x in v)] for k, v in grid.items()]
     cols = [c for c in _TABLE_METRICS if c in df.columns]
     header = ["run", "status", *cols, "error"]
     rows, classes, md_rows = [], [], []
