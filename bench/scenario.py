@@ -408,7 +408,9 @@ class Sweep:
         out = []
         for pt in self.points():
             where = f"{self.source} grid {pt}"
-            out.append((pt, scenario_from_dict(apply_overrides(d, pt, where), where)))
+            # source: the base file, so paths in it (a BVH clip) resolve as when it is run alone
+            s = scenario_from_dict(apply_overrides(d, pt, where), where)
+            out.append((pt, dataclasses.replace(s, source=str(self.base))))
         return out
 
 
