@@ -17,7 +17,8 @@ Steps, as the paper orders them:
    the grown half-axes, λT2 half the grown length.
 4. **Limbs**: the largest 26-connected components of the remaining voxels that touch the
    torso: on its upper half the two largest are the arms, on its lower half the two largest the
-   legs (with the torso extended down until the legs part when only one is found below); the
+   legs (with the torso extended down until the legs part when only one is found below, up to
+   1.4 times the average torso's length: growth can stop early where the waist narrows); the
    second of a pair must border the torso at least 0.6 of the torso's half-width away from the
    first, across the torso's axis (else it is a piece of the same side's flesh).
    Shoulders and hips are the centroids of each component's voxels that touch the torso (a
@@ -153,7 +154,7 @@ def acquire(vs: VoxelSet, *, head_min_diameter: float, head_max_diameter: float,
     # two largest of each. Where the grown torso stops just short of the crotch the legs are
     # still joined below it (one lower component); the torso is then extended slab by slab (its
     # own cross-section) until the legs part (the paper: "the growing will stop at the place
-    # where legs part"), by at most half its length.
+    # where legs part"), up to 1.4 times the average torso length.
     def find_limbs(torso_mask, length):
         rem = ~head.mask & ~torso_mask
         comp, n = vs.components(rem)
@@ -180,7 +181,7 @@ def acquire(vs: VoxelSet, *, head_min_diameter: float, head_max_diameter: float,
 
     found = find_limbs(torso_mask, t_g.length)
     extra = 0.0
-    while len(found["leg"]) < 2 and extra < 0.5 * t_g.length:
+    while len(found["leg"]) < 2 and t_g.length + extra < 1.4 * 2 * T[2]:
         extra += s
         t_ext = tp.Template(t_g.anchor, t_g.axis, t_g.u, t_g.length + extra, t_g.r_u, t_g.r_v)
         m_ext = np.zeros(vs.M, bool)

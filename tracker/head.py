@@ -46,12 +46,14 @@ _DIRS /= np.linalg.norm(_DIRS, axis=1)[:, None]
 
 @dataclass(frozen=True)
 class HeadResult:
-    """centre (3,), neck (3,) or None, mask (M,) bool head voxels, score (crust count)."""
+    """centre (3,), neck (3,) or None, mask (M,) bool head voxels, score (crust count),
+    open_bins: how many of the 26 directions are open (see the module docstring)."""
 
     centre: np.ndarray
     neck: np.ndarray | None
     mask: np.ndarray
     score: float
+    open_bins: int = 0
 
 
 def find_head(vs: VoxelSet, r_in: float, r_out: float, *, near: np.ndarray | None = None,
@@ -96,7 +98,7 @@ def find_head(vs: VoxelSet, r_in: float, r_out: float, *, near: np.ndarray | Non
         centre = vs.pts[mask].mean(axis=0)
     border = vs.touching(mask, ~mask)
     neck = vs.pts[border].mean(axis=0) if border.any() else None
-    return HeadResult(centre, neck, mask, float(crust[best]))
+    return HeadResult(centre, neck, mask, float(crust[best]), int(score[best]))
 
 
 def _scores(vs: VoxelSet, tree, surf: np.ndarray, cand: np.ndarray, rin: float,

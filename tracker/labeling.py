@@ -5,7 +5,11 @@ Given the predicted state x̂ and the body dimensions, one frame is labeled in t
 1. **Head**: the spherical crust (``tracker.head``) with r_in = λH0 (head radius) and
    r_out = λH2 (half the head length), searched only within ``head_search_radius_m`` of the
    predicted head centre. Head voxels (within λH2 + one voxel of the centre, so the sphere
-   covers the whole head), head centre and neck as in ``tracker.head``.
+   covers the whole head), head centre and neck as in ``tracker.head``. Beyond the paper: when
+   the best centre near the prediction is not head-like (fewer than ``HEAD_MIN_OPEN_BINS`` = 17
+   of the 26 directions open; measured at 25 mm: a head 19-22, a knee 14, the chest 9), the
+   head moved farther than the search radius (a jump at 10 fps) and the whole volume is
+   searched with the known head size.
 2. **Torso**: the torso template (round cross-section of radius λT1, length 2λT2) anchored at
    the neck and fitted (``templates.fit``) starting from the predicted torso axis. The torso's
    twist about its axis, which a round template cannot see, is taken from the principal
@@ -54,6 +58,7 @@ from .voxels import VoxelSet
 __all__ = ["FrameLabels", "label_paper", "label_mahalanobis", "LIMBS", "MIN_VOXELS"]
 
 MIN_VOXELS = 3
+HEAD_MIN_OPEN_BINS = 17
 TWIST_MIN_ELONGATION = 1.15
 P = {p: i for i, p in enumerate(PART_NAMES)}
 Q = {p: i for i, p in enumerate(POINT_NAMES)}
@@ -100,8 +105,13 @@ def label_paper(vs: VoxelSet, body: BodyModel, x_pred: np.ndarray, *, head_searc
     z, meas = out.points, out.measured
 
     # 1. head near its prediction
-    head = find_head(vs, lam[1][0], max(lam[1][0], lam[1][2]), near=p_pred[Q["head_c"]],
-                     search_radius=head_search_radius, label_radius=max(lam[1][0], lam[1][2]) + s)
+    r_in, r_out = lam[1][0], max(lam[1][0], lam[1][2])
+    head = find_head(vs, r_in, r_out, near=p_pred[Q["head_c"]], search_radius=head_search_radius,
+                     label_radius=r_out + s)
+    if head is None or head.open_bins < HEAD_MIN_OPEN_BINS:
+        wide = find_head(vs, r_in, r_out, label_radius=r_out + s)
+        if wide is not None and (head is None or wide.open_bins > head.open_bins):
+            head = wide
     if head is not None and head.mask.sum() >= MIN_VOXELS:
         out.head_found = True
         labels[head.mask] = P["head"]

@@ -11,7 +11,9 @@
   ``refine_tol_m``, or after ``refine_max_frames`` frames (a frame where every limb is
   straight measures nothing, and "not changing" would then mean nothing).
 * ``tracking`` : labeling (paper section 3, ``tracker.labeling``) and the EKF (``tracker.ekf``).
-* ``lost`` : the frame could not be explained (criteria below). The next non-empty frame is
+* ``lost`` : the frame could not be explained (criteria below; an acquisition whose model
+  explains too few voxels is also lost, and forgotten if it was the first). The next
+  non-empty frame is
   re-acquired: first by the cheap route (the head searched over the whole volume with the known
   head size, the last state moved there and tracked with an inflated covariance), and if that
   frame does not pass the lost-track test either, by full acquisition. Body dimensions already
@@ -191,8 +193,14 @@ class Tracker:
         t = time.perf_counter()
         fl = self._label(vs, x)
         timings["label"] = 1e3 * (time.perf_counter() - t)
-        self.lost = False
         explained = self._explained(vs, x)
+        if explained < c.lost_explained_fraction:
+            # the acquired model does not explain the voxels (noise, a partial person)
+            est = self._lost_estimate(vs, timings)
+            if first:
+                self.body, self.ekf = None, None
+            return est
+        self.lost = False
         return Estimate(x=x, P=self.ekf.P, body=self.body, labels=fl.labels, points=acq.points.copy(),
                         measured=acq.measured.copy(), mode="acquiring", timings_ms=timings,
                         head_found=True, explained=explained, nis=self.ekf.last_nis)
