@@ -201,8 +201,12 @@ def _convert(value, tp, key: str, where: str):
     raise TypeError(f"unsupported field type {tp!r} for {key}")
 
 
-def validate_dataclass(cls, data: Mapping, prefix: str, where: str):
-    """Returns ``cls(**data)`` with every key checked (names, types, ranges, choices)."""
+def validate_dataclass(cls, data: Mapping, prefix: str, where: str, base_dir: Path | None = None):
+    """Returns ``cls(**data)`` with every key checked (names, types, ranges, choices).
+
+    A field with metadata ``path`` is a file path: a relative one is made absolute against
+    base_dir (the scenario file's folder), so the resolved scenario runs from anywhere.
+    """
     hints = typing.get_type_hints(cls)
     known = {f.name: f for f in dataclasses.fields(cls) if not f.metadata.get("internal")}
     kwargs = {}
@@ -219,11 +223,13 @@ def validate_dataclass(cls, data: Mapping, prefix: str, where: str):
                 raise ScenarioError(f"{key} must be in [{lo}, {hi}], got {_describe(v)} ({where})")
         if "choices" in meta and val not in meta["choices"]:
             raise ScenarioError(f"{key} must be one of {list(meta['choices'])}, got {_describe(v)} ({where})")
+        if meta.get("path") and val and base_dir is not None and not Path(val).is_absolute():
+            val = str((base_dir / val).resolve())
         kwargs[k] = val
     return cls(**kwargs)
 
 
-def _motion_from_dict(d: Mapping, where: str) -> MotionConfig:
+def _motion_from_dict(d: Mapping, where: str, base_dir: Path | None) -> MotionConfig:
     from bench.motions import motion_kinds, params_class
     d = dict(d)
     kind = d.pop("kind", MotionConfig.kind)
@@ -233,18 +239,19 @@ def _motion_from_dict(d: Mapping, where: str) -> MotionConfig:
         raise ScenarioError(f"motion.kind must be one of {sorted(motion_kinds())}, got {kind!r} ({where})")
     common = {k: d.pop(k) for k in ("acquisition", "acquisition_s") if k in d}
     base = validate_dataclass(MotionConfig, common, "motion", where)
-    params = validate_dataclass(params_class(kind), d, "motion", where)
+    params = validate_dataclass(params_class(kind), d, "motion", where, base_dir)
     return dataclasses.replace(base, kind=kind, params=params)
 
 
-def scenario_from_dict(d: Mapping, where: str = "<dict>") -> Scenario:
-    """Returns the validated Scenario of a TOML-shaped dict; where names the file."""
+def scenario_from_dict(d: Mapping, where: str = "<dict>", base_dir: Path | None = None) -> Scenario:
+    """Returns the validated Scenario of a TOML-shaped dict; where names the file, base_dir
+    is the folder relative paths in it are relative to."""
     d = dict(d)
     motion = d.pop("motion", {})
     if not isinstance(motion, Mapping):
         raise ScenarioError(f"motion must be a table, got {_describe(motion)} ({where})")
     s = validate_dataclass(Scenario, d, "", where)
-    s = dataclasses.replace(s, motion=_motion_from_dict(motion, where), source=str(where))
+    s = dataclasses.replace(s, motion=_motion_from_dict(motion, where, base_dir), source=str(where))
     _check_cross(s, where)
     return s
 
@@ -330,7 +337,8 @@ def load_scenario(path, sets: list[str] | tuple[str, ...] = (), overrides: Mappi
         k, v = parse_set(item)
         o[k] = v
     where = f"{path} with --set" if o else str(path)
-    return dataclasses.replace(scenario_from_dict(apply_overrides(d, o, where), where), source=str(path))
+    s = scenario_from_dict(apply_overrides(d, o, where), where, path.resolve().parent)
+    return dataclasses.replace(s, source=str(path))
 
 
 # ----------------------------------------------------------------------------- writing
@@ -409,7 +417,7 @@ class Sweep:
         for pt in self.points():
             where = f"{self.source} grid {pt}"
             # source: the base file, so paths in it (a BVH clip) resolve as when it is run alone
-            s = scenario_from_dict(apply_overrides(d, pt, where), where)
+            s = scenario_from_dict(apply_overrides(d, pt, where), where, self.base.parent)
             out.append((pt, dataclasses.replace(s, source=str(self.base))))
         return out
 

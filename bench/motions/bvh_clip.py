@@ -30,7 +30,7 @@ class BvhParams:
     """A BVH motion-capture clip retargeted onto the humanoid."""
 
     #: BVH path, absolute or relative to the scenario file ("" = the shared CMU walk)
-    clip: str = ""
+    clip: str = field(default="", metadata={"path": True})
     #: where in the clip the motion starts, s
     start_s: float = field(default=0.0, metadata={"range": (0.0, 3600.0)})
     #: "clip": the recorded person's segment lengths; "scenario": the scenario's subject
