@@ -3,7 +3,7 @@
 Layout of a sweep folder ``DIR``::
 
     DIR/sweep.json              what was asked: name, source, base, grid, every point's hash
-    DIR/runs/<name>-<hash>/     each run's own folder (everything ``voxbench run`` writes)
+    DIR/runs/<motion kind>-<hash>/  each run's own folder (everything ``voxbench run`` writes)
     DIR/results/<hash>.json     each run's record, written atomically when the run ends
     DIR/results.parquet         one row per finished run: grid values, scalar metrics, status
 
@@ -117,7 +117,7 @@ def plan_sweep(sweep, out_dir) -> list[SweepTask]:
                              f"({sweep.source})")
         seen[h] = label
         tasks.append(SweepTask(hash=h, label=label, grid=dict(point), scenario_toml=scenario_to_toml(scen),
-                               run_dir=f"runs/{scen.name}-{h}", out_dir=str(out_dir)))
+                               run_dir=f"runs/{scen.motion.kind}-{h}", out_dir=str(out_dir)))
     return tasks
 
 
