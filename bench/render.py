@@ -2,8 +2,9 @@
 
 The scene is built once per sequence from the humanoid's geoms (MuJoCo size conventions):
 a sphere is Mitsuba's ``sphere``; a capsule a ``cylinder`` plus two ``sphere`` caps; an
-ellipsoid an ``instance`` of its own ``shapegroup`` holding a unit sphere (an instance may
-scale non-uniformly, a sphere may not); a box an instance of a unit ``cube``. Per frame only
+ellipsoid an ``instance`` of its own ``shapegroup`` holding a unit-sphere triangle mesh (an
+instance may scale non-uniformly, a sphere may not; see ``_unit_sphere_mesh`` for why not
+the analytic sphere); a box an instance of a unit ``cube``. Per frame only
 the ``to_world`` transforms change (``mi.traverse`` + ``params.update()``), never a reload.
 Triangle meshes are avoided on purpose: here updating one mesh's vertices costs ~4 ms per
 mesh in ``params.update()``, a transform ~0.2 ms.
@@ -140,6 +141,35 @@ def _shape_transforms(gtype: str, size, xpos: np.ndarray, xmat: np.ndarray) -> l
     raise ValueError(f"unsupported geom type {gtype!r}")
 
 
+def _unit_sphere_mesh(n: int = 2000):
+    """Returns a Mitsuba triangle mesh of the unit sphere (n vertices on a Fibonacci lattice).
+
+    Ellipsoids are instances of this mesh, not of Mitsuba's analytic ``sphere``: a scaled
+    analytic sphere is intersected in its local frame in float32 on the AD variants, and a
+    thin one far from the camera (a hand, 1.6 cm thick at 4.5 m: ~280 radii away) loses
+    whole pixels to cancellation (speckled silhouettes). Triangle tests do not. The
+    facets' largest radial error is below 0.1% of the radius.
+    """
+    import mitsuba as mi
+    from scipy.spatial import ConvexHull
+
+    i = np.arange(n) + 0.5
+    phi = np.arccos(1 - 2 * i / n)
+    theta = np.pi * (1 + 5 ** 0.5) * i
+    P = np.stack([np.cos(theta) * np.sin(phi), np.sin(theta) * np.sin(phi), np.cos(phi)], 1)
+    F = ConvexHull(P).simplices.copy()
+    normal = np.cross(P[F[:, 1]] - P[F[:, 0]], P[F[:, 2]] - P[F[:, 0]])
+    inward = (normal * P[F].mean(1)).sum(1) < 0
+    F[inward] = F[inward][:, ::-1]
+    mesh = mi.Mesh("unit_sphere", len(P), len(F))
+    params = mi.traverse(mesh)
+    # the buffers' own types: dynamic arrays on every variant, scalar_rgb included
+    params["vertex_positions"] = type(params["vertex_positions"])(P.ravel().astype(np.float32))
+    params["faces"] = type(params["faces"])(F.ravel().astype(np.uint32))
+    params.update()
+    return mesh
+
+
 def _geom_objects(name: str, gtype: str, size) -> dict:
     """Returns the scene-dict entries (key -> plugin dict) of one geom, in _shape_transforms order."""
     if gtype == "sphere":
@@ -148,7 +178,7 @@ def _geom_objects(name: str, gtype: str, size) -> dict:
         out = {f"{name}__0": {"type": "cylinder"}} if size[1] > 0 else {}
         out.update({f"{name}__{len(out)}": {"type": "sphere"}, f"{name}__{len(out) + 1}": {"type": "sphere"}})
         return out
-    inner = {"type": "sphere"} if gtype == "ellipsoid" else {"type": "cube"}
+    inner = _unit_sphere_mesh() if gtype == "ellipsoid" else {"type": "cube"}
     return {f"{name}__group": {"type": "shapegroup", "inner": inner},
             f"{name}__0": {"type": "instance", "shapegroup": {"type": "ref", "id": f"{name}__group"}}}
 

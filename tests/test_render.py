@@ -169,3 +169,31 @@ def test_scalar_fallback_renders_what_llvm_renders(tmp_path):
     # identical up to a few pixels whose centre ray grazes an edge (float rounding)
     assert np.mean(parts["scalar_rgb"] != parts["llvm_ad_rgb"]) < 1e-3
     assert set(np.unique(parts["scalar_rgb"])) == {-1, 0, 1, 6, 9}
+
+
+def test_rendered_parts_equal_an_analytic_ray_march(humanoid_pose):
+    # Independent oracle: march each pixel-centre ray through the geoms' exact inside-tests
+    # (bench.geom_voxels) and take the first part it enters. Thin geoms (the hands, 1.6 cm
+    # half-thick ellipsoids) came out speckled when ellipsoids were Mitsuba's analytic sphere.
+    from bench.geom_voxels import geom_labels
+    hum, xpos, xmat = humanoid_pose
+    rig = make_rig(CamerasConfig(count=2), BOUNDS)
+    person = [g.part != "seat" for g in hum.geoms]
+    _, parts = Renderer(rig, 640, 480, hum.geoms, visible=person).render(xpos, xmat)
+    for c, cam in enumerate(rig):
+        rows, cols = np.nonzero(parts[c] >= 0)
+        V, U = np.mgrid[rows.min() - 3:rows.max() + 4, cols.min() - 3:cols.max() + 4]
+        pix = np.stack([U.ravel(), V.ravel(), np.ones(U.size)], 1)
+        d = (cam.R_cam_world.T @ np.linalg.solve(cam.K, pix.T)).T
+        d /= np.linalg.norm(d, axis=1, keepdims=True)
+        dist = np.linalg.norm(xpos.mean(0) - cam.center)
+        first = np.full(len(d), -1)
+        for t in np.arange(dist - 1.2, dist + 1.2, 0.004):     # 4 mm steps, below every geom's half-size
+            lab = geom_labels(cam.center + t * d, hum.geoms, xpos, xmat)
+            new = (first < 0) & (lab >= 0)
+            first[new] = lab[new]
+        got = parts[c][V, U].ravel()
+        # rays that graze an outline may differ; 0.5% of the person's pixels allows for that
+        assert np.mean(got != first) * got.size / max((first >= 0).sum(), 1) < 0.005
+        hand = (first == PART_NAMES.index("l_lower_arm")) | (first == PART_NAMES.index("r_lower_arm"))
+        assert np.mean(got[hand] == first[hand]) > 0.97
