@@ -32,7 +32,7 @@ from tracker.body import PART_NAMES
 from tracker.cameras import Camera
 
 __all__ = ["Renderer", "choose_variant", "select_variant", "mitsuba_sensor", "SEAT", "Capture", "CaptureFrame",
-           "write_capture", "hull_from_tracker_cameras"]
+           "write_capture", "open_capture", "write_capture_frame", "hull_from_tracker_cameras"]
 
 #: the part name of the occluding seat geom
 SEAT = "seat"
@@ -383,20 +383,14 @@ def hull_from_tracker_cameras(cameras, voxels_cfg):
         raise InputError(f"{e} ([voxels] / cameras)") from None
 
 
-def write_capture(scenario, seq, out_dir, progress=None, views_frame: int | None = None) -> dict:
-    """Writes the capture of a sequence into out_dir; returns a summary (per-stage median ms).
+def open_capture(scenario, seq, out_dir) -> Capture:
+    """Writes the rigs and returns the Capture that writes into out_dir.
 
-    Files: cameras/cam<i>.yml (handed to the tracker), cameras/true/cam<i>.yml (rendered with),
-    silhouettes/cam<i>/<frame:05d>.png (0/255), voxels/<frame:05d>.npz (tracker.grid.VoxelGrid),
-    voxel_truth/<frame:05d>.npz (bench.voxel_truth), views.png (views_frame, default the middle).
-    The hull is carved with the cameras read back from cameras/cam<i>.yml, as the tracker would.
+    cameras/true/cam<i>.yml are the rendering cameras, cameras/cam<i>.yml the ones handed to
+    the tracker (with the scenario's seeded calibration error); the hull is carved with the
+    latter as read back from the files, as a real system would have them.
     """
-    import cv2
-
     from bench.cameras import make_rig, perturb_rig, read_rig_files
-    from bench.fileio import atomic_path
-    from bench.progress import report
-    from bench.voxel_truth import save_voxel_truth
     from tracker.cameras import write_rig
 
     out = Path(out_dir)
@@ -405,26 +399,52 @@ def write_capture(scenario, seq, out_dir, progress=None, views_frame: int | None
     rng = np.random.default_rng((int(scenario.seed), 0xCA11B))
     write_rig(true_cams, out / "cameras" / "true")
     write_rig(perturb_rig(true_cams, cc.rotation_error_deg, cc.translation_error_mm, rng), out / "cameras")
-    capture = Capture(scenario, seq, tracker_cameras=read_rig_files(out / "cameras"))
-    n = len(seq.times)
-    views_frame = n // 2 if views_frame is None else views_frame
     for c in range(cc.count):
         (out / "silhouettes" / f"cam{c}").mkdir(parents=True, exist_ok=True)
     (out / "voxels").mkdir(exist_ok=True)
     (out / "voxel_truth").mkdir(exist_ok=True)
+    return Capture(scenario, seq, tracker_cameras=read_rig_files(out / "cameras"))
+
+
+def write_capture_frame(out_dir, f: CaptureFrame) -> None:
+    """Writes one frame's silhouettes/cam<i>/<frame>.png (0/255), voxels/<frame>.npz
+    (tracker.grid.VoxelGrid) and voxel_truth/<frame>.npz (bench.voxel_truth), atomically."""
+    import cv2
+
+    from bench.fileio import atomic_path
+    from bench.voxel_truth import save_voxel_truth
+
+    out = Path(out_dir)
+    stem = f"{f.frame:05d}"
+    for c in range(len(f.silhouettes)):
+        with atomic_path(out / "silhouettes" / f"cam{c}" / f"{stem}.png") as tmp:
+            if not cv2.imwrite(str(tmp), f.silhouettes[c].astype(np.uint8) * 255):
+                raise OSError(f"could not write {tmp}")
+    with atomic_path(out / "voxels" / f"{stem}.npz") as tmp:
+        with open(tmp, "wb") as fh:
+            f.hull.grid.save(fh)
+    with atomic_path(out / "voxel_truth" / f"{stem}.npz") as tmp:
+        with open(tmp, "wb") as fh:
+            save_voxel_truth(fh, f.hull.grid, f.truth)
+
+
+def write_capture(scenario, seq, out_dir, progress=None, views_frame: int | None = None) -> dict:
+    """Writes the capture of a sequence into out_dir; returns a summary (per-stage median ms).
+
+    Files: those of open_capture and write_capture_frame, and views.png (views_frame,
+    default the middle).
+    """
+    from bench.fileio import atomic_path
+    from bench.progress import report
+
+    out = Path(out_dir)
+    capture = open_capture(scenario, seq, out)
+    n = len(seq.times)
+    views_frame = n // 2 if views_frame is None else views_frame
     ms = {k: [] for k in ("render", "silhouettes", "carve", "truth")}
     report(progress, "render", 0, n)
     for f in capture.frames():
-        for c in range(cc.count):
-            with atomic_path(out / "silhouettes" / f"cam{c}" / f"{f.frame:05d}.png") as tmp:
-                if not cv2.imwrite(str(tmp), f.silhouettes[c].astype(np.uint8) * 255):
-                    raise OSError(f"could not write {tmp}")
-        with atomic_path(out / "voxels" / f"{f.frame:05d}.npz") as tmp:
-            with open(tmp, "wb") as fh:
-                f.hull.grid.save(fh)
-        with atomic_path(out / "voxel_truth" / f"{f.frame:05d}.npz") as tmp:
-            with open(tmp, "wb") as fh:
-                save_voxel_truth(fh, f.hull.grid, f.truth)
+        write_capture_frame(out, f)
         if f.frame == views_frame:
             with atomic_path(out / "views.png") as tmp:
                 plot_views(f, tmp)

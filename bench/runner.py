@@ -223,44 +223,13 @@ def _tracker_outputs(est, body_default) -> dict:
     }
 
 
-def _setup_capture(scenario, seq, out: Path):
-    """Writes the rigs as ``voxbench render`` does and returns its Capture (the tracker's
-    cameras read back from the files, as a real system would have them)."""
-    from bench.cameras import make_rig, perturb_rig, read_rig_files
-    from bench.render import Capture
-    from tracker.cameras import write_rig
-    cc = scenario.cameras
-    true_cams = make_rig(cc, scenario.voxels.bounds)
-    rng = np.random.default_rng((int(scenario.seed), 0xCA11B))        # as bench.render.write_capture
-    write_rig(true_cams, out / "cameras" / "true")
-    write_rig(perturb_rig(true_cams, cc.rotation_error_deg, cc.translation_error_mm, rng), out / "cameras")
-    return Capture(scenario, seq, tracker_cameras=read_rig_files(out / "cameras"))
-
-
-def _write_capture_frame(out: Path, f, n_cameras: int) -> None:
-    """Writes one CaptureFrame's silhouettes, voxels and voxel truth (``voxbench render``'s files)."""
-    import cv2
-    from bench.voxel_truth import save_voxel_truth
-    stem = f"{f.frame:05d}"
-    for c in range(n_cameras):
-        with atomic_path(out / "silhouettes" / f"cam{c}" / f"{stem}.png") as tmp:
-            if not cv2.imwrite(str(tmp), f.silhouettes[c].astype(np.uint8) * 255):
-                raise OSError(f"could not write {tmp}")
-    with atomic_path(out / "voxels" / f"{stem}.npz") as tmp:
-        with open(tmp, "wb") as fh:
-            f.hull.grid.save(fh)
-    with atomic_path(out / "voxel_truth" / f"{stem}.npz") as tmp:
-        with open(tmp, "wb") as fh:
-            save_voxel_truth(fh, f.hull.grid, f.truth)
-
-
 def run_scenario(scenario, out_dir=None, progress: Optional[Progress] = None) -> dict:
     """Runs the scenario end to end into out_dir (default ``default_run_dir``); returns the metrics.
 
     progress(stage, done, total) is called for the stages "simulate" and "track" (render,
     carve and track, frame by frame).
     """
-    from bench.render import plot_views
+    from bench.render import open_capture, plot_views, write_capture_frame
     from bench.scenario import scenario_to_toml
     from bench.sequence import generate_sequence, write_truth
     from tracker import Tracker
@@ -278,13 +247,9 @@ def run_scenario(scenario, out_dir=None, progress: Optional[Progress] = None) ->
     write_truth(seq, out)
     report(progress, "simulate", 1, 1)
 
-    cc = scenario.cameras
-    capture = _setup_capture(scenario, seq, out)
+    capture = open_capture(scenario, seq, out)
     tracker = Tracker(scenario.tracker)
-    for c in range(cc.count):
-        (out / "silhouettes" / f"cam{c}").mkdir(parents=True, exist_ok=True)
-    for sub in ("voxels", "voxel_truth", "tracker_labels"):
-        (out / sub).mkdir(exist_ok=True)
+    (out / "tracker_labels").mkdir(exist_ok=True)
 
     log = EstimateLog()
     body = None
@@ -298,7 +263,7 @@ def run_scenario(scenario, out_dir=None, progress: Optional[Progress] = None) ->
             ms[k] = float(est.timings_ms.get(k, np.nan))
         body = est.body if est.body is not None else body
         log.append(**_tracker_outputs(est, body), n_voxels=int(grid.occupancy.sum()), ms=ms)
-        _write_capture_frame(out, f, cc.count)
+        write_capture_frame(out, f)
         labels = np.asarray(est.labels) if est.labels is not None else np.full(len(f.truth), -1)
         write_labels(out / "tracker_labels" / f"{f.frame:05d}.npz", labels)
         if f.frame == views_frame:
