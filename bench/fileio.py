@@ -2,11 +2,16 @@
 
 from __future__ import annotations
 
+import json
+import math
 import os
 import tempfile
 from pathlib import Path
+from typing import Mapping
 
-__all__ = ["atomic_write_text", "atomic_write_bytes", "atomic_path"]
+import numpy as np
+
+__all__ = ["atomic_write_text", "atomic_write_bytes", "atomic_path", "jsonable", "write_json_atomic"]
 
 
 def atomic_write_bytes(path, data: bytes) -> None:
@@ -54,3 +59,21 @@ class atomic_path:
         elif self.tmp.exists():
             self.tmp.unlink()
         return False
+
+
+def jsonable(v):
+    """Returns v with NaN/inf replaced by None, numpy scalars as Python numbers, keys as str."""
+    if isinstance(v, Mapping):
+        return {str(k): jsonable(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [jsonable(x) for x in v]
+    if isinstance(v, np.generic):
+        v = v.item()
+    if isinstance(v, float) and not math.isfinite(v):
+        return None
+    return v
+
+
+def write_json_atomic(path, obj) -> None:
+    """Writes jsonable(obj) as JSON to path atomically."""
+    atomic_write_text(path, json.dumps(jsonable(obj), indent=1, allow_nan=False) + "\n")

@@ -255,7 +255,7 @@ class Renderer:
 
     def _pixel_rays(self):
         """Returns one Ray3f holding every camera's pixel-centre rays (camera, row, col order)."""
-        mi, dr = self._mi, self._dr
+        mi = self._mi
         W, H = self.width, self.height
         col, row = np.meshgrid(np.arange(W), np.arange(H))
         pos = mi.Point2f(((col.ravel() + 0.5) / W).astype(np.float32), ((row.ravel() + 0.5) / H).astype(np.float32))

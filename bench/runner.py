@@ -27,7 +27,7 @@ from typing import Optional
 
 import numpy as np
 
-from bench.fileio import atomic_path, atomic_write_text
+from bench.fileio import atomic_path, atomic_write_text, write_json_atomic
 from bench.progress import Progress, report
 from tracker.body import PART_NAMES, POINT_NAMES, STATE_NAMES, BodyModel
 
@@ -178,25 +178,11 @@ def finish_run(run_dir, log: EstimateLog, times: np.ndarray, *, report_html: boo
     metrics, frames = score_run(d)
     with atomic_path(d / "frames.parquet") as tmp:
         frames.to_parquet(tmp, index=False)
-    from bench.sweep import write_json_atomic
-    write_json_atomic(d / "metrics.json", _jsonable(metrics))
+    write_json_atomic(d / "metrics.json", metrics)
     if report_html:
         from bench.report import write_run_report
         write_run_report(d)
     return metrics
-
-
-def _jsonable(v):
-    import math
-    if isinstance(v, dict):
-        return {k: _jsonable(x) for k, x in v.items()}
-    if isinstance(v, (list, tuple)):
-        return [_jsonable(x) for x in v]
-    if isinstance(v, np.generic):
-        v = v.item()
-    if isinstance(v, float) and not math.isfinite(v):
-        return None
-    return v
 
 
 # ----------------------------------------------------------------------------- the pipeline

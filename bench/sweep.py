@@ -21,7 +21,6 @@ the cluster at ``scheduler`` (its workers must see ``DIR`` on a shared file syst
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import os
 import time
@@ -31,11 +30,11 @@ from pathlib import Path
 from typing import Any, Callable, Mapping, Optional
 
 from bench.errors import InputError
-from bench.fileio import atomic_path, atomic_write_text
+from bench.fileio import atomic_path, jsonable, write_json_atomic
 from bench.progress import Progress, report
 
 __all__ = ["SweepTask", "plan_sweep", "run_sweep", "execute_task", "read_records",
-           "results_table", "point_label", "format_value", "write_json_atomic", "SWEEP_MANIFEST",
+           "results_table", "point_label", "format_value", "SWEEP_MANIFEST",
            "RESULTS_DIR", "RESULTS_TABLE", "default_sweep_dir"]
 
 SWEEP_MANIFEST = "sweep.json"
@@ -44,22 +43,6 @@ RESULTS_TABLE = "results.parquet"
 
 #: run_fn(scenario, out_dir) -> metrics dict; must be picklable (a module-level function)
 RunFn = Callable[..., Mapping[str, Any]]
-
-
-def write_json_atomic(path: Path, obj) -> None:
-    """Writes obj as JSON to path through a temporary file and a rename."""
-    atomic_write_text(path, json.dumps(obj, indent=1, allow_nan=False, default=_json_default) + "\n")
-
-
-def _json_default(v):
-    import numpy as np
-    if isinstance(v, np.generic):
-        return v.item()
-    if isinstance(v, np.ndarray):
-        return v.tolist()
-    if isinstance(v, Path):
-        return str(v)
-    raise TypeError(f"not JSON serialisable: {type(v).__name__}")
 
 
 def format_value(v) -> str:
@@ -142,7 +125,7 @@ def execute_task(task: SweepTask, run_fn: Optional[RunFn] = None) -> dict:
               "status": "ok", "error": None, "traceback": None, "metrics": None}
     try:
         scen = scenario_from_dict(tomllib.loads(task.scenario_toml), f"{task.run_dir}/scenario.toml")
-        record["metrics"] = _plain(dict(fn(scen, run_dir)))
+        record["metrics"] = jsonable(dict(fn(scen, run_dir)))
     except Exception as e:        # noqa: BLE001 - a failed run is a result, not a crash
         record["status"] = "failed"
         record["error"] = f"{type(e).__name__}: {e}".splitlines()[0][:500]
@@ -150,21 +133,6 @@ def execute_task(task: SweepTask, run_fn: Optional[RunFn] = None) -> dict:
     record["wall_s"] = round(time.perf_counter() - t0, 3)
     write_json_atomic(task.result_path, record)
     return record
-
-
-def _plain(v):
-    """Returns v with NaN/inf replaced by None and numpy scalars as Python numbers."""
-    import math
-    import numpy as np
-    if isinstance(v, Mapping):
-        return {str(k): _plain(x) for k, x in v.items()}
-    if isinstance(v, (list, tuple)):
-        return [_plain(x) for x in v]
-    if isinstance(v, np.generic):
-        v = v.item()
-    if isinstance(v, float) and not math.isfinite(v):
-        return None
-    return v
 
 
 def read_records(out_dir) -> dict[str, dict]:
@@ -200,7 +168,6 @@ def results_table(records, grid_keys):
 
 
 def _write_table(out_dir: Path, tasks, records) -> None:
-    import pandas as pd  # noqa: F401  (results_table needs it)
     grid_keys = list(tasks[0].grid) if tasks else []
     order = [records[t.hash] for t in tasks if t.hash in records]
     df = results_table(order, grid_keys)

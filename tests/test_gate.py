@@ -10,7 +10,7 @@ import pytest
 from bench.cli import main
 from bench.gate import DEFAULT_TOLERANCES, Tolerance, compare, make_baseline
 from bench.scenario import load_sweep
-from bench.sweep import read_records, run_sweep
+from bench.sweep import run_sweep
 
 
 def _sweep_folder(tmp_path: Path) -> Path:

@@ -67,7 +67,7 @@ knee_flex          heel toward the buttock (0..180°, the knee cannot bend forwa
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, fields, replace
+from dataclasses import dataclass, fields, replace
 from typing import Mapping
 
 import numpy as np
