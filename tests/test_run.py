@@ -6,7 +6,6 @@ from __future__ import annotations
 import json
 from html.parser import HTMLParser
 
-
 import numpy as np
 import pandas as pd
 import pytest
