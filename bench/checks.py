@@ -16,6 +16,9 @@ Each check returns figures for checks.json; ``run_checks`` raises ``PhysicsCheck
   displacement, frame to frame, of the foot's lowest corner (its contact point), summed
   over a step; a foot rolling over its heel or toe edge, or pivoting about the vertical
   on its contact point (a turning walker), does not slide. The pivot is reported as twist.
+  The slip is measured on the motion followed at ``bench.sequence.CHECK_HZ`` (60 Hz) when
+  the capture is slower: at 5 fps a running foot can touch, fly and touch again 20 cm on
+  between two frames, which the frames alone would count as slip.
 * flight (jump, and reported for every kind): frames where every geom is above the floor
   by ``FLIGHT_CLEARANCE_M``; a jump must have some, and its torso height over each flight
   of at least 3 frames is fitted with a parabola whose curvature gives g.
@@ -167,10 +170,13 @@ def fit_gravity(times: np.ndarray, tz: np.ndarray, flight: np.ndarray) -> list[f
 
 
 def run_checks(humanoid, kind: str, times: np.ndarray, states: np.ndarray, xpos: np.ndarray,
-               xmat: np.ndarray, motion: np.ndarray) -> dict:
+               xmat: np.ndarray, motion: np.ndarray, dense=None) -> dict:
     """Returns the checks' figures; raises PhysicsCheckError when one is broken.
 
     motion : (N,) bool, frames of the motion proper (after the acquisition segment)
+    dense : optional (xpos, xmat, motion) of the same motion at a higher rate, for the
+        slip check: between two frames of a slow capture a foot may leave the floor and
+        land elsewhere, which the frames alone would count as slip
     """
     lo, hi = angle_limits()
     th = states[:, 7:]
@@ -209,7 +215,7 @@ def run_checks(humanoid, kind: str, times: np.ndarray, states: np.ndarray, xpos:
         failures.append(f"the body enters the seat by {seat_depth.max() * 100:.1f} cm "
                         f"(limit {SEAT_TOL_M * 100:.0f} cm)")
     if kind in ("walk", "run"):
-        slip = foot_slip(humanoid, xpos, xmat, motion)
+        slip = foot_slip(humanoid, xpos, xmat, motion) if dense is None else foot_slip(humanoid, *dense)
         checks["stance_slip"] = slip
         if slip["max_step_slip_m"] > SLIP_MAX_M:
             failures.append(f"a stance foot slides {slip['max_step_slip_m'] * 100:.1f} cm in one step "

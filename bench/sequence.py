@@ -60,6 +60,45 @@ def _base_dir(scenario) -> Path:
     return Path(scenario.source).resolve().parent if scenario.source else Path.cwd()
 
 
+#: the slip check follows the motion at least this often (Hz): between two frames of a
+#: slow capture a running foot can leave the floor and land again further on
+CHECK_HZ = 60.0
+#: kinds whose stance-foot slip is checked
+_SLIP_KINDS = ("walk", "run")
+
+
+def _motion_states(kind, params, subject, feet, mc, scenario, times: np.ndarray):
+    """Returns (states (N, 23), sample, subject, feet) of the scenario's motion at times (N,)."""
+    t0 = (mc.acquisition_s + BLEND_S) if mc.acquisition else 0.0
+    tau = times - t0
+    motion = tau >= 0
+    ctx = MotionContext(subject=subject, times=np.concatenate([[0.0], tau[motion]]), fps=float(scenario.fps),
+                        rng=np.random.default_rng([int(scenario.seed), 0x30710]),
+                        foot_points=feet, base_dir=_base_dir(scenario))
+    sample = kind.generate(params, ctx)
+    if sample.subject is not None and sample.subject is not subject:
+        subject = sample.subject
+        feet = foot_points(subject)
+    states = np.empty((len(times), 23))
+    states[motion] = sample.states[1:]
+    if (~motion).any():
+        states[~motion] = acquisition_states(subject, feet, sample.states[0], times[~motion], mc.acquisition_s)
+    return states, motion, sample, subject, feet
+
+
+def _poses(humanoid: Humanoid, states: np.ndarray):
+    """Returns sites (N, 23, 3), geom xpos (N, G, 3), xmat (N, G, 3, 3) of states (N, 23)."""
+    n, G = len(states), len(humanoid.geoms)
+    points = np.empty((n, 23, 3))
+    xpos = np.empty((n, G, 3))
+    xmat = np.empty((n, G, 3, 3))
+    for i in range(n):
+        humanoid.set_state(states[i])
+        points[i] = humanoid.site_positions()
+        xpos[i], xmat[i] = humanoid.geom_poses()
+    return points, xpos, xmat
+
+
 def generate_sequence(scenario) -> Sequence:
     """Returns the checked ground-truth sequence of a scenario; raises InputError (one line)
     for an impossible motion or a broken physical check."""
@@ -69,37 +108,23 @@ def generate_sequence(scenario) -> Sequence:
     except KeyError as e:
         raise InputError(str(e.args[0])) from None
     params = mc.params if mc.params is not None else kind.params_cls()
-    subject = make_subject(scenario.subject, scenario.seed)
+    subject0 = make_subject(scenario.subject, scenario.seed)
+    feet0 = foot_points(subject0)
     fps, n = float(scenario.fps), int(scenario.frames)
     times = np.arange(n) / fps
-    t0 = (mc.acquisition_s + BLEND_S) if mc.acquisition else 0.0
-    tau = times - t0
-    motion = tau >= 0
-    ctx = MotionContext(subject=subject, times=np.concatenate([[0.0], tau[motion]]), fps=fps,
-                        rng=np.random.default_rng([int(scenario.seed), 0x30710]),
-                        foot_points=foot_points(subject), base_dir=_base_dir(scenario))
-    sample = kind.generate(params, ctx)
-    if sample.subject is not None and sample.subject is not subject:
-        subject = sample.subject
-        feet = foot_points(subject)
-    else:
-        feet = ctx.foot_points
-    states = np.empty((n, 23))
-    states[motion] = sample.states[1:]
-    if (~motion).any():
-        states[~motion] = acquisition_states(subject, feet, sample.states[0], times[~motion], mc.acquisition_s)
+    states, motion, sample, subject, feet = _motion_states(kind, params, subject0, feet0, mc, scenario, times)
     acq_frames = int((times < mc.acquisition_s).sum()) if mc.acquisition else 0
 
     humanoid = build_humanoid(subject, sample.seat)
-    G = len(humanoid.geoms)
-    points = np.empty((n, 23, 3))
-    xpos = np.empty((n, G, 3))
-    xmat = np.empty((n, G, 3, 3))
-    for i in range(n):
-        humanoid.set_state(states[i])
-        points[i] = humanoid.site_positions()
-        xpos[i], xmat[i] = humanoid.geom_poses()
-    checks = run_checks(humanoid, mc.kind, times, states, xpos, xmat, motion)
+    points, xpos, xmat = _poses(humanoid, states)
+    dense = None
+    if mc.kind in _SLIP_KINDS and fps < CHECK_HZ and n > 1:
+        # the same continuous-time motion followed at CHECK_HZ (the frame times included)
+        t_d = np.union1d(np.arange(0.0, times[-1], 1.0 / CHECK_HZ), times)
+        st_d, mo_d, _, _, _ = _motion_states(kind, params, subject0, feet0, mc, scenario, t_d)
+        _, xpos_d, xmat_d = _poses(humanoid, st_d)
+        dense = (xpos_d, xmat_d, mo_d)
+    checks = run_checks(humanoid, mc.kind, times, states, xpos, xmat, motion, dense=dense)
     checks = {"kind": mc.kind, "fps": fps, "acquisition_frames": acq_frames, **checks,
               "motion": sample.info}
     return Sequence(subject=subject, humanoid=humanoid, times=times, states=states, points=points,

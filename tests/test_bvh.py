@@ -120,3 +120,23 @@ def test_cmu_scenarios_generate_and_pass_checks():
         m = seq.checks["motion"]
         assert seq.checks["passed"] and m["retarget_mean_residual_mm"] <= 40.0
         assert seq.subject.height_m == pytest.approx(m["subject_height_m"])
+
+
+@needs_clips
+def test_clip_paths_resolve_from_scenarios_sweeps_and_rewritten_files(tmp_path):
+    from bench.motions.bvh_clip import resolve_clip
+    from bench.scenario import load_sweep, scenario_to_toml
+    from bench.sequence import _base_dir
+    repo = Path(__file__).resolve().parents[1]
+    s = load_scenario(repo / "scenarios" / "cmu_hop.toml")
+    assert Path(s.motion.params.clip) == HOP.resolve()          # relative to the scenario file
+    (tmp_path / "scenario.toml").write_text(scenario_to_toml(s))
+    s2 = load_scenario(tmp_path / "scenario.toml")              # a resolved copy elsewhere
+    assert resolve_clip(s2.motion.params.clip, _base_dir(s2)) == HOP.resolve()
+    sweep = tmp_path / "a" / "sweep.toml"
+    sweep.parent.mkdir()
+    sweep.write_text(f'name = "t"\nbase = "{(repo / "scenarios" / "cmu_walk.toml").as_posix()}"\n[grid]\n'
+                     '"motion" = [{kind = "bvh"}, {kind = "bvh", clip = "../../shared/mocap/cmu_131_03_hop.bvh"}]\n')
+    got = [resolve_clip(sc.motion.params.clip, _base_dir(sc)) for _, sc in load_sweep(sweep).scenarios()]
+    # "" is the shared walk; a clip in the grid is relative to the base scenario's folder
+    assert got == [WALK.resolve(), HOP.resolve()]

@@ -61,7 +61,7 @@ def test_physical_checks_hold_on_every_kind(seqs, kind):
 
 
 def test_walk_knee_peak_and_stance_slip():
-    seq = _seq("walk", frames=165, fps=30.0, path="line")
+    seq = _seq("walk", frames=165, fps=30.0, path="line", speed_mps=1.0)
     # after acquisition (1 s), blend (0.8 s) and the one-cycle ramp-in (1.1 s at 108 steps/min)
     motion = seq.times >= 3.0
     for side in "lr":
@@ -77,7 +77,7 @@ def test_walk_knee_peak_and_stance_slip():
                  for i in range(len(on) - 1) if on[i] and on[i + 1] and low[i] == low[i + 1]]
         assert moves and max(moves) < SLIP_MAX_M
     assert seq.checks["stance_slip"]["max_step_slip_m"] < 0.02
-    # it walks at about the requested speed (1 m/s default)
+    # it walks at about the requested speed
     x = seq.states[motion, 0]
     t = seq.times[motion]
     assert 0.85 < (x[-1] - x[0]) / (t[-1] - t[0]) < 1.15
@@ -189,3 +189,71 @@ def test_simulate_cli_bad_input_exits_2(tmp_path, capsys):
                "motion.cadence_spm=60", "--set", "motion.speed_mps=2.2"])
     assert rc == 2
     assert "speed_mps" in capsys.readouterr().err
+
+
+def test_natural_walk_has_the_clinical_hip_and_knee_ranges():
+    # the default walk (speed_mps = 0: the curves as tabulated) at the shortest and tallest
+    # of Fig. 11's statures; after acquisition, blend and the one-cycle ramp-in (~2.9 s)
+    for height in (1295.4, 1879.0):
+        seq = generate_sequence(scenario_from_dict({"frames": 150, "fps": 30.0, "seed": 2,
+                                                    "subject": {"height_mm": height},
+                                                    "motion": {"kind": "walk", "path": "line"}}))
+        m = seq.times >= 3.0
+        for side in "lr":
+            hip = np.degrees(seq.states[m, IDX[f"{side}_hip_flex"]])
+            knee = np.degrees(seq.states[m, IDX[f"{side}_knee_flex"]])
+            # issue: hip about +30 to -10 (the table's late-swing peak is +38, see gait.py)
+            assert -12.0 <= hip.min() <= -8.0 and 30.0 <= hip.max() <= 40.0
+            assert 60.0 <= knee.max() <= 70.5          # issue: knee peak swing 60-70 deg
+        assert seq.checks["stance_slip"]["max_step_slip_m"] < SLIP_MAX_M
+
+
+@pytest.mark.parametrize("frames, seed, acquisition", [(20, 0, True), (30, 1, True), (40, 4, True),
+                                                       (60, 0, True), (30, 2, False), (45, 3, False)])
+def test_sit_is_valid_however_the_sequence_is_cut(frames, seed, acquisition):
+    # 30 frames once failed: the seat was placed from the path at the end of a short
+    # sequence (still standing), so the seated frames of longer ones entered it
+    seq = _seq("sit", frames=frames, seed=seed, acquisition=acquisition)
+    assert seq.checks["passed"] and seq.checks["seat_max_penetration_m"] <= 0.01
+    full = _seq("sit", frames=100, seed=seed, acquisition=acquisition)
+    # the motion is causal: a shorter sequence is the start of the longer one, seat included
+    np.testing.assert_array_equal(seq.states, full.states[:frames])
+    np.testing.assert_array_equal(seq.geom_xpos[0, -1], full.geom_xpos[0, -1])
+    h = full.humanoid
+    i = int(np.argmax(full.states[:, IDX["l_knee_flex"]]))
+    h.set_state(full.states[i])
+    d = mujoco.mj_geomDistance(h.model, h.data, h.model.geom("seat").id, h.model.geom("l_thigh").id,
+                               1.0, np.zeros(6))
+    assert -0.01 < d < 0.015                        # seated on the seat, not inside it
+
+
+# A representative subset of what sweeps vary (fps, stature, seed, path); the full grid
+# (fps 5-30 x seeds 0-4 x 5 statures x line/circle) was run by hand, see the report.
+@pytest.mark.parametrize("kind, fps, height, seed, extra", [
+    ("walk", 5.0, 1295.4, 0, {"path": "line"}),
+    ("walk", 30.0, 1879.0, 3, {"path": "circle"}),
+    ("walk", 10.0, 1651.0, 4, {"path": "circle", "speed_mps": 1.0}),
+    ("jump", 5.0, 1295.4, 1, {}),
+    ("jump", 30.0, 1879.0, 2, {}),
+    ("sit", 5.0, 1295.4, 0, {}),
+    ("sit", 20.0, 1879.0, 3, {}),
+    ("dance", 5.0, 1619.25, 4, {}),
+    ("static", 30.0, 1295.4, 2, {}),
+])
+def test_kinds_pass_their_checks_across_rates_statures_and_seeds(kind, fps, height, seed, extra):
+    seq = generate_sequence(scenario_from_dict({"frames": int(8 * fps), "fps": fps, "seed": seed,
+                                                "subject": {"height_mm": height},
+                                                "motion": {"kind": kind, **extra}}))
+    assert seq.checks["passed"] and seq.checks["floor_max_penetration_m"] <= 0.01
+
+
+def test_slip_check_follows_the_motion_between_slow_frames():
+    # At 5 fps a running foot can touch at one frame, fly, and touch again 20 cm further at
+    # the next; the frames alone counted that as slip. The check follows the motion at
+    # CHECK_HZ: the slip at 5 fps is the slip of the same motion captured at 60 fps.
+    from bench.sequence import CHECK_HZ
+    slow = _seq("run", frames=40, fps=5.0, seed=0, path="line")
+    fast = _seq("run", frames=int(8 * CHECK_HZ), fps=CHECK_HZ, seed=0, path="line")
+    assert slow.checks["stance_slip"]["max_step_slip_m"] < SLIP_MAX_M
+    assert slow.checks["stance_slip"]["max_step_slip_m"] == pytest.approx(
+        fast.checks["stance_slip"]["max_step_slip_m"], abs=1e-3)

@@ -15,9 +15,23 @@ Curves, degrees against the percentage of the gait cycle (0 = right heel strike)
   peak ~40°, swing knee peak ~100°, hip -8° to +47°.
 
 The left leg is the right leg half a cycle later. Arms swing opposite to the legs (the
-left arm follows the right hip). Speed: the hip curve's excursion around its mean is
-scaled by a factor solved so that the steady gait, carried by the feet, has the
-requested speed at the requested cadence. A gait starts from standing: the curves ramp
+left arm follows the right hip).
+
+Speed. The feet carry the torso, so the step length is an outcome of the curves and the
+subject's legs, and speed = step length x cadence. With the curves as tabulated (hip
+scale 1: hip -10° at terminal stance to +30° at heel strike, +38° in late swing; knee
+peak 70°) a 1.75 m subject steps 0.81 m, 1.46 m/s at 108 steps/min: a natural adult
+walk (Perry: ~1.37 m/s at 113 steps/min, 0.70 m steps; the rigid foot's toe lever adds
+the difference). ``speed_mps = 0`` (walk's default) walks at that natural speed, so the
+hip and knee ranges are the clinical ones at every stature. A given speed instead scales
+the hip curve's excursion around its mean by the factor whose steady gait has that
+speed at that cadence, as people shorten their steps by narrowing the hip's range:
+1 m/s at 108 steps/min asks for 0.56 m steps, which a 1.75 m person (or this model)
+takes with the hip at about 0..+30°, and no curve shape with -10..+30° gives it: the
+hip's excursion sets the distance between the feet at double support (a 40° split
+puts the heels ~0.45 m apart plus the foot's roll), whatever the torso height or pitch
+(a pitch moves both hips' flexion the same way, so it cannot widen one leg's range at
+the other's expense). A gait starts from standing: the curves ramp
 in over the first cycle (two for running). A circle path turns the torso at speed / radius and leans it
 into the turn (centripetal tilt atan(v² / (g r))).
 """
@@ -64,7 +78,8 @@ _HIP_MEAN = {k: float(np.mean(h(np.linspace(0, 1, 400, endpoint=False)))) for k,
 class WalkParams:
     """Walking along a line or a circle."""
 
-    speed_mps: float = field(default=1.0, metadata={"range": (0.3, 2.2)})
+    #: m/s; 0 = the natural speed of the clinical curves at this cadence (hip scale 1)
+    speed_mps: float = field(default=0.0, metadata={"range": (0.0, 2.2)})
     cadence_spm: float = field(default=108.0, metadata={"range": (60.0, 140.0)})
     path: str = field(default="circle", metadata={"choices": ("circle", "line")})
     #: circle radius (m), centred in the capture volume
@@ -82,7 +97,8 @@ class WalkParams:
 class RunParams:
     """Running along a line or a circle (flight phases between the stances)."""
 
-    speed_mps: float = field(default=2.2, metadata={"range": (1.2, 5.0)})
+    #: m/s; 0 = the natural speed of the clinical curves at this cadence (hip scale 1)
+    speed_mps: float = field(default=2.2, metadata={"range": (0.0, 5.0)})
     cadence_spm: float = field(default=165.0, metadata={"range": (130.0, 210.0)})
     path: str = field(default="circle", metadata={"choices": ("circle", "line")})
     radius_m: float = field(default=1.4, metadata={"range": (0.8, 50.0)})
@@ -167,17 +183,20 @@ def _solve_scale(kind: str, p, ctx: MotionContext) -> float:
 
 def _gait(kind: str, p, ctx: MotionContext) -> MotionSample:
     f = p.cadence_spm / 120.0
-    scale = _solve_scale(kind, p, ctx)
+    if p.speed_mps > 0:
+        speed, scale = p.speed_mps, _solve_scale(kind, p, ctx)
+    else:
+        speed, scale = _steady_speed(kind, p, ctx, 1.0), 1.0
     ramp = (1.0 if kind == "walk" else 2.0) / f   # cycles from standing to the full gait
 
     def curves(t):
         e = smoothstep(t / ramp)
         th = gait_curves(kind, f * t, scale, e, p.arm_swing)
         # heading: integral of the yaw rate, which ramps with the speed
-        dist = p.speed_mps * _ramp_integral(t, ramp)
+        dist = speed * _ramp_integral(t, ramp)
         yaw = np.radians(p.heading_deg) + (0.0 if p.path == "line" else
                                            (1.0 if p.turn == "left" else -1.0) * dist / p.radius_m)
-        return th, _torso_rotation(p, yaw, e, p.speed_mps)
+        return th, _torso_rotation(p, yaw, e, speed)
 
     grid = solver_grid(float(ctx.times[-1]))
     th_g, R_g = curves(grid)
@@ -187,7 +206,7 @@ def _gait(kind: str, p, ctx: MotionContext) -> MotionSample:
     th, R = curves(ctx.times)
     states = states_from(path.at(ctx.times), matrix_to_quat(R), th)
     return MotionSample(states, info={"hip_scale": scale, "cadence_spm": p.cadence_spm,
-                                      "target_speed_mps": p.speed_mps,
+                                      "target_speed_mps": speed,
                                       "flight_s": float(path.flight.sum() / (len(grid) - 1) * grid[-1])})
 
 

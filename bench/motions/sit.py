@@ -85,16 +85,22 @@ def sit(p: SitParams, ctx: MotionContext) -> MotionSample:
     subj = ctx.subject
     h = p.seat_height_m or (subj.ankle_height_m + subj.body.length("l_calf") - subj.body.half("l_thigh")[0])
     seated = seated_angles_deg(subj, h)
-    grid = solver_grid(float(ctx.times[-1]))
+    # The seat goes where the first seated pose puts the hips, so the solver always runs at
+    # least up to it, however short the sequence (the solver is causal: a longer grid does
+    # not change the earlier path).
+    t_seated = p.stand_s + p.down_s + 0.5 * p.sit_s
+    grid = solver_grid(max(float(ctx.times[-1]), t_seated))
     th_g, R_g = _curves(p, seated, grid)
     path = solve_root(foot_offsets(subj, ctx.foot_points, th_g, R_g), grid, False)
     # seated, the torso is upright, so the hip joints are straight below its centroid
-    i_seat = min(int(np.searchsorted(grid, p.stand_s + p.down_s + 0.5 * p.sit_s)), len(grid) - 1)
-    hip_x = float(path.trans[i_seat, 0])
-    path = path.shifted((-hip_x + 0.1, 0.0))       # the seated hips a little behind the centre
-    half_x = 0.22
-    # the seat reaches 15 cm behind the hip joints and stops short of the knees
-    seat = Seat(height_m=float(h), x=0.1 + half_x - 0.15, y=0.0, half_x=half_x, half_y=0.25)
+    hip_x, hip_y = path.at(np.array([t_seated]))[0, :2]
+    path = path.shifted((-hip_x + 0.1, -hip_y))    # the seated hips a little behind the centre
+    # the seat reaches 15 cm behind the hip joints and stops 8 cm short of the shanks (the
+    # shank leans while sitting down and standing up), whatever the thigh's length
+    back = 0.1 - 0.15
+    front = 0.1 + subj.body.length("l_thigh") - subj.body.half("l_calf")[0] - 0.08
+    half_x = 0.5 * (front - back)
+    seat = Seat(height_m=float(h), x=0.5 * (front + back), y=0.0, half_x=half_x, half_y=0.25)
     th, R = _curves(p, seated, ctx.times)
     trans = path.at(ctx.times)
     return MotionSample(states_from(trans, matrix_to_quat(R), th), seat=seat, seat_visible=p.seat_visible,
