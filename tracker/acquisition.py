@@ -95,15 +95,17 @@ class Acquired:
 
 def _radius_band(pts: np.ndarray, anchor: np.ndarray, axis: np.ndarray, length: float,
                  max_r: float) -> float:
-    """Returns sqrt(2 · mean d⊥²) (a solid cylinder's radius) of the points within max_r of the
-    axis over the middle 0.2 .. 0.8 of the segment, or max_r / 2 when there are too few."""
+    """Returns sqrt(2 · median d⊥²) (a solid cylinder's radius; the median, because the
+    visual hull's ghost volume adds a tail of far voxels) of the points within max_r of the
+    axis over the middle 0.2 .. 0.8 of the segment, at most max_r; the average radius
+    max_r / WIDTH_CAP when there are too few."""
     d = pts - anchor
     along = d @ axis
     perp2 = np.sum(d * d, axis=1) - along ** 2
     sel = (along >= 0.2 * length) & (along <= 0.8 * length) & (perp2 <= max_r * max_r)
     if sel.sum() < 3:
-        return 0.5 * max_r
-    return float(np.sqrt(2.0 * np.mean(perp2[sel])))
+        return max_r / anth.WIDTH_CAP
+    return min(float(np.sqrt(2.0 * np.median(perp2[sel]))), max_r)
 
 
 def acquire(vs: VoxelSet, *, head_min_diameter: float, head_max_diameter: float,
@@ -139,7 +141,8 @@ def acquire(vs: VoxelSet, *, head_min_diameter: float, head_max_diameter: float,
     T = avg.half("torso")
     t_fit, _ = tp.fit(rp, tp.Template(neck, a0, tp.perpendicular(a0), 2 * T[2], T[1], T[1]))
     small = tp.Template(neck, t_fit.axis, t_fit.u, 0.5 * T[2], 0.25 * T[1] + s, 0.25 * T[1] + s)
-    t_g, in_torso = tp.grow(rp, small, s, elliptic=True, max_length=2.5 * T[2])
+    t_g, in_torso = tp.grow(rp, small, s, elliptic=True, max_length=2.5 * T[2],
+                            max_r_u=anth.WIDTH_CAP * T[1], max_r_v=anth.WIDTH_CAP * T[0])
     axis = t_g.axis
     up = -axis
     ext = pts @ up
@@ -245,9 +248,9 @@ def acquire(vs: VoxelSet, *, head_min_diameter: float, head_max_diameter: float,
         elbow = L["joint"] + up_len * up_axis
         L["upper"] = (L["joint"], up_axis, up_len, elbow)
         L["lower"] = low
-        L["upper_radius"] = _radius_band(lp, L["joint"], up_axis, up_len, 2 * r_avg)
+        L["upper_radius"] = _radius_band(lp, L["joint"], up_axis, up_len, anth.WIDTH_CAP * r_avg)
         r_low = anth.RADIUS_FRACTION[low_key] * stature
-        L["lower_radius"] = _radius_band(lp, elbow, low[0], low[1], 2 * r_low)
+        L["lower_radius"] = _radius_band(lp, elbow, low[0], low[1], anth.WIDTH_CAP * r_low)
 
     # facing direction: feet forward of the leg axis, else knees; left = up x forward
     legs = [L for L in limbs if L["kind"] == "leg"]

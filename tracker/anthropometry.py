@@ -45,7 +45,7 @@ from types import MappingProxyType
 from .body import BodyModel
 
 __all__ = ["LENGTH_FRACTION", "RADIUS_FRACTION", "TORSO_HALF_FRACTION", "ANKLE_HEIGHT_FRACTION",
-           "HAND_LENGTH_FRACTION", "FOOT_LENGTH_FRACTION", "LENGTH_CV", "REFERENCE_STATURE_M",
+           "HAND_LENGTH_FRACTION", "FOOT_LENGTH_FRACTION", "LENGTH_CV", "WIDTH_CV", "WIDTH_CAP", "REFERENCE_STATURE_M",
            "average_body"]
 
 #: Full part lengths (joint to joint; head: neck joint to top) as fractions of stature.
@@ -74,6 +74,13 @@ ANKLE_HEIGHT_FRACTION = 0.039          # Winter: ankle joint above the floor
 HAND_LENGTH_FRACTION = 0.108           # Winter: wrist to fingertip
 FOOT_LENGTH_FRACTION = 0.152           # Winter: heel to toe
 LENGTH_CV = 0.045                      # between-person spread of length / stature
+#: between-person spread of widths (breadths, depths, limb radii) relative to stature: about
+#: 8 % (ANSUR II chest breadth / stature and limb circumferences / stature, rounded up).
+#: Acquisition lets no width grow beyond ``WIDTH_CAP`` = 1 + 3·WIDTH_CV times the average
+#: of the stature: the visual hull's ghost volume beside the torso and limbs is as full as
+#: flesh and would otherwise be grown into.
+WIDTH_CV = 0.08
+WIDTH_CAP = 1.0 + 3.0 * WIDTH_CV
 REFERENCE_STATURE_M = 1.70             # an average adult, for noise levels in metres
 
 

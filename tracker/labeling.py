@@ -58,6 +58,7 @@ from .voxels import VoxelSet
 __all__ = ["FrameLabels", "label_paper", "label_mahalanobis", "LIMBS", "MIN_VOXELS"]
 
 MIN_VOXELS = 3
+ATTACH_MIN_FRACTION = 0.25
 HEAD_MIN_OPEN_BINS = 17
 TWIST_MIN_ELONGATION = 1.15
 P = {p: i for i, p in enumerate(PART_NAMES)}
@@ -157,15 +158,14 @@ def label_paper(vs: VoxelSet, body: BodyModel, x_pred: np.ndarray, *, head_searc
         if not meas[Q["neck"]]:
             z[Q["neck"]], meas[Q["neck"]] = p_mod[Q["neck"]], True
 
-    # 3-4. limbs moved with the torso; remaining voxels to the nearest limb
+    # 3-4. limbs moved with the torso; remaining voxels to the limbs (components, then distance)
     rem = np.flatnonzero(~head_mask & ~torso_mask)
     if rem.size == 0:
         return out
     limb_parts = tuple(P[p] for limb in LIMBS.values() for p in limb[:2])
     d = normalised_distances(pts[rem], body, x_mod, s, limb_parts)
-    best = np.argmin(d, axis=1)
-    ok = d[np.arange(len(rem)), best] <= limb_gate
-    limb_of = best // 2
+    d_limb = np.minimum(d[:, 0::2], d[:, 1::2])                     # (n, 4) per limb
+    limb_of, ok = _assign_limbs(vs, rem, torso_mask, d_limb, p_mod, limb_gate)
     _, _, long_mod = part_frames(body, x_mod)
     for k, (limb, (up, low, j0, j1, j2)) in enumerate(LIMBS.items()):
         members = rem[ok & (limb_of == k)]
@@ -177,9 +177,8 @@ def label_paper(vs: VoxelSet, body: BodyModel, x_pred: np.ndarray, *, head_searc
         # 5. upper part anchored at the proximal joint, then the lower part at the middle joint
         anchor = p_mod[Q[j0]]
         lu = lam[P[up]]
-        t_up = tp.Template(anchor, long_mod[P[up]], tp.perpendicular(long_mod[P[up]]),
-                           2 * lu[2], lu[0] + s, lu[0] + s)
-        t_up, in_up = tp.fit(pts[members], t_up, skip=2 * lu[0])
+        t_up, in_up = _fit_part(pts[members], anchor, long_mod[P[up]], 2 * lu[2], lu[0] + s,
+                                skip=2 * lu[0])
         labels[members] = P[low]
         labels[members[in_up]] = P[up]
         # flesh at the joint's level or behind it, outside the upper template, is the torso's
@@ -195,18 +194,81 @@ def label_paper(vs: VoxelSet, body: BodyModel, x_pred: np.ndarray, *, head_searc
         z[Q[j1]], meas[Q[j1]] = elbow, True
         lower = members[~in_up]
         ll = lam[P[low]]
-        a_low = long_mod[P[low]]
         out.limb_fit[limb] = (anchor, t_up.axis, elbow, None)
         if lower.size < MIN_VOXELS:
             continue
-        t_low = tp.Template(elbow, a_low, tp.perpendicular(a_low), 2 * ll[2], ll[0] + s, ll[0] + s)
-        t_low, in_low = tp.fit(pts[lower], t_low)
+        t_low, in_low = _fit_part(pts[lower], elbow, long_mod[P[low]], 2 * ll[2], ll[0] + s)
         if in_low.sum() < MIN_VOXELS:
             continue
         z[Q[f"{low}_c"]], meas[Q[f"{low}_c"]] = elbow + ll[2] * t_low.axis, True
         z[Q[j2]], meas[Q[j2]] = t_low.end, True
         out.limb_fit[limb] = (anchor, t_up.axis, elbow, t_low.axis)
     return out
+
+
+def _assign_limbs(vs: VoxelSet, rem: np.ndarray, torso_mask: np.ndarray, d_limb: np.ndarray,
+                  p_mod: np.ndarray, limb_gate: float) -> tuple[np.ndarray, np.ndarray]:
+    """Returns (limb index (n,), assigned (n,) bool) of the remaining voxels ``rem``.
+
+    Step 4 of the module docstring, made robust to a poor prediction: each 26-connected
+    component of the remaining voxels that touches the torso is a limb, or several limbs
+    merged, attached where it borders the torso. The limbs it may hold are those whose
+    proximal joint (of the moved prediction) is the nearest joint to at least
+    ``ATTACH_MIN_FRACTION`` of its border voxels; its voxels are split among those limbs by
+    normalised distance, without a gate (a limb that swung far from its prediction is still
+    attached where it was). A component that does not touch the torso (a piece cut off by the
+    carving) goes by normalised distance with the gate, as the paper's assignment does.
+    """
+    n = len(rem)
+    limb_of = np.argmin(d_limb, axis=1)
+    ok = d_limb[np.arange(n), limb_of] <= limb_gate
+    sub = np.zeros(vs.M, bool)
+    sub[rem] = True
+    comp, nc = vs.components(sub)
+    comp_r = comp[rem]
+    border = vs.touching(sub, torso_mask)[rem]
+    joints = np.array([p_mod[Q[j[2]]] for j in LIMBS.values()])          # (4, 3)
+    if not border.any():
+        return limb_of, ok
+    bi = np.flatnonzero(border)
+    near_j = np.argmin(np.linalg.norm(vs.pts[rem[bi]][:, None, :] - joints[None], axis=2), axis=1)
+    counts = np.zeros((nc + 1, len(LIMBS)), int)
+    np.add.at(counts, (comp_r[bi], near_j), 1)
+    for c in np.unique(comp_r[bi]):
+        tot = counts[c].sum()
+        allowed = counts[c] >= ATTACH_MIN_FRACTION * tot
+        sel = comp_r == c
+        dd = np.where(allowed[None, :], d_limb[sel], np.inf)
+        limb_of[sel] = np.argmin(dd, axis=1)
+        ok[sel] = True
+    return limb_of, ok
+
+
+def _fit_part(pts: np.ndarray, anchor: np.ndarray, a_pred: np.ndarray, length: float, radius: float,
+              skip: float = 0.0) -> tuple[tp.Template, np.ndarray]:
+    """Returns the part template anchored at ``anchor`` fitted inside ``pts`` (one limb's voxels).
+
+    Fitted twice, from the moved prediction's direction and from the direction of the
+    centroid of the limb voxels within the part's length of the anchor (the paper starts from
+    the prediction only; when the prediction is off by more than the part's radius its
+    template holds none of the limb and cannot steer); the start whose fitted template holds
+    more voxels wins, the prediction on a tie.
+    """
+    t0 = tp.Template(anchor, a_pred, tp.perpendicular(a_pred), length, radius, radius)
+    best = tp.fit(pts, t0, skip=skip)
+    dv = pts - anchor
+    dist = np.linalg.norm(dv, axis=1)
+    near = (dist <= length) & (dist > skip)
+    if near.sum() >= MIN_VOXELS:
+        a = dv[near].mean(axis=0)
+        na = np.linalg.norm(a)
+        if na > 1e-9 and float(a @ best[0].axis) / na < np.cos(np.radians(10.0)):
+            a = a / na
+            t1 = tp.Template(anchor, a, tp.perpendicular(a), length, radius, radius)
+            alt = tp.fit(pts, t1, skip=skip)
+            if alt[1].sum() > best[1].sum():
+                best = alt
+    return best
 
 
 def label_mahalanobis(vs: VoxelSet, body: BodyModel, x_pred: np.ndarray, *, limb_gate: float) -> FrameLabels:

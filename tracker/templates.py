@@ -50,12 +50,17 @@ class Template:
 
     @property
     def v(self) -> np.ndarray:
-        return np.cross(self.axis, self.u)
+        return _cross(self.axis, self.u)
 
     @property
     def end(self) -> np.ndarray:
         """Returns the centre of the template's far base."""
         return self.anchor + self.length * self.axis
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Returns a × b of two (3,) vectors (np.cross costs ~10 µs a call; this ~1 µs)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
 
 
 def perpendicular(a: np.ndarray, hint: np.ndarray | None = None) -> np.ndarray:
@@ -71,11 +76,9 @@ def perpendicular(a: np.ndarray, hint: np.ndarray | None = None) -> np.ndarray:
 
 def inside(pts: np.ndarray, t: Template) -> np.ndarray:
     """Returns (N,) bool: points inside template t."""
-    d = pts - t.anchor
-    s = d @ t.axis
-    pu = d @ t.u
-    pv = d @ t.v
-    return (s >= 0.0) & (s <= t.length) & ((pu / t.r_u) ** 2 + (pv / t.r_v) ** 2 <= 1.0)
+    B = np.stack([t.axis, t.u / t.r_u, t.v / t.r_v], axis=1)
+    c = (pts - t.anchor) @ B
+    return (c[:, 0] >= 0.0) & (c[:, 0] <= t.length) & (c[:, 1] ** 2 + c[:, 2] ** 2 <= 1.0)
 
 
 def _aim(pts: np.ndarray, t: Template, mask: np.ndarray, skip: float = 0.0) -> Template:
@@ -134,11 +137,14 @@ def cross_section_axes(pts: np.ndarray, t: Template, mask: np.ndarray) -> tuple[
 
 def grow(pts: np.ndarray, t: Template, voxel_size: float, *, elliptic: bool,
          max_length: float = np.inf, max_steps: int = 200,
-         length_fill: float = GROW_FILL, skip: float = 0.0) -> tuple[Template, np.ndarray]:
+         length_fill: float = GROW_FILL, skip: float = 0.0, max_r_u: float = np.inf,
+         max_r_v: float = np.inf) -> tuple[Template, np.ndarray]:
     """Returns (grown template, inside mask) by the growing procedure of the module docstring.
 
     elliptic : also grow r_u alone after the round growth (torso), or keep the cross-section
-    round (limbs). length_fill : the fill threshold of length growth (the limbs use
+    round (limbs). max_r_u, max_r_v : the largest half-axes growth may reach (the visual hull's
+    ghost volume around a torso is as full as flesh, so fill alone does not stop it; the
+    acquisition caps growth at a plausible size for the stature). length_fill : the fill threshold of length growth (the limbs use
     ``GROW_FILL_LIMB_LENGTH``: an oblique thin limb's slab is a few voxels, whose count
     fluctuates with the lattice; beyond the limb's end the fill drops to ~0 anyway).
     """
@@ -153,8 +159,12 @@ def grow(pts: np.ndarray, t: Template, voxel_size: float, *, elliptic: bool,
                     continue
                 trial = Template(t.anchor, t.axis, t.u, t.length + s, t.r_u, t.r_v)
             elif dim == "r":
+                if t.r_v + s > max_r_v or t.r_u + s > max_r_u:
+                    continue
                 trial = Template(t.anchor, t.axis, t.u, t.length, t.r_u + s, t.r_v + s)
             elif dim == "r_u":
+                if t.r_u + s > max_r_u:
+                    continue
                 trial = Template(t.anchor, t.axis, t.u, t.length, t.r_u + s, t.r_v)
             else:
                 trial = Template(t.anchor, t.axis, t.u, t.length, t.r_u, t.r_v + s)

@@ -46,7 +46,7 @@ import numpy as np
 from . import anthropometry as anth
 from .acquisition import acquire
 from .bayes_net import LengthNetwork
-from .body import N_POINTS, N_STATE, PART_NAMES, BodyModel
+from .body import ANGLE_NAMES, N_POINTS, N_STATE, PART_NAMES, POINT_NAMES, BodyModel, angle_limits, clamp_state
 from .config import TrackerConfig
 from .ekf import EKF
 from .geometry import normalised_distances
@@ -56,12 +56,13 @@ from .kinematics import points as model_points
 from .labeling import LIMBS, FrameLabels, label_mahalanobis, label_paper
 from .voxels import VoxelSet
 
-__all__ = ["Tracker", "Estimate", "EXPLAIN_GATE", "BENT_DEG", "MIN_MEASURED"]
+__all__ = ["Tracker", "Estimate", "EXPLAIN_GATE", "BENT_DEG", "MIN_MEASURED", "REPAIR_SIGMAS"]
 
 EXPLAIN_GATE = 1.5
 EXPLAIN_STRIDE = 4
 BENT_DEG = 20.0
 MIN_MEASURED = 4
+REPAIR_SIGMAS = 2.5
 _HEAD_C = 1
 
 
@@ -136,6 +137,7 @@ class Tracker:
         timings["label"] = 1e3 * (time.perf_counter() - t)
         t = time.perf_counter()
         x = self.ekf.update(self.body, fl.points, fl.measured, iterations=c.ekf_iterations)
+        x = self._repair_limbs(x, fl.points, fl.measured)
         timings["ekf"] = 1e3 * (time.perf_counter() - t)
         mode = "tracking"
         if self.refining:
@@ -215,6 +217,43 @@ class Tracker:
                         points=np.zeros((N_POINTS, 3)), measured=np.zeros(N_POINTS, bool), mode="lost",
                         timings_ms=timings, head_found=False)
 
+    # -- limb repair -----------------------------------------------------------------
+    def _repair_limbs(self, x: np.ndarray, z: np.ndarray, measured: np.ndarray) -> np.ndarray:
+        """Returns x with any limb the EKF left far from its own measured points re-posed.
+
+        The EKF linearises about the prediction; a limb predicted on the wrong side of its
+        joint, or pinned at an angle limit, stays in that local minimum although its points
+        are measured well (seen on visual hulls at acquisition). A limb whose measured points
+        lie on average more than ``REPAIR_SIGMAS`` · r_point from the model's is re-posed by a
+        multi-start, limit-respecting Gauss-Newton fit of that limb's angles alone
+        (``REPAIR_SEEDS``); the best fit replaces the limb's angles when it explains the
+        points better, and the filter's variance of those angles is reset to the process
+        variance (the repaired pose is a fresh measurement-driven guess).
+        """
+        pm = model_points(self.body, x)
+        res = np.linalg.norm(pm - z, axis=1)
+        out = x
+        for limb, (pidx, aidx) in _LIMB_INDEX.items():
+            m = measured[pidx]
+            if m.sum() < 2 or float(np.mean(res[pidx][m])) <= REPAIR_SIGMAS * self.config.r_point_m:
+                continue
+            pi = pidx[m]
+            best_x, best_c = out, float(np.sum(res[pi] ** 2))
+            for seed in _REPAIR_SEEDS[limb]:
+                xs = out.copy()
+                xs[aidx] = seed
+                xs, cost = _limb_fit(self.body, xs, z, pi, aidx)
+                if cost < best_c - 1e-9:
+                    best_x, best_c = xs, cost
+            if best_x is not out:
+                out = best_x
+                self.ekf.xa[aidx] = out[aidx]
+                P = self.ekf.Pa
+                P[aidx, :] = 0.0
+                P[:, aidx] = 0.0
+                P[aidx, aidx] = self.config.q_angle_rad ** 2
+        return out
+
     # -- refinement ------------------------------------------------------------------
     def _refine(self, vs: VoxelSet, fl: FrameLabels) -> None:
         c = self.config
@@ -284,6 +323,47 @@ class Tracker:
 
     def _broad_P(self) -> np.ndarray:
         return np.diag(np.concatenate([np.full(3, 0.1 ** 2), np.full(4, 0.2 ** 2), np.full(16, 0.5 ** 2)]))
+
+
+def _limb_fit(body: BodyModel, x: np.ndarray, z: np.ndarray, pi: np.ndarray, aidx: np.ndarray,
+              iterations: int = 8) -> tuple[np.ndarray, float]:
+    """Returns (x, cost): Gauss-Newton on the angles ``aidx`` alone, clamped to their limits
+    after each step, minimising Σ |point - z|² over points ``pi``."""
+    from .kinematics import points_and_jacobian
+
+    rows = (pi[:, None] * 3 + np.arange(3)).ravel()
+    x = clamp_state(x)
+    for _ in range(iterations):
+        p, J = points_and_jacobian(body, x)
+        r = (z[pi] - p[pi]).ravel()
+        A = J[np.ix_(rows, aidx)]
+        step = np.linalg.lstsq(A.T @ A + 1e-4 * np.eye(len(aidx)), A.T @ r, rcond=None)[0]
+        x = x.copy()
+        x[aidx] += np.clip(step, -0.5, 0.5)
+        x = clamp_state(x)
+    p = model_points(body, x)
+    return x, float(np.sum((p[pi] - z[pi]) ** 2))
+
+
+def _limb_tables():
+    lo, hi = angle_limits()
+    idx, seeds = {}, {}
+    for limb, (up, low, j0, j1, j2) in LIMBS.items():
+        side = limb[0]
+        pts = np.array([POINT_NAMES.index(n) for n in (f"{up}_c", j1, f"{low}_c", j2)])
+        if "arm" in limb:
+            names = [f"{side}_shoulder_flex", f"{side}_shoulder_abd", f"{side}_shoulder_rot", f"{side}_elbow_flex"]
+            grid = [(f, a, 0.0, e) for f in (-1.0, 0.0, 1.0) for a in (-1.2, -0.4, 0.4, 1.2) for e in (0.2, 1.4)]
+        else:
+            names = [f"{side}_hip_flex", f"{side}_hip_abd", f"{side}_knee_flex"]
+            grid = [(f, a, k) for f in (-0.4, 0.4, 1.4) for a in (-0.2, 0.3) for k in (0.2, 1.4)]
+        a = np.array([7 + ANGLE_NAMES.index(n) for n in names])
+        idx[limb] = (pts, a)
+        seeds[limb] = [np.clip(np.array(g), lo[a - 7], hi[a - 7]) for g in grid]
+    return idx, seeds
+
+
+_LIMB_INDEX, _REPAIR_SEEDS = _limb_tables()
 
 
 def _slab_extent(pts: np.ndarray, anchor: np.ndarray, axis: np.ndarray, radius: float, s: float,
