@@ -45,10 +45,12 @@ def _r(lo, hi, **kw):
 class SubjectConfig:
     """The person: stature, seeded per-segment variation, optional overrides."""
 
+    #: stature, floor to vertex (mm); the paper's Fig. 11: 1295.4, 1619.25, 1651, 1816.1, 1879
     height_mm: float = field(default=1750.0, metadata=_r(1000.0, 2300.0))
     #: relative standard deviation of each segment around the anthropometric table
     variation: float = field(default=0.03, metadata=_r(0.0, 0.3))
-    #: segment lengths (mm) that replace the table's, by segment name (see bench.humanoid)
+    #: full lengths (mm) replacing the table's: head, torso, upper_arm, lower_arm, thigh, calf,
+    #: hand, foot (bench.subject)
     length_mm: dict[str, float] = field(default_factory=dict)
 
 
@@ -59,6 +61,7 @@ class MotionConfig:
     kind: str = "walk"
     #: start with the acquisition pose (limbs apart), blended into the motion
     acquisition: bool = True
+    #: how long the acquisition pose is held before the motion (s)
     acquisition_s: float = field(default=1.0, metadata=_r(0.0, 10.0))
     params: Any = None
 
@@ -67,7 +70,9 @@ class MotionConfig:
 class CamerasConfig:
     """The camera rig (OpenCV pinhole convention: x_cam = R x_world + t)."""
 
+    #: number of cameras
     count: int = field(default=6, metadata=_r(1, 16))
+    #: ring: evenly spaced azimuths at radius_m and height_m, looking at target; list: positions/targets
     layout: str = field(default="ring", metadata={"choices": ("ring", "list")})
     #: 4.5 m (not 4): the ring at 2.2 m with focal_px 420 then sees every corner of the default
     #: 3 x 3 x 2.2 m volume with >= 15 px to spare (bench.cameras.volume_margin_px)
@@ -78,6 +83,7 @@ class CamerasConfig:
     #: explicit camera centres and targets for layout = "list" (count of each = count)
     positions: tuple[tuple[float, ...], ...] = ()
     targets: tuple[tuple[float, ...], ...] = ()
+    #: image size in pixels (the paper's: 640 x 480) and focal length in pixels (fx = fy)
     width: int = field(default=640, metadata=_r(16, 8192))
     height: int = field(default=480, metadata=_r(16, 8192))
     focal_px: float = field(default=420.0, metadata=_r(10.0, 100000.0))
@@ -90,6 +96,7 @@ class CamerasConfig:
 class SilhouettesConfig:
     """How the silhouettes handed to the tracker are made from the rendered masks."""
 
+    #: exact: the rendered mask; noisy: with the seeded noise below
     mode: str = field(default="exact", metadata={"choices": ("exact", "noisy")})
     #: noisy: boundary erosion/dilation of up to this many pixels
     boundary_px: int = field(default=0, metadata=_r(0, 50))
@@ -107,6 +114,7 @@ class SilhouettesConfig:
 class VoxelsConfig:
     """The visual hull grid."""
 
+    #: voxel edge length (mm)
     size_mm: float = field(default=25.0, metadata=_r(5.0, 200.0))
     #: [[xmin, ymin, zmin], [xmax, ymax, zmax]] in metres: the capture volume
     bounds: tuple[tuple[float, ...], ...] = ((-1.5, -1.5, 0.0), (1.5, 1.5, 2.2))
@@ -119,6 +127,7 @@ class VoxelsConfig:
 class RenderConfig:
     """Mitsuba settings."""
 
+    #: Mitsuba variant; cuda_ad_rgb falls back to llvm_ad_rgb, that to scalar_rgb (warned)
     variant: str = field(default="llvm_ad_rgb",
                          metadata={"choices": ("llvm_ad_rgb", "cuda_ad_rgb", "scalar_rgb")})
     #: render the seat of a sitting motion (an occluder)
@@ -129,10 +138,15 @@ class RenderConfig:
 class Scenario:
     """One fully resolved scenario."""
 
+    #: the scenario's name (run folders are named after it)
     name: str = "scenario"
+    #: one line for the reports
     description: str = ""
+    #: every random draw of the run (subject, motion, calibration error, noise) comes from it
     seed: int = field(default=0, metadata=_r(0, 2**63 - 1))
+    #: number of frames captured
     frames: int = field(default=100, metadata=_r(1, 100000))
+    #: capture rate, frames per second (the paper captured at 5-10)
     fps: float = field(default=10.0, metadata=_r(5.0, 60.0))
     subject: SubjectConfig = field(default_factory=SubjectConfig)
     motion: MotionConfig = field(default_factory=MotionConfig)

@@ -6,7 +6,9 @@ HELP = "validate a scenario or sweep file and print it fully resolved (defaults 
 
 
 def add_arguments(p) -> None:
-    p.add_argument("scenario", metavar="FILE", help="scenario or sweep TOML file")
+    p.add_argument("scenario", metavar="FILE", nargs="?", help="scenario or sweep TOML file")
+    p.add_argument("--reference", action="store_true",
+                   help="print the reference of every scenario key (Markdown) instead")
     p.add_argument("--frames", type=int, metavar="N", help="number of frames (overrides the scenario)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a scenario key, e.g. --set cameras.count=8 (repeatable)")
@@ -16,6 +18,13 @@ def run(args) -> int:
     from bench.cli import scenario_from_args
     from bench.scenario import load_sweep, read_toml, scenario_hash, scenario_to_toml
 
+    if args.reference:
+        from bench.reference import reference_markdown
+        print(reference_markdown(), end="")
+        return 0
+    if args.scenario is None:
+        from bench.errors import InputError
+        raise InputError("expected a scenario or sweep file (or --reference)")
     if "grid" in read_toml(args.scenario):
         sw = load_sweep(args.scenario)
         print(f"# sweep {sw.name}: base {sw.base}, {len(sw.points())} runs")
