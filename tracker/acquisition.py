@@ -3,7 +3,8 @@
 Steps, as the paper orders them:
 
 1. **Head**: the spherical crust over the whole volume (``tracker.head``), r_in / r_out half the
-   smallest / largest head diameter expected (``TrackerConfig.head_min/max_diameter_m``).
+   smallest / largest head diameter expected (``TrackerConfig.head_min/max_diameter_m``),
+   near-ties between head-like candidates broken by height (world z up, ``tracker.head``).
    Measured head dimensions (not refined later, paper 4.2): half-length λH2 = half the extent of
    the head voxels along neck → centre from the neck (+ half a voxel); radius λH0 from their
    spread about that axis, sqrt(5/2 · mean d⊥²) (a solid ellipsoid of radius a has
@@ -75,6 +76,7 @@ FIT_ROUNDS = 6
 BENT_DEG = 20.0
 MIN_LIMB_VOXELS = 5
 MIN_LIMB_FRACTION = 0.025
+UP = np.array([0.0, 0.0, 1.0])          # the world's up (voxel grids: z up, floor at z = 0)
 _Q = {p: i for i, p in enumerate(POINT_NAMES)}
 
 
@@ -115,7 +117,7 @@ def acquire(vs: VoxelSet, *, head_min_diameter: float, head_max_diameter: float,
         return None
     s = vs.voxel_size
     pts = vs.pts
-    head = find_head(vs, head_min_diameter / 2, head_max_diameter / 2)
+    head = find_head(vs, head_min_diameter / 2, head_max_diameter / 2, up=UP)
     if head is None or head.neck is None or head.mask.sum() < MIN_LIMB_VOXELS:
         return None
     neck = head.neck

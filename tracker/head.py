@@ -15,7 +15,13 @@ Choices where the paper is silent
   26-neighbour directions) and counts the "open" bins: at least one surface voxel in the crust
   and no occupied voxel in the collar shell just outside it (r_out .. r_out + collar, collar =
   max(1.5 voxels, 0.3 r_out)). Ties are broken by the paper's count of surface voxels in the
-  crust. This is orientation-free (no "up" is assumed).
+  crust. This is orientation-free (no "up" is assumed) ...
+* ... except at acquisition (a search of the whole volume), where the caller may give the
+  world's up direction (the carving's frame has z up and the floor at z = 0; the paper
+  acquires a standing person). The head is then the highest of the candidates within
+  ``UPRIGHT_MARGIN`` = 2 open bins of the best: a small head (CMU subject, radius 77 mm)
+  under a crust sized for the largest head sees its shoulders in the collar and scores 19,
+  while a foot, open below, or a bent knee scored 20-21 on its visual hull.
 * Candidate centres are occupied voxel centres (the head centre lies inside the head): every
   other voxel in each axis over the whole volume (acquisition) or within ``search_radius`` of
   the predicted head centre (tracking), then every voxel next to the ``REFINE_TOP`` = 5 best
@@ -38,6 +44,7 @@ from .voxels import VoxelSet
 __all__ = ["HeadResult", "find_head"]
 
 REFINE_TOP = 5
+UPRIGHT_MARGIN = 2.0
 _DIRS = np.array([[i, j, k] for i in (-1, 0, 1) for j in (-1, 0, 1) for k in (-1, 0, 1)
                   if (i, j, k) != (0, 0, 0)], dtype=float)
 _DIRS /= np.linalg.norm(_DIRS, axis=1)[:, None]
@@ -58,13 +65,16 @@ class HeadResult:
 
 def find_head(vs: VoxelSet, r_in: float, r_out: float, *, near: np.ndarray | None = None,
               search_radius: float = 0.0, exclude: np.ndarray | None = None,
-              label_radius: float | None = None) -> HeadResult | None:
+              label_radius: float | None = None, up: np.ndarray | None = None) -> HeadResult | None:
     """Returns the head found by the crust template, or None when there are no candidates.
 
     r_in, r_out : crust radii (m); near : predicted centre (3,) to search around, or None for
     the whole volume; exclude : (M,) bool voxels never taken as a candidate centre;
     label_radius : radius of the sphere whose voxels are the head (default r_out). It must
     cover the whole head, or the top of the head counts as "non-head" and pulls the neck up.
+    up : the world's up direction, or None. When given, the centre is the highest (along up)
+    of the candidates scoring within ``UPRIGHT_MARGIN`` open bins of the best (module
+    docstring).
     """
     if vs.M == 0:
         return None
@@ -83,11 +93,18 @@ def find_head(vs: VoxelSet, r_in: float, r_out: float, *, near: np.ndarray | Non
         return None
     score, crust = _scores(vs, tree, surf, cand, rin, rout, rcol)
     # refine around the best coarse candidates at full resolution
-    top = vs.pts[cand[np.argsort(-score)[:REFINE_TOP]]]
+    order = np.argsort(-score)[:REFINE_TOP]
+    if up is not None:
+        close = np.flatnonzero(score >= score.max() - UPRIGHT_MARGIN)
+        order = np.concatenate([order, close[np.argsort(-(vs.pts[cand[close]] @ np.asarray(up, float)))[:REFINE_TOP]]])
+    top = vs.pts[cand[order]]
     near_top = np.unique(np.concatenate(tree.query_ball_point(top, 1.8 * s)).astype(int))
     cand = near_top[region[near_top]]
     score, crust = _scores(vs, tree, surf, cand, rin, rout, rcol)
     best = int(np.argmax(score))
+    if up is not None:
+        close = np.flatnonzero(score >= score[best] - UPRIGHT_MARGIN)
+        best = int(close[np.argmax(vs.pts[cand[close]] @ np.asarray(up, float))])
     centre = vs.pts[cand[best]]
     # head voxels: inside the outer sphere; centre recomputed; sphere re-cut once around it
     r_lab = r_out if label_radius is None else label_radius
@@ -124,7 +141,8 @@ def _scores(vs: VoxelSet, tree, surf: np.ndarray, cand: np.ndarray, rin: float,
     o_b = np.bincount(code[in_collar], minlength=26 * n).reshape(n, 26)
     crust = s_b.sum(axis=1)
     open_bins = ((s_b > 0) & (o_b == 0)).sum(axis=1)
-    return open_bins + crust / (crust.max() + 1.0), crust
+    tie = crust / (crust.max() + 1.0)
+    return open_bins + tie, crust
 
 
 _STENCILS: dict = {}

@@ -23,10 +23,14 @@ Given the predicted state x̂ and the body dimensions, one frame is labeled in t
    is nearest in normalised distance (``geometry.normalised_distances``: the part's ellipsoid
    inflated by one voxel); voxels farther than ``limb_gate`` (in units of the inflated part)
    from every limb part stay unassigned (-1). This is the paper's Mahalanobis assignment with
-   the part's own dimensions as its covariance.
+   the part's own dimensions as its covariance. Beyond the paper (``_assign_limbs``): a
+   connected component of these voxels that touches the torso is split only among the limbs
+   whose joints it touches, without the gate, so that a limb predicted far from where it is
+   (a swing at 10 fps, a wrong first fit on a visual hull) is still found where it is attached.
 5. **Upper arm / thigh**: a template of the part's length and radius + one voxel, anchored at
-   the shoulder / hip, fitted from the moved prediction's direction inside the limb's voxels
-   (the voxels within two radii of the joint do not steer it: ``templates.fit``, skip).
+   the shoulder / hip, fitted inside the limb's voxels from the moved prediction's direction
+   and, when that holds little of the limb, also from the direction of the limb's voxels
+   (``_fit_part``; the voxels within two radii of the joint do not steer it: ``templates.fit``, skip).
    The elbow / knee is its far end. Limb voxels outside that template and not beyond the joint
    by more than the part's radius + one voxel are torso flesh (shoulder girdle, pelvis) and
    labeled torso. The rest of the limb is lower arm / calf; its template is

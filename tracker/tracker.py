@@ -27,6 +27,11 @@ and the lower length the extent of the remaining limb voxels along the lower axi
 elbow / knee, scaled by forearm / (forearm + hand) or calf / (calf + ankle height) for the hand
 or foot the model does not have (``anthropometry``). Left and right are averaged.
 
+Limb repair (beyond the paper, ``Tracker._repair_limbs``): after the update, a limb whose
+measured points lie on average more than ``REPAIR_SIGMAS`` = 2.5 r_point from the model is
+re-posed by a multi-start fit of that limb's angles alone (the EKF's local minimum on a limb
+predicted on the wrong side of its joint).
+
 Lost-track test (beyond the paper; documented criteria): after the update, a frame is lost when
 the model explains fewer than ``lost_explained_fraction`` of the occupied voxels (a voxel is
 explained when it lies within ``EXPLAIN_GATE`` = 1.5 of some part, in units of the part
@@ -44,7 +49,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import anthropometry as anth
-from .acquisition import acquire
+from .acquisition import UP, acquire
 from .bayes_net import LengthNetwork
 from .body import ANGLE_NAMES, N_POINTS, N_STATE, PART_NAMES, POINT_NAMES, BodyModel, angle_limits, clamp_state
 from .config import TrackerConfig
@@ -161,7 +166,7 @@ class Tracker:
             t = time.perf_counter()
             lam = self.body.lam_array
             head = find_head(vs, lam[1][0], max(lam[1][0], lam[1][2]),
-                             label_radius=max(lam[1][0], lam[1][2]) + vs.voxel_size)
+                             label_radius=max(lam[1][0], lam[1][2]) + vs.voxel_size, up=UP)
             if head is not None:
                 x = self.ekf.x
                 x[:3] += head.centre - model_points(self.body, x)[_HEAD_C]

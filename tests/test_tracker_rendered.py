@@ -1,0 +1,62 @@
+"""The tracker on the real pipeline's voxels: Mitsuba silhouettes of the six cameras carved
+into a visual hull (fatter than the body: ghost volume between limbs and torso), scored
+against the true part of every occupied voxel and the true points."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from tracker import Tracker, TrackerConfig
+from tracker.kinematics import points
+
+
+def _capture(path: str, frames: int, voxel_size: float = 0.025):
+    from bench.render import Capture
+    from bench.scenario import load_scenario
+    from bench.sequence import generate_sequence
+
+    s = load_scenario(path, [f"frames={frames}", f"voxels.size_mm={1000 * voxel_size:g}"])
+    seq = generate_sequence(s)
+    return s, seq, Capture(s, seq)
+
+
+_HEAD_AT_30MM = ("known failure: on the 30 mm hull of the acquisition pose a straight leg's "
+                 "middle scores more open crust directions (20) than the head (18), so "
+                 "acquisition starts from the knee")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("voxel_size", [0.025, pytest.param(0.03, marks=pytest.mark.xfail(
+    reason=_HEAD_AT_30MM, strict=False))])
+def test_acquisition_on_the_rendered_hull_labels_most_voxels(voxel_size):
+    # the acquisition pose (static scenario), rendered and carved. Only voxels inside some
+    # part count (the hull's ghost voxels belong to none). Measured 0.944 at 25 mm when
+    # written (0.14 at 30 mm: the head is missed, see _HEAD_AT_30MM); the target is >= 0.85.
+    _, _, cap = _capture("scenarios/static.toml", 1, voxel_size)
+    f = next(iter(cap.frames()))
+    est = Tracker(TrackerConfig()).step(f.hull.grid)
+    assert est.mode == "acquiring"
+    m = f.truth >= 0
+    accuracy = float(np.mean(est.labels[m] == f.truth[m]))
+    assert accuracy >= 0.85, accuracy
+
+
+@pytest.mark.slow
+def test_rendered_walk_is_tracked_for_60_frames():
+    # the walking scenario at 25 mm, 60 frames: mean error over the 23 points of the frames
+    # from the first "tracking" one (the bench's scoring). Measured 32.7 mm when written
+    # (scripts replaying `voxbench run scenarios/walking.toml --frames 60`); bound with margin.
+    s, seq, cap = _capture("scenarios/walking.toml", 60)
+    tr = Tracker(s.tracker)
+    errors, modes, acc = [], [], []
+    for i, f in enumerate(cap.frames()):
+        est = tr.step(f.hull.grid)
+        modes.append(est.mode)
+        errors.append(float(np.linalg.norm(points(est.body, est.x) - seq.points[i], axis=1).mean()))
+        m = f.truth >= 0
+        acc.append(float(np.mean(est.labels[m] == f.truth[m])))
+    first = modes.index("tracking")
+    assert "lost" not in modes
+    assert np.mean(errors[first:]) <= 0.045, np.mean(errors[first:])
+    assert np.mean(acc[first:]) >= 0.85, np.mean(acc[first:])
