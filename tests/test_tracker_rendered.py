@@ -45,7 +45,7 @@ def test_acquisition_on_the_rendered_hull_labels_most_voxels(voxel_size):
 @pytest.mark.slow
 def test_rendered_walk_is_tracked_for_60_frames():
     # the walking scenario at 25 mm, 60 frames: mean error over the 23 points of the frames
-    # from the first "tracking" one (the bench's scoring). Measured 32.7 mm when written
+    # from the first "tracking" one (the bench's scoring). Measured 24.7 mm when written
     # (scripts replaying `voxbench run scenarios/walking.toml --frames 60`); bound with margin.
     s, seq, cap = _capture("scenarios/walking.toml", 60)
     tr = Tracker(s.tracker)
@@ -58,5 +58,5 @@ def test_rendered_walk_is_tracked_for_60_frames():
         acc.append(float(np.mean(est.labels[m] == f.truth[m])))
     first = modes.index("tracking")
     assert "lost" not in modes
-    assert np.mean(errors[first:]) <= 0.045, np.mean(errors[first:])
+    assert np.mean(errors[first:]) <= 0.035, np.mean(errors[first:])
     assert np.mean(acc[first:]) >= 0.85, np.mean(acc[first:])

@@ -220,7 +220,9 @@ def _assign_limbs(vs: VoxelSet, rem: np.ndarray, torso_mask: np.ndarray, d_limb:
     proximal joint (of the moved prediction) is the nearest joint to at least
     ``ATTACH_MIN_FRACTION`` of its border voxels; its voxels are split among those limbs by
     normalised distance, without a gate (a limb that swung far from its prediction is still
-    attached where it was). A component that does not touch the torso (a piece cut off by the
+    attached where it was). Voxels within the gate keep the paper's nearest limb; only those
+    beyond it (far from every predicted limb) are given to the attached limbs in this way.
+    A component that does not touch the torso (a piece cut off by the
     carving) goes by normalised distance with the gate, as the paper's assignment does.
     """
     n = len(rem)
@@ -241,7 +243,9 @@ def _assign_limbs(vs: VoxelSet, rem: np.ndarray, torso_mask: np.ndarray, d_limb:
     for c in np.unique(comp_r[bi]):
         tot = counts[c].sum()
         allowed = counts[c] >= ATTACH_MIN_FRACTION * tot
-        sel = comp_r == c
+        sel = np.flatnonzero((comp_r == c) & ~ok)
+        if sel.size == 0:
+            continue
         dd = np.where(allowed[None, :], d_limb[sel], np.inf)
         limb_of[sel] = np.argmin(dd, axis=1)
         ok[sel] = True

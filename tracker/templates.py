@@ -76,9 +76,11 @@ def perpendicular(a: np.ndarray, hint: np.ndarray | None = None) -> np.ndarray:
 
 def inside(pts: np.ndarray, t: Template) -> np.ndarray:
     """Returns (N,) bool: points inside template t."""
-    B = np.stack([t.axis, t.u / t.r_u, t.v / t.r_v], axis=1)
-    c = (pts - t.anchor) @ B
-    return (c[:, 0] >= 0.0) & (c[:, 0] <= t.length) & (c[:, 1] ** 2 + c[:, 2] ** 2 <= 1.0)
+    d = pts - t.anchor
+    s = d @ t.axis
+    pu = d @ t.u
+    pv = d @ t.v
+    return (s >= 0.0) & (s <= t.length) & ((pu / t.r_u) ** 2 + (pv / t.r_v) ** 2 <= 1.0)
 
 
 def _aim(pts: np.ndarray, t: Template, mask: np.ndarray, skip: float = 0.0) -> Template:
