@@ -25,3 +25,10 @@ def test_quick_start_is_two_commands_and_ci_runs_the_test_one():
 
 def test_readme_axis_table_is_generated_from_the_code():
     assert axis_table_markdown() in (REPO / "README.md").read_text()
+
+
+def test_readme_scenario_keys_are_the_dataclasses():
+    from bench.reference import reference_markdown
+    text = (REPO / "README.md").read_text()
+    block = text.split("<!-- reference:start -->\n", 1)[1].split("<!-- reference:end -->", 1)[0]
+    assert block.strip() == reference_markdown().strip()
