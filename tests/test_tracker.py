@@ -68,7 +68,8 @@ def test_walk_tracked_for_100_frames(walk_seq):
         assert abs(np.linalg.norm(est.x[3:7]) - 1) < 1e-9
     assert "lost" not in modes
     assert modes[0] == "acquiring" and modes[-1] == "tracking"
-    # measured 27.5 mm at commit time (issue: <= 30 mm)
+    # measured 27.5 mm at the first commit, 31.2 mm after the visual-hull changes, 24.8 mm with
+    # the torso half-width from the run of voxels at its middle (issue: <= 30 mm)
     assert np.mean(errors) <= 0.030, np.mean(errors)
 
 
@@ -156,3 +157,24 @@ def test_mahalanobis_baseline_runs_and_labels():
         assert est.labels.shape == truth.shape
     assert est.mode in ("tracking", "refining")
     assert np.mean(est.labels == truth) > 0.5
+
+
+@pytest.mark.parametrize("voxel_size", [0.02, 0.025, 0.03])
+def test_torso_half_width_of_a_voxelised_ellipsoid(voxel_size):
+    # A solid ellipsoid voxelised by centre occupancy at a random sub-voxel offset: the run of
+    # voxels at its middle gives its half-width within half a voxel, where a cylinder grown by
+    # fill (templates.grow) stops well inside it (the bias _half_width corrects).
+    from tracker.acquisition import _half_width
+    from tracker.voxels import VoxelSet
+    rng = np.random.default_rng(7)
+    a = np.array([0.12, 0.17, 0.31])
+    for _ in range(3):
+        c = rng.uniform(0, voxel_size, 3) + 0.5
+        origin = np.zeros(3)
+        n = int(np.ceil(1.0 / voxel_size))
+        g = (np.arange(n) + 0.5) * voxel_size
+        X, Y, Z = np.meshgrid(g, g, g, indexing="ij")
+        occ = ((X - c[0]) / a[0]) ** 2 + ((Y - c[1]) / a[1]) ** 2 + ((Z - c[2]) / a[2]) ** 2 <= 1
+        vs = VoxelSet(VoxelGrid(occ, origin, voxel_size))
+        w = _half_width(vs, c, np.array([0.0, 0.0, -1.0]), np.array([0.0, 1.0, 0.0]))
+        assert abs(w - a[1]) <= 0.5 * voxel_size, (w, a[1])

@@ -15,7 +15,14 @@ Steps, as the paper orders them:
 3. **Torso**: the average torso template (round, radius λT1) anchored at the neck, aimed through
    the centroid of the non-head voxels and fitted; then replaced by a small template (a quarter
    of the average dimensions) and grown (``templates.grow``, elliptic). Measured λT0, λT1 are
-   the grown half-axes, λT2 half the grown length.
+   the grown half-axes, λT2 half the grown length, except the half-width: a cylinder grown inside
+   a body that narrows toward both ends stops where the band's fill drops, well inside the
+   widest section (measured at 25 mm: 139 mm on a 166 mm torso, which put the shoulders, at
+   ±d_shoulder·λT1, 37 mm too far in). λT1 is the lateral extent of the run of occupied voxels
+   from the axis at the torso's middle (``_half_width``: median of both sides and three slabs;
+   sampled every s/4, + s/4: the last occupied sample lies on average a quarter voxel inside
+   the surface) when that is wider than the grown template and within the width cap (an arm
+   resting against the torso continues the run, hits the cap, and the grown width is kept).
 4. **Limbs**: the largest 26-connected components of the remaining voxels that touch the
    torso: on its upper half the two largest are the arms, on its lower half the two largest the
    legs (with the torso extended down until the legs part when only one is found below, up to
@@ -110,6 +117,33 @@ def _radius_band(pts: np.ndarray, anchor: np.ndarray, axis: np.ndarray, length: 
     return min(float(np.sqrt(2.0 * np.median(perp2[sel]))), max_r)
 
 
+def _half_width(vs: VoxelSet, centre: np.ndarray, axis: np.ndarray, u: np.ndarray) -> float:
+    """Returns the torso's half-width along u at its middle: the median over both sides and
+    three slabs (centre, ± one voxel along the axis) of the distance from the axis over which
+    the voxels along u stay occupied (a gap of one voxel ends the run), + s/4 (module
+    docstring, step 3); 0 when the middle is empty."""
+    s = vs.voxel_size
+    g = vs.grid
+    occ = g.occupancy
+    step = 0.25 * s
+    k = np.arange(int(np.ceil(0.6 / step)))
+    ext = []
+    for off in (-s, 0.0, s):
+        for sign in (1.0, -1.0):
+            p = centre + off * axis + sign * np.outer(k * step, u)
+            idx = np.floor((p - g.origin) / s).astype(int)
+            inb = np.all((idx >= 0) & (idx < np.array(occ.shape)), axis=1)
+            o = np.zeros(len(k), bool)
+            o[inb] = occ[tuple(idx[inb].T)]
+            if not o[0]:
+                continue
+            gap = np.convolve(~o, np.ones(4, int), mode="valid") == 4
+            end = int(np.argmax(gap)) if gap.any() else len(k)
+            last = np.flatnonzero(o[:end])
+            ext.append(float(k[last[-1]] * step + step))
+    return float(np.median(ext)) if ext else 0.0
+
+
 def acquire(vs: VoxelSet, *, head_min_diameter: float, head_max_diameter: float,
             ekf_kwargs: dict) -> Acquired | None:
     """Returns the acquired model of one frame, or None when no person can be made out."""
@@ -151,8 +185,12 @@ def acquire(vs: VoxelSet, *, head_min_diameter: float, head_max_diameter: float,
     stature = float(ext.max() - ext.min() + s)
     torso_mask = np.zeros(vs.M, bool)
     torso_mask[rest[in_torso]] = True
-    lamT = tuple(sorted((t_g.r_v, t_g.r_u)) + [max(t_g.length / 2, t_g.r_u)])
     t_centre = neck + 0.5 * t_g.length * axis
+    r_u = t_g.r_u
+    w = _half_width(vs, t_centre, axis, t_g.u)
+    if r_u < w <= anth.WIDTH_CAP * T[1]:
+        r_u = w
+    lamT = tuple(sorted((t_g.r_v, r_u)) + [max(t_g.length / 2, r_u)])
 
     # limbs: the largest components of the remaining voxels; a limb is found where a component
     # borders the torso, an arm on the upper half of the torso, a leg on the lower half, the
