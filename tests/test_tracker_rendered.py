@@ -21,18 +21,13 @@ def _capture(path: str, frames: int, voxel_size: float = 0.025):
     return s, seq, Capture(s, seq)
 
 
-_HEAD_AT_30MM = ("known failure: on the 30 mm hull of the acquisition pose a straight leg's "
-                 "middle scores more open crust directions (20) than the head (18), so "
-                 "acquisition starts from the knee")
-
-
 @pytest.mark.slow
-@pytest.mark.parametrize("voxel_size", [0.025, pytest.param(0.03, marks=pytest.mark.xfail(
-    reason=_HEAD_AT_30MM, strict=False))])
+@pytest.mark.parametrize("voxel_size", [0.025, 0.03])
 def test_acquisition_on_the_rendered_hull_labels_most_voxels(voxel_size):
     # the acquisition pose (static scenario), rendered and carved. Only voxels inside some
     # part count (the hull's ghost voxels belong to none). Measured 0.944 at 25 mm when
-    # written (0.14 at 30 mm: the head is missed, see _HEAD_AT_30MM); the target is >= 0.85.
+    # written (0.14 at 30 mm, where a straight leg's middle won the head search, until the head
+    # had to be open upward: tracker.head); the target is >= 0.85.
     _, _, cap = _capture("scenarios/static.toml", 1, voxel_size)
     f = next(iter(cap.frames()))
     est = Tracker(TrackerConfig()).step(f.hull.grid)

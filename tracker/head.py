@@ -22,6 +22,14 @@ Choices where the paper is silent
   ``UPRIGHT_MARGIN`` = 2 open bins of the best: a small head (CMU subject, radius 77 mm)
   under a crust sized for the largest head sees its shoulders in the collar and scores 19,
   while a foot, open below, or a bent knee scored 20-21 on its visual hull.
+* With the world's up given, a candidate must also be open *upward* (the direction bin nearest
+  up has surface in the crust and nothing in the collar): the head is the top end of a
+  standing, sitting or bending person, and nothing but air lies just above it, whereas the
+  middle of a straight limb has the limb's continuation there however many other directions
+  are open (measured on the 30 mm visual hull of the acquisition pose: a straight leg's
+  middle 20 open bins, the head 18, so the open count alone picked the knee). When no
+  candidate is open upward (an arm raised over the head fills the collar) the test is
+  dropped.
 * Candidate centres are occupied voxel centres (the head centre lies inside the head): every
   other voxel in each axis over the whole volume (acquisition) or within ``search_radius`` of
   the predicted head centre (tracking), then every voxel next to the ``REFINE_TOP`` = 5 best
@@ -91,8 +99,11 @@ def find_head(vs: VoxelSet, r_in: float, r_out: float, *, near: np.ndarray | Non
     cand = np.flatnonzero(coarse if coarse.any() else region)
     if cand.size == 0:
         return None
-    score, crust = _scores(vs, tree, surf, cand, rin, rout, rcol)
+    up_bin = None if up is None else int(np.argmax(_DIRS @ np.asarray(up, float)))
+    score, crust, up_open = _scores(vs, tree, surf, cand, rin, rout, rcol, up_bin)
     # refine around the best coarse candidates at full resolution
+    if up is not None and up_open.any():
+        score = np.where(up_open, score, -1.0)
     order = np.argsort(-score)[:REFINE_TOP]
     if up is not None:
         close = np.flatnonzero(score >= score.max() - UPRIGHT_MARGIN)
@@ -100,7 +111,9 @@ def find_head(vs: VoxelSet, r_in: float, r_out: float, *, near: np.ndarray | Non
     top = vs.pts[cand[order]]
     near_top = np.unique(np.concatenate(tree.query_ball_point(top, 1.8 * s)).astype(int))
     cand = near_top[region[near_top]]
-    score, crust = _scores(vs, tree, surf, cand, rin, rout, rcol)
+    score, crust, up_open = _scores(vs, tree, surf, cand, rin, rout, rcol, up_bin)
+    if up is not None and up_open.any():
+        score = np.where(up_open, score, -1.0)
     best = int(np.argmax(score))
     if up is not None:
         close = np.flatnonzero(score >= score[best] - UPRIGHT_MARGIN)
@@ -119,8 +132,9 @@ def find_head(vs: VoxelSet, r_in: float, r_out: float, *, near: np.ndarray | Non
 
 
 def _scores(vs: VoxelSet, tree, surf: np.ndarray, cand: np.ndarray, rin: float,
-            rout: float, rcol: float) -> tuple[np.ndarray, np.ndarray]:
-    """Returns (score, crust count) of candidate voxels ``cand`` (see the module docstring).
+            rout: float, rcol: float, up_bin: int | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Returns (score, crust count, whether direction bin ``up_bin`` is open) of candidate
+    voxels ``cand`` (see the module docstring; all False when up_bin is None).
 
     Dense stencil: every lattice offset within rcol is looked up in the occupancy box at once,
     with its distance and direction bin precomputed.
@@ -142,7 +156,9 @@ def _scores(vs: VoxelSet, tree, surf: np.ndarray, cand: np.ndarray, rin: float,
     crust = s_b.sum(axis=1)
     open_bins = ((s_b > 0) & (o_b == 0)).sum(axis=1)
     tie = crust / (crust.max() + 1.0)
-    return open_bins + tie, crust
+    is_open = (s_b > 0) & (o_b == 0)
+    up_open = is_open[:, up_bin] if up_bin is not None else np.zeros(n, bool)
+    return open_bins + tie, crust, up_open
 
 
 _STENCILS: dict = {}
