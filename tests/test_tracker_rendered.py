@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from tracker import Tracker, TrackerConfig
+from tracker.body import POINT_NAMES
 from tracker.kinematics import points
 
 
@@ -55,3 +56,19 @@ def test_rendered_walk_is_tracked_for_60_frames():
     assert "lost" not in modes
     assert np.mean(errors[first:]) <= 0.035, np.mean(errors[first:])
     assert np.mean(acc[first:]) >= 0.85, np.mean(acc[first:])
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("voxel_size", [0.02, 0.035, 0.04])
+def test_acquisition_head_search_on_the_rendered_hull_from_20_to_40_mm(voxel_size):
+    # The whole-volume head search (world up given) on the acquisition pose's hull finds the
+    # head, not a straight limb's middle: measured 1-5 mm off at 20-40 mm when written; the
+    # bound is the 2 cm.
+    from tracker.acquisition import UP
+    from tracker.head import find_head
+    from tracker.voxels import VoxelSet
+    _, seq, cap = _capture("scenarios/static.toml", 1, voxel_size)
+    f = next(iter(cap.frames()))
+    head = find_head(VoxelSet(f.hull.grid), 0.07, 0.125, up=UP)
+    assert head is not None
+    assert np.linalg.norm(head.centre - seq.points[0][POINT_NAMES.index("head_c")]) < 0.02
