@@ -74,7 +74,7 @@ from . import templates as tp
 from .body import N_STATE, PART_NAMES, POINT_NAMES, BodyModel
 from .ekf import EKF
 from .geometry import frame_from_axes, matrix_to_quat
-from .head import find_head
+from .head import UP, find_head
 from .voxels import VoxelSet
 
 __all__ = ["Acquired", "acquire", "FIT_ROUNDS"]
@@ -83,7 +83,6 @@ FIT_ROUNDS = 6
 BENT_DEG = 20.0
 MIN_LIMB_VOXELS = 5
 MIN_LIMB_FRACTION = 0.025
-UP = np.array([0.0, 0.0, 1.0])          # the world's up (voxel grids: z up, floor at z = 0)
 _Q = {p: i for i, p in enumerate(POINT_NAMES)}
 
 

@@ -27,9 +27,15 @@ Choices where the paper is silent
   standing, sitting or bending person, and nothing but air lies just above it, whereas the
   middle of a straight limb has the limb's continuation there however many other directions
   are open (measured on the 30 mm visual hull of the acquisition pose: a straight leg's
-  middle 20 open bins, the head 18, so the open count alone picked the knee). When no
-  candidate is open upward (an arm raised over the head fills the collar) the test is
-  dropped.
+  middle 20 open bins, the head 18, so the open count alone picked the knee). The test is
+  dropped when no candidate open upward scores within ``OPEN_UP_MARGIN`` = 2 ·
+  ``UPRIGHT_MARGIN`` open bins of the best: hands raised over the head fill the collar above
+  it, and a raised hand, open upward but no ball, must not then win.
+* With up given, the candidates are also restricted to the upper half of the voxels' extent
+  along up: a standing, sitting or dancing person's head lies there, and the feet, knees and
+  straight legs, the other places open upward, lie below (without it the re-acquisition of
+  a dance with the hands over the head, which fill the collar above the head, picked a
+  foot 1.09 m away).
 * Candidate centres are occupied voxel centres (the head centre lies inside the head): every
   other voxel in each axis over the whole volume (acquisition) or within ``search_radius`` of
   the predicted head centre (tracking), then every voxel next to the ``REFINE_TOP`` = 5 best
@@ -49,10 +55,12 @@ from scipy.spatial import cKDTree
 
 from .voxels import VoxelSet
 
-__all__ = ["HeadResult", "find_head"]
+__all__ = ["HeadResult", "find_head", "UP"]
 
 REFINE_TOP = 5
+UP = np.array([0.0, 0.0, 1.0])          # the world's up (voxel grids: z up, floor at z = 0)
 UPRIGHT_MARGIN = 2.0
+OPEN_UP_MARGIN = 2 * UPRIGHT_MARGIN
 _DIRS = np.array([[i, j, k] for i in (-1, 0, 1) for j in (-1, 0, 1) for k in (-1, 0, 1)
                   if (i, j, k) != (0, 0, 0)], dtype=float)
 _DIRS /= np.linalg.norm(_DIRS, axis=1)[:, None]
@@ -95,6 +103,10 @@ def find_head(vs: VoxelSet, r_in: float, r_out: float, *, near: np.ndarray | Non
     region = allowed
     if near is not None:
         region = allowed & (np.linalg.norm(vs.pts - near, axis=1) <= search_radius)
+    if up is not None:
+        h = vs.pts @ np.asarray(up, float)
+        upper = region & (h >= 0.5 * (h.min() + h.max()))
+        region = upper if upper.any() else region
     coarse = region & np.all(vs.idx % 2 == 0, axis=1)
     cand = np.flatnonzero(coarse if coarse.any() else region)
     if cand.size == 0:
@@ -102,8 +114,7 @@ def find_head(vs: VoxelSet, r_in: float, r_out: float, *, near: np.ndarray | Non
     up_bin = None if up is None else int(np.argmax(_DIRS @ np.asarray(up, float)))
     score, crust, up_open = _scores(vs, tree, surf, cand, rin, rout, rcol, up_bin)
     # refine around the best coarse candidates at full resolution
-    if up is not None and up_open.any():
-        score = np.where(up_open, score, -1.0)
+    score = _prefer_open_upward(score, up_open)
     order = np.argsort(-score)[:REFINE_TOP]
     if up is not None:
         close = np.flatnonzero(score >= score.max() - UPRIGHT_MARGIN)
@@ -112,8 +123,7 @@ def find_head(vs: VoxelSet, r_in: float, r_out: float, *, near: np.ndarray | Non
     near_top = np.unique(np.concatenate(tree.query_ball_point(top, 1.8 * s)).astype(int))
     cand = near_top[region[near_top]]
     score, crust, up_open = _scores(vs, tree, surf, cand, rin, rout, rcol, up_bin)
-    if up is not None and up_open.any():
-        score = np.where(up_open, score, -1.0)
+    score = _prefer_open_upward(score, up_open)
     best = int(np.argmax(score))
     if up is not None:
         close = np.flatnonzero(score >= score[best] - UPRIGHT_MARGIN)
@@ -129,6 +139,14 @@ def find_head(vs: VoxelSet, r_in: float, r_out: float, *, near: np.ndarray | Non
     border = vs.touching(mask, ~mask)
     neck = vs.pts[border].mean(axis=0) if border.any() else None
     return HeadResult(centre, neck, mask, float(crust[best]), int(score[best]))
+
+
+def _prefer_open_upward(score: np.ndarray, up_open: np.ndarray) -> np.ndarray:
+    """Returns the scores with the candidates not open upward ruled out, when some candidate
+    open upward scores within ``OPEN_UP_MARGIN`` open bins of the best (module docstring)."""
+    if not up_open.any() or score[up_open].max() < score.max() - OPEN_UP_MARGIN:
+        return score
+    return np.where(up_open, score, -1.0)
 
 
 def _scores(vs: VoxelSet, tree, surf: np.ndarray, cand: np.ndarray, rin: float,

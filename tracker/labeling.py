@@ -9,7 +9,7 @@ Given the predicted state x̂ and the body dimensions, one frame is labeled in t
    the best centre near the prediction is not head-like (fewer than ``HEAD_MIN_OPEN_BINS`` = 17
    of the 26 directions open; measured at 25 mm: a head 19-22, a knee 14, the chest 9), the
    head moved farther than the search radius (a jump at 10 fps) and the whole volume is
-   searched with the known head size.
+   searched with the known head size (with the world's up, as at acquisition: ``tracker.head``).
 2. **Torso**: the torso template (round cross-section of radius λT1, length 2λT2) anchored at
    the neck and fitted (``templates.fit``) starting from the predicted torso axis. The torso's
    twist about its axis, which a round template cannot see, is taken from the principal
@@ -53,7 +53,7 @@ import numpy as np
 
 from .body import PART_NAMES, POINT_NAMES, BodyModel
 from .geometry import frame_from_axes, matrix_to_quat, normalised_distances, part_frames
-from .head import find_head
+from .head import UP, find_head
 from .kinematics import points as model_points
 from .kinematics import quat_to_matrix
 from . import templates as tp
@@ -114,7 +114,7 @@ def label_paper(vs: VoxelSet, body: BodyModel, x_pred: np.ndarray, *, head_searc
     head = find_head(vs, r_in, r_out, near=p_pred[Q["head_c"]], search_radius=head_search_radius,
                      label_radius=r_out + s)
     if head is None or head.open_bins < HEAD_MIN_OPEN_BINS:
-        wide = find_head(vs, r_in, r_out, label_radius=r_out + s)
+        wide = find_head(vs, r_in, r_out, label_radius=r_out + s, up=UP)
         if wide is not None and (head is None or wide.open_bins > head.open_bins):
             head = wide
     if head is not None and head.mask.sum() >= MIN_VOXELS:
