@@ -22,20 +22,14 @@ Choices where the paper is silent
   ``UPRIGHT_MARGIN`` = 2 open bins of the best: a small head (CMU subject, radius 77 mm)
   under a crust sized for the largest head sees its shoulders in the collar and scores 19,
   while a foot, open below, or a bent knee scored 20-21 on its visual hull.
-* With the world's up given, a candidate must also be open *upward* (the direction bin nearest
-  up has surface in the crust and nothing in the collar): the head is the top end of a
-  standing, sitting or bending person, and nothing but air lies just above it, whereas the
-  middle of a straight limb has the limb's continuation there however many other directions
-  are open (measured on the 30 mm visual hull of the acquisition pose: a straight leg's
-  middle 20 open bins, the head 18, so the open count alone picked the knee). The test is
-  dropped when no candidate open upward scores within ``OPEN_UP_MARGIN`` = 2 ·
-  ``UPRIGHT_MARGIN`` open bins of the best: hands raised over the head fill the collar above
-  it, and a raised hand, open upward but no ball, must not then win.
-* With up given, the candidates are also restricted to the upper half of the voxels' extent
-  along up: a standing, sitting or dancing person's head lies there, and the feet, knees and
-  straight legs, the other places open upward, lie below (without it the re-acquisition of
-  a dance with the hands over the head, which fill the collar above the head, picked a
-  foot 1.09 m away).
+* With up given, the candidates are restricted to the upper half of the voxels' extent along
+  up: a standing, sitting or dancing person's head lies there, and the feet, knees and legs,
+  the other ball-like ends and open places, lie below. Measured: on the 30 mm visual hull
+  of the acquisition pose a straight leg's middle scored 20 open bins, the head 18, and the
+  search picked the knee; tracking's whole-volume fallback of a dance with the hands over
+  the head (which fill the collar above it) picked a foot 1.09 m away. (Also tried: a head
+  must be open upward; it added nothing to this restriction and, by a different choice
+  among equally good head centres, changed one acquisition for the worse.)
 * Candidate centres are occupied voxel centres (the head centre lies inside the head): every
   other voxel in each axis over the whole volume (acquisition) or within ``search_radius`` of
   the predicted head centre (tracking), then every voxel next to the ``REFINE_TOP`` = 5 best
@@ -60,7 +54,6 @@ __all__ = ["HeadResult", "find_head", "UP"]
 REFINE_TOP = 5
 UP = np.array([0.0, 0.0, 1.0])          # the world's up (voxel grids: z up, floor at z = 0)
 UPRIGHT_MARGIN = 2.0
-OPEN_UP_MARGIN = 2 * UPRIGHT_MARGIN
 _DIRS = np.array([[i, j, k] for i in (-1, 0, 1) for j in (-1, 0, 1) for k in (-1, 0, 1)
                   if (i, j, k) != (0, 0, 0)], dtype=float)
 _DIRS /= np.linalg.norm(_DIRS, axis=1)[:, None]
@@ -111,10 +104,8 @@ def find_head(vs: VoxelSet, r_in: float, r_out: float, *, near: np.ndarray | Non
     cand = np.flatnonzero(coarse if coarse.any() else region)
     if cand.size == 0:
         return None
-    up_bin = None if up is None else int(np.argmax(_DIRS @ np.asarray(up, float)))
-    score, crust, up_open = _scores(vs, tree, surf, cand, rin, rout, rcol, up_bin)
+    score, crust = _scores(vs, tree, surf, cand, rin, rout, rcol)
     # refine around the best coarse candidates at full resolution
-    score = _prefer_open_upward(score, up_open)
     order = np.argsort(-score)[:REFINE_TOP]
     if up is not None:
         close = np.flatnonzero(score >= score.max() - UPRIGHT_MARGIN)
@@ -122,8 +113,7 @@ def find_head(vs: VoxelSet, r_in: float, r_out: float, *, near: np.ndarray | Non
     top = vs.pts[cand[order]]
     near_top = np.unique(np.concatenate(tree.query_ball_point(top, 1.8 * s)).astype(int))
     cand = near_top[region[near_top]]
-    score, crust, up_open = _scores(vs, tree, surf, cand, rin, rout, rcol, up_bin)
-    score = _prefer_open_upward(score, up_open)
+    score, crust = _scores(vs, tree, surf, cand, rin, rout, rcol)
     best = int(np.argmax(score))
     if up is not None:
         close = np.flatnonzero(score >= score[best] - UPRIGHT_MARGIN)
@@ -141,18 +131,9 @@ def find_head(vs: VoxelSet, r_in: float, r_out: float, *, near: np.ndarray | Non
     return HeadResult(centre, neck, mask, float(crust[best]), int(score[best]))
 
 
-def _prefer_open_upward(score: np.ndarray, up_open: np.ndarray) -> np.ndarray:
-    """Returns the scores with the candidates not open upward ruled out, when some candidate
-    open upward scores within ``OPEN_UP_MARGIN`` open bins of the best (module docstring)."""
-    if not up_open.any() or score[up_open].max() < score.max() - OPEN_UP_MARGIN:
-        return score
-    return np.where(up_open, score, -1.0)
-
-
 def _scores(vs: VoxelSet, tree, surf: np.ndarray, cand: np.ndarray, rin: float,
-            rout: float, rcol: float, up_bin: int | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Returns (score, crust count, whether direction bin ``up_bin`` is open) of candidate
-    voxels ``cand`` (see the module docstring; all False when up_bin is None).
+            rout: float, rcol: float) -> tuple[np.ndarray, np.ndarray]:
+    """Returns (score, crust count) of candidate voxels ``cand`` (see the module docstring).
 
     Dense stencil: every lattice offset within rcol is looked up in the occupancy box at once,
     with its distance and direction bin precomputed.
@@ -174,9 +155,7 @@ def _scores(vs: VoxelSet, tree, surf: np.ndarray, cand: np.ndarray, rin: float,
     crust = s_b.sum(axis=1)
     open_bins = ((s_b > 0) & (o_b == 0)).sum(axis=1)
     tie = crust / (crust.max() + 1.0)
-    is_open = (s_b > 0) & (o_b == 0)
-    up_open = is_open[:, up_bin] if up_bin is not None else np.zeros(n, bool)
-    return open_bins + tie, crust, up_open
+    return open_bins + tie, crust
 
 
 _STENCILS: dict = {}
