@@ -73,16 +73,11 @@ def test_walk_tracked_for_100_frames(walk_seq):
     assert np.mean(errors) <= 0.030, np.mean(errors)
 
 
-_KNOWN_HEAD_MISSES = {
-    # measured: 48/50 frames within 2 cm (the two misses 22 and 29 mm); the clip's subject has a
-    # small head and the head centroid is pulled toward the neck
-    "bvh": "head within 2 cm in 96 % of frames on the CMU clip (known shortfall, see report)",
-}
-
-
+# Was xfail on the CMU clip (48/50, misses 22 and 29 mm: neck and shoulder voxels inside the
+# outer sphere pulled the head centre); the centre cuts of tracker.head bring every kind to
+# 50/50 at 25 mm (measured max error 18 mm, bvh).
 @pytest.mark.slow
-@pytest.mark.parametrize("kind", [pytest.param(k, marks=pytest.mark.xfail(reason=_KNOWN_HEAD_MISSES[k], strict=False))
-                                  if k in _KNOWN_HEAD_MISSES else k for k in sorted(motion_kinds())])
+@pytest.mark.parametrize("kind", sorted(motion_kinds()))
 def test_head_within_two_cm_on_every_motion_kind(kind):
     seq = generate_sequence(Scenario(frames=50, fps=10.0, motion=MotionConfig(kind=kind)))
     tr = Tracker(TrackerConfig())

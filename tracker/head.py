@@ -38,6 +38,22 @@ Choices where the paper is silent
   surface lie up to a voxel inside the true surface.
 * The head voxels are those inside the outer sphere; the centre is recomputed as their mean
   and the sphere re-cut once around it (the paper's "true centre recomputed from those voxels").
+  These labels and the neck (the mean of the head voxels touching the rest) are the paper's.
+* The *centre* is then recomputed from the head proper: the outer sphere (it must cover the
+  whole head) also holds neck and, when the head is tilted onto a shoulder, shoulder voxels,
+  which pulled the mean toward them (measured: 12.7 mm low on the upright CMU subject at 25 mm,
+  26-29 mm with the head lying sideways; 20-26 mm on every kind at 30 mm). Two cuts, each
+  iterated ``NECK_CUT_ITERATIONS`` = 3 times (each pass moves the centre toward the true one,
+  so the next cut is closer to the head's true boundary):
+  (1) the voxels farther than r_out (half the head length) from the centre toward the neck are
+  dropped (the head ends there along its axis); (2) for every direction bin that is *closed*
+  (collar occupied: the body continues there) the voxels farther than (r_in + r_out) / 2, the
+  head's mean half-dimension, along that direction are dropped. Open directions, the head's
+  free surface, are never cut, so a ball's centre is unmoved. The head is centrally symmetric,
+  so cutting it alike on the neck side leaves its mean near the centre. Measured with the
+  humanoid's geom voxels, 50 frames of each kind (head within 2 cm): 20 mm bvh 98 -> 100 %;
+  25 mm bvh 96 -> 100 %; 30 mm bvh 0 -> 94 %, dance 28 -> 100 %, jump and sit 70 -> 100 %; the
+  other kinds stay at 100 % (mean error at 25 mm 1.5-3.1 -> 1.0-3.7 mm, max <= 7.2 mm).
 """
 
 from __future__ import annotations
@@ -54,6 +70,7 @@ __all__ = ["HeadResult", "find_head", "UP"]
 REFINE_TOP = 5
 UP = np.array([0.0, 0.0, 1.0])          # the world's up (voxel grids: z up, floor at z = 0)
 UPRIGHT_MARGIN = 2.0
+NECK_CUT_ITERATIONS = 3      # passes of each centre cut (module docstring)
 _DIRS = np.array([[i, j, k] for i in (-1, 0, 1) for j in (-1, 0, 1) for k in (-1, 0, 1)
                   if (i, j, k) != (0, 0, 0)], dtype=float)
 _DIRS /= np.linalg.norm(_DIRS, axis=1)[:, None]
@@ -128,7 +145,26 @@ def find_head(vs: VoxelSet, r_in: float, r_out: float, *, near: np.ndarray | Non
         centre = vs.pts[mask].mean(axis=0)
     border = vs.touching(mask, ~mask)
     neck = vs.pts[border].mean(axis=0) if border.any() else None
+    if neck is not None:
+        centre = _centre_above_neck(vs.pts, mask, centre, neck, r_out)
+    centre = _centre_free_of_body(vs, tree, mask, centre, 0.5 * (r_in + r_out), rout, rcol)
     return HeadResult(centre, neck, mask, float(crust[best]), int(score[best]))
+
+
+def _centre_above_neck(pts: np.ndarray, mask: np.ndarray, centre: np.ndarray, neck: np.ndarray,
+                       half_length: float) -> np.ndarray:
+    """Returns the head centre recomputed from the head voxels on the head's side of the cut
+    plane ``half_length`` from the centre toward the neck (module docstring)."""
+    for _ in range(NECK_CUT_ITERATIONS):
+        u = neck - centre
+        n = np.linalg.norm(u)
+        if n == 0:
+            break
+        core = mask & ((pts - centre) @ (u / n) <= half_length)
+        if not core.any():
+            break
+        centre = pts[core].mean(axis=0)
+    return centre
 
 
 def _scores(vs: VoxelSet, tree, surf: np.ndarray, cand: np.ndarray, rin: float,
@@ -174,3 +210,28 @@ def _stencil(s: float, rcol: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]
         dbin = np.argmax(off @ _DIRS.T, axis=1)
         _STENCILS[key] = (off, dist, dbin)
     return _STENCILS[key]
+
+
+
+def _centre_free_of_body(vs: VoxelSet, tree, mask: np.ndarray, centre: np.ndarray, cut: float,
+                         rout: float, rcol: float) -> np.ndarray:
+    """Returns the head centre recomputed from the head voxels within ``cut`` of the centre
+    along every closed direction bin (collar occupied: the body continues there), iterated
+    ``NECK_CUT_ITERATIONS`` times (module docstring)."""
+    off, dist, dbin = _stencil(vs.voxel_size, rcol)
+    R = int(np.max(np.abs(off)))
+    padded = vs.padded_lookup(R)
+    strides = np.array([padded.shape[1] * padded.shape[2], padded.shape[2], 1])
+    flat, step = padded.ravel(), off @ strides
+    collar = dist > rout
+    for _ in range(NECK_CUT_ITERATIONS):
+        k = int(tree.query(centre)[1])
+        nb = flat[(vs.local[k] + R) @ strides + step]
+        closed = np.unique(dbin[(nb >= 0) & collar])
+        if closed.size == 0:
+            break
+        core = mask & np.all((vs.pts - centre) @ _DIRS[closed].T <= cut, axis=1)
+        if not core.any():
+            break
+        centre = vs.pts[core].mean(axis=0)
+    return centre
