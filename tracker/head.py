@@ -61,7 +61,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from .voxels import VoxelSet
 
@@ -109,7 +108,6 @@ def find_head(vs: VoxelSet, r_in: float, r_out: float, *, near: np.ndarray | Non
     rcol = rout + max(1.5 * s, 0.3 * rout)
     surf = vs.surface()
     allowed = np.ones(vs.M, bool) if exclude is None else ~exclude
-    tree = cKDTree(vs.pts)
     region = allowed
     if near is not None:
         region = allowed & (np.linalg.norm(vs.pts - near, axis=1) <= search_radius)
@@ -121,16 +119,18 @@ def find_head(vs: VoxelSet, r_in: float, r_out: float, *, near: np.ndarray | Non
     cand = np.flatnonzero(coarse if coarse.any() else region)
     if cand.size == 0:
         return None
-    score, crust = _scores(vs, tree, surf, cand, rin, rout, rcol)
+    score, crust = _scores(vs, surf, cand, rin, rout, rcol)
     # refine around the best coarse candidates at full resolution
     order = np.argsort(-score)[:REFINE_TOP]
     if up is not None:
         close = np.flatnonzero(score >= score.max() - UPRIGHT_MARGIN)
         order = np.concatenate([order, close[np.argsort(-(vs.pts[cand[close]] @ np.asarray(up, float)))[:REFINE_TOP]]])
-    top = vs.pts[cand[order]]
-    near_top = np.unique(np.concatenate(tree.query_ball_point(top, 1.8 * s)).astype(int))
+    # every voxel within 1.8 voxels of a top candidate: its 26-neighbourhood (sqrt(3) < 1.8 < 2)
+    top = cand[order]
+    near_top = np.concatenate([top, vs.neighbours_of(top, 26).ravel()])
+    near_top = np.unique(near_top[near_top >= 0])
     cand = near_top[region[near_top]]
-    score, crust = _scores(vs, tree, surf, cand, rin, rout, rcol)
+    score, crust = _scores(vs, surf, cand, rin, rout, rcol)
     best = int(np.argmax(score))
     if up is not None:
         close = np.flatnonzero(score >= score[best] - UPRIGHT_MARGIN)
@@ -147,7 +147,7 @@ def find_head(vs: VoxelSet, r_in: float, r_out: float, *, near: np.ndarray | Non
     neck = vs.pts[border].mean(axis=0) if border.any() else None
     if neck is not None:
         centre = _centre_above_neck(vs.pts, mask, centre, neck, r_out)
-    centre = _centre_free_of_body(vs, tree, mask, centre, 0.5 * (r_in + r_out), rout, rcol)
+    centre = _centre_free_of_body(vs, mask, centre, 0.5 * (r_in + r_out), rout, rcol)
     return HeadResult(centre, neck, mask, float(crust[best]), int(score[best]))
 
 
@@ -155,19 +155,20 @@ def _centre_above_neck(pts: np.ndarray, mask: np.ndarray, centre: np.ndarray, ne
                        half_length: float) -> np.ndarray:
     """Returns the head centre recomputed from the head voxels on the head's side of the cut
     plane ``half_length`` from the centre toward the neck (module docstring)."""
+    hp = pts[mask]
     for _ in range(NECK_CUT_ITERATIONS):
         u = neck - centre
         n = np.linalg.norm(u)
         if n == 0:
             break
-        core = mask & ((pts - centre) @ (u / n) <= half_length)
+        core = (hp - centre) @ (u / n) <= half_length
         if not core.any():
             break
-        centre = pts[core].mean(axis=0)
+        centre = hp[core].mean(axis=0)
     return centre
 
 
-def _scores(vs: VoxelSet, tree, surf: np.ndarray, cand: np.ndarray, rin: float,
+def _scores(vs: VoxelSet, surf: np.ndarray, cand: np.ndarray, rin: float,
             rout: float, rcol: float) -> tuple[np.ndarray, np.ndarray]:
     """Returns (score, crust count) of candidate voxels ``cand`` (see the module docstring).
 
@@ -213,7 +214,7 @@ def _stencil(s: float, rcol: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]
 
 
 
-def _centre_free_of_body(vs: VoxelSet, tree, mask: np.ndarray, centre: np.ndarray, cut: float,
+def _centre_free_of_body(vs: VoxelSet, mask: np.ndarray, centre: np.ndarray, cut: float,
                          rout: float, rcol: float) -> np.ndarray:
     """Returns the head centre recomputed from the head voxels within ``cut`` of the centre
     along every closed direction bin (collar occupied: the body continues there), iterated
@@ -224,14 +225,15 @@ def _centre_free_of_body(vs: VoxelSet, tree, mask: np.ndarray, centre: np.ndarra
     strides = np.array([padded.shape[1] * padded.shape[2], padded.shape[2], 1])
     flat, step = padded.ravel(), off @ strides
     collar = dist > rout
+    hp = vs.pts[mask]
     for _ in range(NECK_CUT_ITERATIONS):
-        k = int(tree.query(centre)[1])
+        k = int(np.argmin(np.sum((vs.pts - centre) ** 2, axis=1)))      # nearest voxel
         nb = flat[(vs.local[k] + R) @ strides + step]
         closed = np.unique(dbin[(nb >= 0) & collar])
         if closed.size == 0:
             break
-        core = mask & np.all((vs.pts - centre) @ _DIRS[closed].T <= cut, axis=1)
+        core = np.all((hp - centre) @ _DIRS[closed].T <= cut, axis=1)
         if not core.any():
             break
-        centre = vs.pts[core].mean(axis=0)
+        centre = hp[core].mean(axis=0)
     return centre

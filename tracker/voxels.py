@@ -45,6 +45,10 @@ class VoxelSet:
         self.lookup = np.full(tuple(shape), -1, dtype=np.int64)
         self.local = self.idx - self.lo
         self.lookup[tuple(self.local.T)] = np.arange(self.M)
+        # flat look-ups (one gather on lookup.ravel() instead of three index arrays)
+        self._strides = np.array([shape[1] * shape[2], shape[2], 1], dtype=np.int64)
+        self._flat_lookup = self.lookup.ravel()
+        self.flat = self.local @ self._strides
         self._padded: dict[int, np.ndarray] = {}
         self._nbr6: np.ndarray | None = None
         self._nbr26: np.ndarray | None = None
@@ -65,11 +69,16 @@ class VoxelSet:
             self._nbr26 = self._gather(_N26)
         return self._nbr26
 
+    def neighbours_of(self, which: np.ndarray, connectivity: int = 26) -> np.ndarray:
+        """Returns (len(which), 6 or 26) neighbour voxel numbers of voxels ``which``, -1 empty."""
+        off = _N6 if connectivity == 6 else _N26
+        return self._flat_lookup[self.flat[which][:, None] + (off @ self._strides)[None, :]]
+
     def _gather(self, offsets: np.ndarray) -> np.ndarray:
         if self.M == 0:
             return np.zeros((0, len(offsets)), dtype=np.int64)
-        nb = self.local[:, None, :] + offsets[None, :, :]          # inside the margin-padded box
-        return self.lookup[nb[..., 0], nb[..., 1], nb[..., 2]]
+        # inside the margin-padded box
+        return self._flat_lookup[self.flat[:, None] + (offsets @ self._strides)[None, :]]
 
     def surface(self) -> np.ndarray:
         """Returns (M,) bool: voxels with an empty 6-neighbour."""
@@ -84,8 +93,7 @@ class VoxelSet:
         if self._nbr26 is not None:
             nb = self._nbr26[ia]
         else:
-            loc = self.local[ia][:, None, :] + _N26[None, :, :]
-            nb = self.lookup[loc[..., 0], loc[..., 1], loc[..., 2]]
+            nb = self._flat_lookup[self.flat[ia][:, None] + (_N26 @ self._strides)[None, :]]
         bb = np.concatenate([b, [False]])                          # index -1 -> False
         out[ia] = bb[nb].any(axis=1)
         return out
