@@ -17,6 +17,15 @@ part. The scalar fallback renders each camera with the ``aov`` integrator instea
 
 A pixel is silhouette when the first surface its centre ray meets belongs to the person;
 the seat (part "seat") occludes the person but is not silhouette.
+
+Static occluders: the seat is static, so a real capture system knows its image mask in each
+camera from the empty scene (a background plate). With ``[voxels] occluder_masks = true``
+(the default) and a visible seat, the Capture renders the seat alone once per sequence with
+the true cameras (``occluder_masks``), writes the masks as ``cameras/occluders/cam<i>.png``
+(0/255) beside the tracker's camera files, reads them back as the tracker would, and hands
+them to the visual hull (tracker.visual_hull: occluded pixels do not carve, the seat's own
+hull is removed). With false the hull is carved naively: the seat carves away whatever it
+hides in any camera.
 """
 
 from __future__ import annotations
@@ -32,7 +41,8 @@ from tracker.body import PART_NAMES
 from tracker.cameras import Camera
 
 __all__ = ["Renderer", "choose_variant", "select_variant", "mitsuba_sensor", "SEAT", "Capture", "CaptureFrame",
-           "write_capture", "open_capture", "write_capture_frame", "hull_from_tracker_cameras"]
+           "write_capture", "open_capture", "write_capture_frame", "hull_from_tracker_cameras", "occluder_masks",
+           "seat_is_rendered"]
 
 #: the part name of the occluding seat geom
 SEAT = "seat"
@@ -242,10 +252,12 @@ class Renderer:
         # every hit is on a scene shape, so every id indexes the table; 0 (no hit) maps to -1
         assert 0 not in ids
         self._lut = np.full(max(ids, default=0) + 1, -1, np.int8)
+        self._occluder_lut = np.zeros(len(self._lut), bool)
         for s, sid in zip(shapes, ids):
             gi = owner.get(s.id())
             if gi is not None:
                 self._lut[sid] = label[gi]
+                self._occluder_lut[sid] = self.geoms[gi].part == SEAT
         if self.jit:
             self._rays = self._pixel_rays()
 
@@ -285,8 +297,19 @@ class Renderer:
         """Returns (masks (C, H, W) bool, part_ids (C, H, W) int8: PART_NAMES index or -1) of the
         geoms posed at xpos (G, 3), xmat (G, 3, 3). frame seeds the renderer (results do not
         depend on it: every pixel is sampled at its centre)."""
+        ids = self._hit_ids(xpos, xmat, frame)
+        part_ids = self._lut[ids].reshape(self.n_cameras, self.height, self.width)
+        return part_ids >= 0, part_ids
+
+    def render_occluders(self, xpos: np.ndarray, xmat: np.ndarray) -> np.ndarray:
+        """Returns (C, H, W) bool: the pixels whose centre ray first meets the seat (an occluder)."""
+        ids = self._hit_ids(xpos, xmat, 0)
+        return self._occluder_lut[ids].reshape(self.n_cameras, self.height, self.width)
+
+    def _hit_ids(self, xpos, xmat, frame: int) -> np.ndarray:
+        """Returns the flat (C H W) ids of the shape each pixel's centre ray meets first."""
         self.set_pose(xpos, xmat)
-        C, H, W = self.n_cameras, self.height, self.width
+        C = self.n_cameras
         if self.jit:
             mi, dr = self._mi, self._dr
             pi = self.scene.ray_intersect_preliminary(self._rays)
@@ -296,8 +319,7 @@ class Renderer:
         else:
             ids = np.stack([np.asarray(self._mi.render(self.scene, sensor=i, spp=1, seed=int(frame)))[..., 0]
                             for i in range(C)]).round().astype(np.int64).ravel()
-        part_ids = self._lut[ids].reshape(C, H, W)
-        return part_ids >= 0, part_ids
+        return ids
 
 
 # ----------------------------------------------------------------------------- the capture pipeline
@@ -327,10 +349,12 @@ class Capture:
     Built once per sequence (the Mitsuba scene and the hull's lookups are made here);
     ``frames()`` then yields CaptureFrame in order. true_cameras render; tracker_cameras
     (the true ones with the scenario's seeded calibration error, unless given, e.g. as read
-    back from the written files) carve.
+    back from the written files) carve. occluders : the occluder masks (C, H, W) bool handed
+    to the hull (e.g. as read back from the written files); by default rendered here
+    (``occluder_masks``) when the seat is rendered and ``[voxels] occluder_masks`` is true.
     """
 
-    def __init__(self, scenario, seq, tracker_cameras: Sequence[Camera] | None = None):
+    def __init__(self, scenario, seq, tracker_cameras: Sequence[Camera] | None = None, occluders=None):
         from bench.cameras import make_rig, perturb_rig
         from bench.silhouettes import make_silhouette_model
 
@@ -342,10 +366,13 @@ class Capture:
             tracker_cameras = perturb_rig(self.true_cameras, cc.rotation_error_deg, cc.translation_error_mm, rng)
         self.tracker_cameras = list(tracker_cameras)
         geoms = seq.humanoid.geoms
-        visible = [g.part != SEAT or (seq.seat_visible and scenario.render.show_seat) for g in geoms]
+        visible = [g.part != SEAT or seat_is_rendered(scenario, seq) for g in geoms]
         self.renderer = Renderer(self.true_cameras, cc.width, cc.height, geoms, scenario.render.variant, visible)
         self.silhouette_model = make_silhouette_model(scenario.silhouettes, scenario.seed, cc.count)
-        self.hull = hull_from_tracker_cameras(self.tracker_cameras, vc)
+        if occluders is None and vc.occluder_masks:
+            occluders = occluder_masks(scenario, seq, self.true_cameras)
+        self.occluders = occluders
+        self.hull = hull_from_tracker_cameras(self.tracker_cameras, vc, occluders)
 
     def frames(self, indices: Iterable[int] | None = None) -> Iterator[CaptureFrame]:
         """Yields the CaptureFrame of each frame index (default: all, in order)."""
@@ -371,14 +398,34 @@ class Capture:
             yield CaptureFrame(i, view, sil, hull, truth, ms)
 
 
-def hull_from_tracker_cameras(cameras, voxels_cfg):
-    """Returns the tracker's VisualHull for ``[voxels]`` (bad input raises bench InputError)."""
+def seat_is_rendered(scenario, seq) -> bool:
+    """Returns whether the sequence's seat is in the rendered scene (an occluder)."""
+    return bool(seq.seat_visible and scenario.render.show_seat
+                and any(g.part == SEAT for g in seq.humanoid.geoms))
+
+
+def occluder_masks(scenario, seq, cameras) -> np.ndarray | None:
+    """Returns each camera's mask (C, H, W) bool of the static seat seen alone (the empty
+    scene's background plate), or None when the seat is not rendered. The seat is static:
+    its pose at frame 0 is its pose throughout."""
+    if not seat_is_rendered(scenario, seq):
+        return None
+    geoms = seq.humanoid.geoms
+    cc = scenario.cameras
+    r = Renderer(cameras, cc.width, cc.height, geoms, scenario.render.variant, [g.part == SEAT for g in geoms])
+    return r.render_occluders(seq.geom_xpos[0], seq.geom_xmat[0])
+
+
+def hull_from_tracker_cameras(cameras, voxels_cfg, occluders=None):
+    """Returns the tracker's VisualHull for ``[voxels]`` with the occluder masks (C, H, W) bool or
+    None (bad input raises bench InputError)."""
     from bench.errors import InputError
     from tracker.errors import TrackerInputError
     from tracker.visual_hull import VisualHull
 
     try:
-        return VisualHull(cameras, voxels_cfg.bounds, voxels_cfg.size_mm * 1e-3, voxels_cfg.min_views or None)
+        return VisualHull(cameras, voxels_cfg.bounds, voxels_cfg.size_mm * 1e-3, voxels_cfg.min_views or None,
+                          occluders=occluders)
     except TrackerInputError as e:
         raise InputError(f"{e} ([voxels] / cameras)") from None
 
@@ -388,10 +435,15 @@ def open_capture(scenario, seq, out_dir) -> Capture:
 
     cameras/true/cam<i>.yml are the rendering cameras, cameras/cam<i>.yml the ones handed to
     the tracker (with the scenario's seeded calibration error); the hull is carved with the
-    latter as read back from the files, as a real system would have them.
+    latter as read back from the files, as a real system would have them. With a rendered seat
+    and ``[voxels] occluder_masks``, cameras/occluders/cam<i>.png are the seat's masks seen
+    alone by the true cameras, read back the same way (stale ones from an earlier run are removed).
     """
     from bench.cameras import make_rig, perturb_rig, read_rig_files
+    from bench.errors import InputError
     from tracker.cameras import write_rig
+    from tracker.errors import TrackerInputError
+    from tracker.visual_hull import OCCLUDER_FOLDER, read_occluder_masks, write_occluder_masks
 
     out = Path(out_dir)
     cc = scenario.cameras
@@ -403,7 +455,23 @@ def open_capture(scenario, seq, out_dir) -> Capture:
         (out / "silhouettes" / f"cam{c}").mkdir(parents=True, exist_ok=True)
     (out / "voxels").mkdir(exist_ok=True)
     (out / "voxel_truth").mkdir(exist_ok=True)
-    return Capture(scenario, seq, tracker_cameras=read_rig_files(out / "cameras"))
+    stale = out / "cameras" / OCCLUDER_FOLDER
+    if stale.is_dir():
+        for p in stale.glob("cam*.png"):
+            p.unlink()
+        if not any(stale.iterdir()):
+            stale.rmdir()
+    masks = occluder_masks(scenario, seq, true_cams) if scenario.voxels.occluder_masks else None
+    if masks is not None:
+        write_occluder_masks(masks, out / "cameras")
+    cams = read_rig_files(out / "cameras")
+    try:
+        occluders = read_occluder_masks(out / "cameras", cams)
+    except TrackerInputError as e:
+        raise InputError(str(e)) from None
+    if occluders is None:
+        occluders = np.zeros((len(cams), cc.height, cc.width), bool)    # none: Capture must not render them
+    return Capture(scenario, seq, tracker_cameras=cams, occluders=occluders)
 
 
 def write_capture_frame(out_dir, f: CaptureFrame) -> None:

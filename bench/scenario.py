@@ -121,6 +121,8 @@ class VoxelsConfig:
     #: a voxel is occupied when seen inside the silhouette by at least this many cameras;
     #: 0 means all cameras
     min_views: int = field(default=0, metadata=_r(0, 16))
+    #: carve with the static seat's per-camera image masks (occluded pixels do not carve; false: naive)
+    occluder_masks: bool = True
 
 
 @dataclass(frozen=True)

@@ -1,6 +1,8 @@
 """voxbench render end to end: the files it writes, re-carved by the tracker from the files
 alone, and the same scenario twice gives the same bytes."""
 
+import json
+
 import cv2
 import numpy as np
 import pytest
@@ -9,7 +11,7 @@ from bench.cli import main
 from bench.voxel_truth import load_voxel_truth
 from tracker.cameras import read_rig
 from tracker.grid import VoxelGrid
-from tracker.visual_hull import VisualHull
+from tracker.visual_hull import VisualHull, read_occluder_masks
 
 
 @pytest.mark.slow
@@ -41,3 +43,23 @@ def test_render_writes_what_the_tracker_can_recarve(tmp_path):
     assert main(["render", str(scen), "--out", str(out2), "--frames", "3", "--set", "voxels.size_mm=40"]) == 0
     for rel in ("cameras/cam0.yml", "silhouettes/cam3/00002.png", "voxels/00001.npz", "voxel_truth/00002.npz"):
         assert (out / rel).read_bytes() == (out2 / rel).read_bytes(), rel
+
+
+@pytest.mark.slow
+def test_sitting_with_occluder_masks_is_labelled_and_recarvable(tmp_path):
+    # The seat hides the calves in some cameras. Measured when written (60 frames, 25 mm):
+    # label accuracy 0.95, MPJPE 27.5 mm with the occluder masks; 0.51 and 394 mm without
+    # (voxels.occluder_masks=false). The bound leaves room below the measured 0.95.
+    out = tmp_path / "sit"
+    assert main(["run", "scenarios/sitting.toml", "--out", str(out), "--frames", "40"]) == 0
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["label_accuracy"] >= 0.85, metrics["label_accuracy"]
+    # the masks are written beside the tracker's cameras and re-carve the written voxels
+    cams = read_rig(out / "cameras")
+    masks = read_occluder_masks(out / "cameras", cams)
+    assert masks is not None and masks.any(axis=(1, 2)).all()
+    frame = 20
+    sils = np.stack([cv2.imread(str(out / "silhouettes" / f"cam{c}" / f"{frame:05d}.png"), cv2.IMREAD_UNCHANGED)
+                     for c in range(6)]) > 0
+    again = VisualHull(cams, ((-1.5, -1.5, 0.0), (1.5, 1.5, 2.2)), 0.025, occluders=masks).carve(sils)
+    np.testing.assert_array_equal(again.grid.occupancy, VoxelGrid.load(out / "voxels" / f"{frame:05d}.npz").occupancy)

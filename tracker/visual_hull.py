@@ -19,21 +19,39 @@ with fewer than min_views non-EMPTY cameras is empty, one with at least min_view
 cameras is full, the rest is split into its 8 children; leaves left undecided are decided
 voxel by voxel from the lut, only in the cameras where they are neither. The result is
 exactly the brute-force answer (each block decision is implied by its voxels' lut pixels).
+
+Static occluders (occlusion masks, Guan, Franco & Pollefeys 2007). A static object in the
+scene (a seat) hides the person in some cameras; a plain carve removes every voxel behind it
+in any camera that sees it there. With ``occluders`` (C, H, W) bool, each camera's image mask
+of the static occluder (known from the empty scene, a background plate), a pixel inside the
+occluder mask does not vote against a voxel: a voxel is kept when in at least min_views
+cameras its centre projects inside the silhouette OR inside that camera's occluder mask.
+That alone would keep the occluder's own visual hull (every camera "sees" it), so the
+occluder hull (the voxels the occluder masks alone keep, with the same min_views; carved once
+per rig) is removed from every result. The carve is the block hierarchy above on the union
+masks, then the occluder hull's voxels cleared; without occluders the carve is unchanged.
+Occluder masks are written beside the camera files as ``occluders/cam<i>.png`` (8-bit 0/255)
+and read with ``read_occluder_masks``.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Sequence
 
 import cv2
 import numpy as np
 
-from .cameras import Camera
+from .cameras import Camera, camera_file_name
 from .errors import TrackerInputError
 from .grid import VoxelGrid
 
-__all__ = ["HullResult", "VisualHull", "surface_voxels"]
+__all__ = ["HullResult", "VisualHull", "surface_voxels", "write_occluder_masks", "read_occluder_masks",
+           "OCCLUDER_FOLDER"]
+
+#: the folder beside the camera files holding each camera's occluder mask, cam<i>.png
+OCCLUDER_FOLDER = "occluders"
 
 _LEAF = 4                      # voxels per leaf-block edge
 _TOP_BLOCKS = 512              # coarsest level: about this many blocks or fewer
@@ -70,10 +88,13 @@ class VisualHull:
 
     cameras : sequence of tracker.cameras.Camera; bounds : [[xmin, ymin, zmin], [xmax, ymax,
     zmax]] (m, world); voxel_size : m; min_views : cameras that must see a voxel inside their
-    silhouette (None or 0: all).
+    silhouette (None or 0: all); occluders : None or (C, H, W) bool, each camera's mask of the
+    static occluders (pixels there do not vote against a voxel; the occluders' own hull is
+    removed, see the module docstring).
     """
 
-    def __init__(self, cameras: Sequence[Camera], bounds, voxel_size: float, min_views: int | None = None):
+    def __init__(self, cameras: Sequence[Camera], bounds, voxel_size: float, min_views: int | None = None,
+                 occluders=None):
         cameras = list(cameras)
         if not cameras:
             raise TrackerInputError("the visual hull needs at least one camera, got none")
@@ -96,6 +117,13 @@ class VisualHull:
         self._pshape = tuple(-(-n // _LEAF) * _LEAF for n in self.shape)       # padded to whole leaves
         self._build_lut()
         self._build_levels()
+        self.occluders = None
+        self._occluder_hull = np.zeros(0, np.int64)     # flat padded indices of the occluder hull
+        if occluders is not None:
+            occ_masks = self._check(occluders, "occluders")
+            if occ_masks.any():
+                self.occluders = occ_masks.copy()
+                self._occluder_hull = np.flatnonzero(self._carve_padded(self.occluders)[0])
 
     # ------------------------------------------------------------------ per-rig precomputation
 
@@ -199,21 +227,36 @@ class VisualHull:
 
     # ------------------------------------------------------------------ per frame
 
-    def _check(self, silhouettes) -> np.ndarray:
+    def _check(self, silhouettes, what: str = "silhouettes") -> np.ndarray:
         s = np.asarray(silhouettes)
         C = len(self.cameras)
         shapes = set(self.image_sizes)
         if len(shapes) == 1:
             H, W = self.image_sizes[0]
             if s.shape != (C, H, W):
-                raise TrackerInputError(f"silhouettes must have shape ({C}, {H}, {W}) (cameras, height, width), "
+                raise TrackerInputError(f"{what} must have shape ({C}, {H}, {W}) (cameras, height, width), "
                                         f"got {s.shape}")
             return s.astype(bool, copy=False)
         raise TrackerInputError("cameras of different image sizes: pass silhouettes as a list")  # pragma: no cover
 
     def carve(self, silhouettes) -> HullResult:
-        """Returns the hull of silhouettes (C, H, W) bool (True = person), one per camera."""
+        """Returns the hull of silhouettes (C, H, W) bool (True = person), one per camera
+        (with occluders: of silhouettes OR occluder masks, less the occluder hull)."""
         sil = self._check(silhouettes)
+        if self.occluders is not None:
+            sil = sil | self.occluders
+        occ, solid, leaves = self._carve_padded(sil)
+        if self._occluder_hull.size:
+            occ[self._occluder_hull] = False
+        occ = occ.reshape(self._pshape)
+        if self._pshape != self.shape:
+            occ = np.ascontiguousarray(occ[:self.shape[0], :self.shape[1], :self.shape[2]])
+        grid = VoxelGrid(occ, self.template.origin.copy(), self.template.voxel_size)
+        return HullResult(grid, self._surface(occ, solid, leaves))
+
+    def _carve_padded(self, sil: np.ndarray):
+        """Returns (flat occupancy of the padded grid, solid blocks [(level, blocks)], undecided
+        leaves) of silhouettes sil (C, H, W) bool."""
         C, m = len(self.cameras), self.min_views
         flat = np.zeros(self._pix_offset[-1], bool)
         sats = np.empty(self._sat_offset[-1], np.int32)
@@ -259,12 +302,7 @@ class VisualHull:
                     votes[sel] += flat[self._lut[c][vox[sel]]]
             inside = votes >= m
             occ[vox[inside]] = True
-
-        occ = occ.reshape(self._pshape)
-        if self._pshape != self.shape:
-            occ = np.ascontiguousarray(occ[:self.shape[0], :self.shape[1], :self.shape[2]])
-        grid = VoxelGrid(occ, self.template.origin.copy(), self.template.voxel_size)
-        return HullResult(grid, self._surface(occ, solid, leaves))
+        return occ, solid, leaves
 
     def _children(self, level: int, blocks: np.ndarray) -> np.ndarray:
         """Returns the flat indices at level - 1 of the children of blocks at level."""
@@ -289,3 +327,38 @@ class VisualHull:
         lo = np.min(lo, axis=0)
         hi = np.minimum(np.max(hi, axis=0), self.shape)
         return surface_voxels(occ, tuple(slice(int(a), int(b)) for a, b in zip(lo, hi)))
+
+
+def write_occluder_masks(masks, camera_folder) -> list:
+    """Writes each camera's occluder mask (C, H, W) bool as camera_folder/occluders/cam<i>.png
+    (8-bit 0/255); returns the paths."""
+    folder = Path(camera_folder) / OCCLUDER_FOLDER
+    folder.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for i, m in enumerate(np.asarray(masks, bool)):
+        path = folder / (Path(camera_file_name(i)).stem + ".png")
+        if not cv2.imwrite(str(path), m.astype(np.uint8) * 255):
+            raise OSError(f"could not write {path}")
+        paths.append(path)
+    return paths
+
+
+def read_occluder_masks(camera_folder, cameras: Sequence[Camera]) -> np.ndarray | None:
+    """Returns the occluder masks (C, H, W) bool of camera_folder/occluders/cam<i>.png, or None
+    when that folder does not exist (no static occluder). A missing, unreadable, wrongly sized
+    or non-binary mask raises TrackerInputError."""
+    folder = Path(camera_folder) / OCCLUDER_FOLDER
+    if not folder.is_dir():
+        return None
+    out = []
+    for i, cam in enumerate(cameras):
+        path = folder / (Path(camera_file_name(i)).stem + ".png")
+        img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED) if path.is_file() else None
+        if img is None:
+            raise TrackerInputError(f"expected an 8-bit occluder mask {path} for camera {i}, found none or an "
+                                    f"unreadable file")
+        if img.dtype != np.uint8 or img.shape != (cam.height, cam.width) or not np.isin(img, (0, 255)).all():
+            raise TrackerInputError(f"occluder mask {path} must be 8-bit {cam.width}x{cam.height} with values "
+                                    f"0/255, got {img.dtype} of shape {img.shape}")
+        out.append(img > 0)
+    return np.stack(out)
