@@ -94,6 +94,9 @@ class _Topology:
     pair_point: np.ndarray     # (P,) point index of each (point, axis) pair of the Jacobian
     pair_axis: np.ndarray      # (P,) axis index
     pair_parent: np.ndarray    # (P,) slot of the axis' parent
+    pair_joint: np.ndarray     # (P,) index in POINT_NAMES of the axis' joint (its point q)
+    pair_col: np.ndarray       # (P,) which coordinate axis ω is (every ω is ±e_i) ...
+    pair_sign: np.ndarray      # (P,) ... and its sign
 
 
 @lru_cache(maxsize=1)
@@ -119,15 +122,38 @@ def _topology() -> _Topology:
             pp.append(i)
             pa.append(idx[name])
     pa = np.array(pa)
-    return _Topology(chains, point_last, np.array(pp), pa, parent[pa])
+    # Every axis passes through a joint that is itself one of the points, moved by the
+    # axis' proximal chain only: its current position is that point's.
+    joint = np.array([POINT_NAMES.index(AXES[k].joint) for k in pa])
+    omega = _OMEGA[pa]
+    col = np.abs(omega).argmax(1)
+    if not np.allclose(np.abs(omega).max(1), 1.0):
+        raise AssertionError("the Jacobian assumes every axis is a coordinate axis")
+    sign = omega[np.arange(len(pa)), col]
+    return _Topology(chains, point_last, np.array(pp), pa, parent[pa], joint, col, sign)
 
 
 @lru_cache(maxsize=64)
-def _body_constants(body: BodyModel) -> tuple[np.ndarray, np.ndarray]:
-    """Returns (q (16, 3) axis points, p0 (23, 3) points) at zero configuration."""
+def _body_constants(body: BodyModel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Returns (q (16, 3) axis points, p0 (23, 3) points at zero configuration, B (3, 17, 4, 4)).
+
+    B holds exp(ξθ) = B[0] + cos θ · B[1] + sin θ · B[2] for every axis (eq. 3 with
+    R = I + ω̂ sinθ + ω̂²(1 - cosθ) and t = (I - R) q), slot 16 the identity.
+    """
     joints = body.joints_zero()
     q = np.array([joints[a.joint] for a in AXES])
-    return q, body.points_zero()
+    K2q = (_K2 @ q[..., None])[..., 0]
+    Kq = (_K @ q[..., None])[..., 0]
+    B = np.zeros((3, 17, 4, 4))
+    B[0, :16, :3, :3] = np.eye(3) + _K2
+    B[0, :16, :3, 3] = -K2q
+    B[1, :16, :3, :3] = -_K2
+    B[1, :16, :3, 3] = K2q
+    B[2, :16, :3, :3] = _K
+    B[2, :16, :3, 3] = -Kq
+    B[0, :, 3, 3] = 1.0
+    B[0, 16, :3, :3] = np.eye(3)
+    return q, body.points_zero(), B
 
 
 def joint_transforms(body: BodyModel, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -138,23 +164,24 @@ def joint_transforms(body: BodyModel, theta: np.ndarray) -> tuple[np.ndarray, np
     ``exp(ξ_1 θ_1) ... exp(ξ_k θ_k)``: ``p = R[k] @ p0 + t[k]``; slot 16 is the identity.
     """
     topo = _topology()
-    q, _ = _body_constants(body)
-    T = np.zeros((17, 4, 4))
-    T[:16, :3, :3] = Rk = rotation_exp(_K, _K2, np.asarray(theta, dtype=float))
-    T[:16, :3, 3] = q - (Rk @ q[..., None])[..., 0]            # exp(ξθ) translation (I - R) q
-    T[:, 3, 3] = 1.0
-    T[16, :3, :3] = np.eye(3)
-    c = topo.chains
-    G = T[c[:, 0]]
-    for j in range(1, c.shape[1]):
-        G = G @ T[c[:, j]]
+    _, _, B = _body_constants(body)
+    th = np.zeros(17)
+    th[:16] = theta
+    c = np.cos(th)[:, None, None]
+    s = np.sin(th)[:, None, None]
+    c[16] = 0.0
+    T = B[0] + c * B[1] + s * B[2]
+    chains = topo.chains
+    G = T[chains[:, 0]]
+    for j in range(1, chains.shape[1]):
+        G = G @ T[chains[:, j]]
     return G[:, :3, :3], G[:, :3, 3]
 
 
 def _forward(body: BodyModel, x: np.ndarray):
     x = np.asarray(x, dtype=float)
     topo = _topology()
-    _, p0 = _body_constants(body)
+    _, p0, _ = _body_constants(body)
     R, t = joint_transforms(body, x[7:])
     last = topo.point_last
     p_torso = (R[last] @ p0[..., None])[..., 0] + t[last]                    # (23, 3)
@@ -174,22 +201,18 @@ def points_and_jacobian(body: BodyModel, x: np.ndarray) -> tuple[np.ndarray, np.
     """Returns (points (23, 3), J (69, 23)), J the exact derivative of points(...).ravel()."""
     p, (R, t, p_torso, R0, Mq, qn, qn_norm) = _forward(body, x)
     topo = _topology()
-    q, _ = _body_constants(body)
     J = np.zeros((len(POINT_NAMES), 3, N_STATE))
     J[:, 0, 0] = J[:, 1, 1] = J[:, 2, 2] = 1.0
     # Quaternion columns: d(R(qn) p)/dqn = 2 (M qn) p, times the normalisation
-    # d qn / d q = (I - qn qnᵀ) / |q|.
-    dR = 2.0 * Mq                                                            # (3, 3, 4): a, b, j
-    dp_dqn = np.tensordot(p_torso, dR, axes=([1], [1]))                      # (23, 3, 4)
-    P = (np.eye(4) - np.outer(qn, qn)) / qn_norm
-    J[:, :, 3:7] = dp_dqn @ P
-    # Angle columns: the axis moved by the proximal chain, ω' = R_par ω, q' = R_par q + t_par;
-    # dp_torso/dθ = ω' × (p_torso - q'), then rotated into the world by R0.
-    par, ax, pt = topo.pair_parent, topo.pair_axis, topo.pair_point
-    Rpar = R[par]
-    w_cur = (Rpar @ _OMEGA[ax][..., None])[..., 0]
-    q_cur = (Rpar @ q[ax][..., None])[..., 0] + t[par]
-    J[pt, :, 7 + ax] = _cross(w_cur, p_torso[pt] - q_cur) @ R0.T
+    # d qn / d q = (I - qn qnᵀ) / |q|; (M qn) qn = R0, so the product is 2 (M qn - R0 qnᵀ) / |q|.
+    dR = (2.0 / qn_norm) * (Mq - R0[:, :, None] * qn)                         # (3, 3, 4): a, b, j
+    J[:, :, 3:7] = (p_torso @ dR.transpose(1, 0, 2).reshape(3, 12)).reshape(-1, 3, 4)
+    # Angle columns: the axis moved by its proximal chain, ω' = R_par ω (a signed column of
+    # R_par), through its joint's current position q'; dp_torso/dθ = ω' × (p_torso - q'),
+    # rotated into the world by R0.
+    w_cur = R[topo.pair_parent, :, topo.pair_col] * topo.pair_sign[:, None]
+    q_cur = p_torso[topo.pair_joint]
+    J[topo.pair_point, :, 7 + topo.pair_axis] = _cross(w_cur, p_torso[topo.pair_point] - q_cur) @ R0.T
     return p, J.reshape(3 * len(POINT_NAMES), N_STATE)
 
 
@@ -206,7 +229,7 @@ def part_poses(body: BodyModel, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     R, t = joint_transforms(body, x[7:])
     R0 = quat_to_matrix(x[3:7])
     idx = {a.name: i for i, a in enumerate(AXES)}
-    _, p0 = _body_constants(body)
+    _, p0, _ = _body_constants(body)
     centre_point = {p: POINT_NAMES.index("torso_c" if p == "torso" else f"{p}_c") for p in PART_NAMES}
     Rs, cs = [], []
     for part in PART_NAMES:
