@@ -65,6 +65,7 @@ def _factor_figure(df, factor, values, line_factor, line_values, metrics, path: 
     groups = [(None, ok)] if line_factor is None else [
         (lv, ok[ok[line_factor].map(_key) == _key(lv)]) for lv in line_values]
     for ax, (col, label) in zip(axes.ravel(), metrics):
+        drawn = False
         for lv, g in groups:
             ys = []
             for v in values:
@@ -73,6 +74,13 @@ def _factor_figure(df, factor, values, line_factor, line_values, metrics, path: 
                 sel = sel[np.isfinite(sel)]
                 ys.append(sel.mean() if sel.size else np.nan)
             ax.plot(xs, ys, marker="o", label=None if lv is None else f"{line_factor}={_label(lv)}")
+            drawn |= bool(np.isfinite(ys).any())
+        if not drawn:     # e.g. a size that never converged: say so rather than draw empty axes
+            ax.text(0.5, 0.5, "no value in any run", ha="center", va="center", transform=ax.transAxes,
+                    fontsize=9, color="0.4")
+            ax.set_yticks([])
+            pad = 0.05 * (xs.max() - xs.min()) if len(xs) > 1 else 0.5
+            ax.set_xlim(xs.min() - pad, xs.max() + pad)
         ax.set_title(label, fontsize=10)
         ax.set_xlabel(factor, fontsize=8)
         if not numeric:
