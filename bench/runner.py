@@ -215,7 +215,7 @@ def run_scenario(scenario, out_dir=None, progress: Optional[Progress] = None) ->
     progress(stage, done, total) is called for the stages "simulate" and "track" (render,
     carve and track, frame by frame).
     """
-    from bench.render import open_capture, plot_views, write_capture_frame
+    from bench.capture import open_capture, plot_views, write_capture_frame
     from bench.scenario import scenario_to_toml
     from bench.sequence import generate_sequence, write_truth
     from tracker import Tracker

@@ -13,7 +13,7 @@ from tracker.kinematics import points
 
 
 def _capture(path: str, frames: int, voxel_size: float = 0.025):
-    from bench.render import Capture
+    from bench.capture import Capture
     from bench.scenario import load_scenario
     from bench.sequence import generate_sequence
 

@@ -15,7 +15,7 @@ def run(args) -> int:
 
     from bench.cli import scenario_from_args
     from bench.progress import cli_progress
-    from bench.render import write_capture
+    from bench.capture import write_capture
     from bench.sequence import generate_sequence, write_truth
 
     scenario = scenario_from_args(args)
