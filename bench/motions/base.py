@@ -32,8 +32,9 @@ import numpy as np
 from scipy.interpolate import PchipInterpolator
 
 from bench.subject import Subject
-from tracker.body import ANGLE_NAMES, AXES, N_ANGLES, N_STATE, angle_limits
+from tracker.body import ANGLE_NAMES, N_ANGLES, N_STATE, angle_limits
 from tracker.kinematics import joint_transforms
+from tracker.geometry import matrix_to_quat  # one implementation, shared with the tracker
 
 __all__ = ["G", "SOLVER_HZ", "MotionContext", "MotionSample", "angles_from", "quat_from_euler",
            "yaw_pitch_roll_matrix", "matrix_to_quat", "Track", "smoothstep", "RootPath",
@@ -110,34 +111,6 @@ def yaw_pitch_roll_matrix(yaw, pitch, roll) -> np.ndarray:
     R[..., 2, 1] = cp * sr
     R[..., 2, 2] = cp * cr
     return R
-
-
-def matrix_to_quat(R: np.ndarray) -> np.ndarray:
-    """Returns unit quaternions (..., 4) (w, x, y, z), w >= 0, of rotation matrices (..., 3, 3)."""
-    R = np.asarray(R, dtype=float)
-    m = R.reshape(-1, 3, 3)
-    q = np.empty((m.shape[0], 4))
-    tr = m[:, 0, 0] + m[:, 1, 1] + m[:, 2, 2]
-    # Shepperd's method: pick the largest of 4 candidates for numerical stability.
-    cand = np.stack([tr, m[:, 0, 0], m[:, 1, 1], m[:, 2, 2]], 1)
-    k = np.argmax(cand, 1)
-    for i in range(m.shape[0]):
-        r = m[i]
-        if k[i] == 0:
-            s = 2.0 * np.sqrt(1.0 + tr[i])
-            q[i] = (0.25 * s, (r[2, 1] - r[1, 2]) / s, (r[0, 2] - r[2, 0]) / s, (r[1, 0] - r[0, 1]) / s)
-        elif k[i] == 1:
-            s = 2.0 * np.sqrt(1.0 + r[0, 0] - r[1, 1] - r[2, 2])
-            q[i] = ((r[2, 1] - r[1, 2]) / s, 0.25 * s, (r[0, 1] + r[1, 0]) / s, (r[0, 2] + r[2, 0]) / s)
-        elif k[i] == 2:
-            s = 2.0 * np.sqrt(1.0 + r[1, 1] - r[0, 0] - r[2, 2])
-            q[i] = ((r[0, 2] - r[2, 0]) / s, (r[0, 1] + r[1, 0]) / s, 0.25 * s, (r[1, 2] + r[2, 1]) / s)
-        else:
-            s = 2.0 * np.sqrt(1.0 + r[2, 2] - r[0, 0] - r[1, 1])
-            q[i] = ((r[1, 0] - r[0, 1]) / s, (r[0, 2] + r[2, 0]) / s, (r[1, 2] + r[2, 1]) / s, 0.25 * s)
-    q /= np.linalg.norm(q, axis=1, keepdims=True)
-    q[q[:, 0] < 0] *= -1
-    return q.reshape(R.shape[:-2] + (4,))
 
 
 def quat_from_euler(yaw, pitch, roll) -> np.ndarray:
