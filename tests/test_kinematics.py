@@ -70,15 +70,26 @@ def test_quaternion_scale_changes_nothing(fig11_subjects):
         np.testing.assert_allclose(K.points(body, y), K.points(body, x), atol=1e-12)
 
 
-def test_rotation_exp_matches_matrix_exponential():
-    # eq. 3 (Rodrigues) against scipy's general matrix exponential
+def test_each_axis_transform_is_the_twist_exponential(fig11_subjects):
+    # eq. 2-3 against scipy's general matrix exponential of the 4x4 twist
+    # [[ω̂, v], [0, 0]] θ with v = -ω × q: with every other angle zero, slot k of
+    # joint_transforms is exp(ξ_k θ_k) alone.
     from scipy.linalg import expm
     rng = np.random.default_rng(15)
-    for a in AXES:
+    body = fig11_subjects[1].body
+    joints = body.joints_zero()
+    for k, a in enumerate(AXES):
         w = np.array(a.omega, float)
-        W = np.array([[0, -w[2], w[1]], [w[2], 0, -w[0]], [-w[1], w[0], 0]])
-        th = rng.uniform(-3, 3)
-        np.testing.assert_allclose(K.rotation_exp(W, W @ W, np.array(th)), expm(W * th), atol=1e-12)
+        q = joints[a.joint]
+        xi = np.zeros((4, 4))
+        xi[:3, :3] = [[0, -w[2], w[1]], [w[2], 0, -w[0]], [-w[1], w[0], 0]]
+        xi[:3, 3] = -np.cross(w, q)
+        th = np.zeros(16)
+        th[k] = rng.uniform(-3, 3)
+        R, t = K.joint_transforms(body, th)
+        T = expm(xi * th[k])
+        np.testing.assert_allclose(R[k], T[:3, :3], atol=1e-12)
+        np.testing.assert_allclose(t[k], T[:3, 3], atol=1e-12)
 
 
 def test_zero_pose_is_t_pose(fig11_subjects):

@@ -21,7 +21,7 @@ import numpy as np
 from .body import AXES, N_STATE, POINT_CHAIN, POINT_NAMES, BodyModel
 
 __all__ = ["points", "jacobian", "points_and_jacobian", "part_poses", "quat_to_matrix",
-           "rotation_exp", "joint_transforms"]
+           "joint_transforms"]
 
 _OMEGA = np.array([a.omega for a in AXES], dtype=float)                  # (16, 3)
 
@@ -36,13 +36,6 @@ def _hat(w: np.ndarray) -> np.ndarray:
 
 _K = _hat(_OMEGA)                    # (16, 3, 3)
 _K2 = _K @ _K
-
-
-def rotation_exp(omega_hat: np.ndarray, omega_hat2: np.ndarray, theta: np.ndarray) -> np.ndarray:
-    """Returns exp(ω̂θ) = I + ω̂ sinθ + ω̂²(1 - cosθ) (paper eq. 3), batched over θ's shape."""
-    s = np.sin(theta)[..., None, None]
-    c = np.cos(theta)[..., None, None]
-    return np.eye(3) + omega_hat * s + omega_hat2 * (1.0 - c)
 
 
 def _quadratic_rotation(q: np.ndarray) -> np.ndarray:
