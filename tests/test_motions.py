@@ -233,6 +233,13 @@ def test_sit_is_valid_however_the_sequence_is_cut(frames, seed, acquisition):
     ("walk", 5.0, 1295.4, 0, {"path": "line"}),
     ("walk", 30.0, 1879.0, 3, {"path": "circle"}),
     ("walk", 10.0, 1651.0, 4, {"path": "circle", "speed_mps": 1.0}),
+    # runs that failed the slip check (a grazing foot) or missed 2.2 m/s before the contact
+    # solver's takeoff and landing used the checks' contact tolerance
+    ("run", 5.0, 1295.4, 2, {"path": "line"}),
+    ("run", 20.0, 1295.4, 0, {"path": "circle"}),
+    ("run", 20.0, 1498.6, 3, {"path": "circle"}),
+    ("run", 20.0, 1651.0, 3, {"path": "circle"}),
+    ("run", 30.0, 1879.0, 0, {"path": "circle"}),
     ("jump", 5.0, 1295.4, 1, {}),
     ("jump", 30.0, 1879.0, 2, {}),
     ("sit", 5.0, 1295.4, 0, {}),
@@ -245,6 +252,42 @@ def test_kinds_pass_their_checks_across_rates_statures_and_seeds(kind, fps, heig
                                                 "subject": {"height_mm": height},
                                                 "motion": {"kind": kind, **extra}}))
     assert seq.checks["passed"] and seq.checks["floor_max_penetration_m"] <= 0.01
+
+
+def _fit_circle_radius(xy):
+    # algebraic (Kasa) fit: x² + y² = 2 a x + 2 b y + c, r² = c + a² + b²
+    A = np.c_[2 * xy, np.ones(len(xy))]
+    a, b, c = np.linalg.lstsq(A, (xy ** 2).sum(1), rcond=None)[0]
+    return float(np.sqrt(c + a * a + b * b))
+
+
+@pytest.mark.parametrize("kind, radius, height", [("walk", 1.2, 1879.0), ("walk", 2.0, 1295.4),
+                                                   ("run", 1.4, 1651.0), ("run", 3.0, 1295.4)])
+def test_circle_path_has_the_asked_radius(kind, radius, height):
+    seq = generate_sequence(scenario_from_dict({
+        "frames": 360, "fps": 30.0, "seed": 1, "subject": {"height_mm": height},
+        "motion": {"kind": kind, "path": "circle", "radius_m": radius}}))
+    steady = seq.times >= 5.0                     # after acquisition, blend and ramp-in
+    assert _fit_circle_radius(seq.states[steady, :2]) == pytest.approx(radius, rel=0.03)
+
+
+def test_solver_holds_every_foot_the_checks_see_touching():
+    # the solver's touch distance is at least the checks' contact tolerance: a foot the
+    # checks count as on the floor is one the solver keeps in place (a smaller one let a
+    # running foot hover 0.05 mm above the floor through a 'flight' and slide 4 cm)
+    from bench.checks import CONTACT_TOL_M
+    from bench.motions.base import TOUCH_M
+    assert TOUCH_M >= CONTACT_TOL_M
+
+
+def test_running_flights_are_ballistic():
+    seq = _seq("run", frames=300, fps=60.0, seed=1, path="line")
+    g = seq.checks["flight_g_fit"]
+    assert len(g) >= 5 and np.allclose(g, 9.81, rtol=0.05)
+    # about the requested 2.2 m/s, measured on the torso over the steady part
+    m = seq.times >= 3.5
+    d = np.linalg.norm(np.diff(seq.states[m, :2], axis=0), axis=1).sum()
+    assert d / (seq.times[m][-1] - seq.times[m][0]) == pytest.approx(2.2, rel=0.1)
 
 
 def test_slip_check_follows_the_motion_between_slow_frames():

@@ -16,10 +16,14 @@ other way round. On the ground, the torso height puts the lowest foot point on t
 (z = 0) and the torso's horizontal position keeps that material point where it touched
 down: a rigid foot rolls from heel edge to toe edge without slipping, and the stance foot
 changes when the other foot's point becomes the lowest. The body leaves the floor when
-ballistic motion (gravity ``G``) from the last state would stay above the contact height,
-and lands when the ballistic torso comes down to it. The solver steps on a fixed grid of
-``SOLVER_HZ`` independent of the scenario's fps, so one motion sampled at any rate is the
-same motion.
+ballistic motion (gravity ``G``) from the last state would lift every foot point more than
+``TOUCH_M`` above it, and lands at the first step where the ballistic torso brings a foot
+point within ``TOUCH_M`` of it. ``TOUCH_M`` is at least the physical checks' contact
+tolerance, so a foot the checks see touching the floor is a foot the solver holds: with a
+looser rule a running foot could graze the floor (take off, hover within a tenth of a
+millimetre while the body moves on, land) and slide centimetres. The solver steps on a
+fixed grid of ``SOLVER_HZ`` independent of the scenario's fps, so one motion sampled at
+any rate is the same motion.
 """
 
 from __future__ import annotations
@@ -36,7 +40,7 @@ from tracker.body import ANGLE_NAMES, N_ANGLES, N_STATE, angle_limits
 from tracker.kinematics import joint_transforms
 from tracker.geometry import matrix_to_quat  # one implementation, shared with the tracker
 
-__all__ = ["G", "SOLVER_HZ", "MotionContext", "MotionSample", "angles_from", "quat_from_euler",
+__all__ = ["G", "SOLVER_HZ", "TOUCH_M", "MotionContext", "MotionSample", "angles_from", "quat_from_euler",
            "yaw_pitch_roll_matrix", "matrix_to_quat", "Track", "smoothstep", "RootPath",
            "solve_root", "solver_grid", "foot_points", "foot_offsets", "states_from", "ANGLE_INDEX"]
 
@@ -44,6 +48,8 @@ __all__ = ["G", "SOLVER_HZ", "MotionContext", "MotionSample", "angles_from", "qu
 G = 9.81
 #: rate of the contact solver's fixed time grid, Hz
 SOLVER_HZ = 240.0
+#: a foot point this close to the floor touches it (>= bench.checks.CONTACT_TOL_M)
+TOUCH_M = 0.0001
 
 ANGLE_INDEX = {n: i for i, n in enumerate(ANGLE_NAMES)}
 _KNEE_SLOT = {"l": ANGLE_INDEX["l_knee_flex"], "r": ANGLE_INDEX["r_knee_flex"]}
@@ -225,13 +231,12 @@ def solve_root(offsets: np.ndarray, times: np.ndarray, allow_flight: bool,
     anchor_xy = np.asarray(start_xy, float) + offsets[0, anchor, :2]
     trans[0] = (*(anchor_xy - offsets[0, anchor, :2]), d[0])
     in_air = None      # (t0, z0, vz, xy0, vxy) while flying
-    eps = 1e-9
     for i in range(1, M):
         if in_air is None:
             if allow_flight and i >= 2:
                 vz = (trans[i - 1, 2] - trans[i - 2, 2]) / dt
                 zb = trans[i - 1, 2] + vz * dt - 0.5 * G * dt * dt
-                if zb > d[i] + eps and vz > 0:
+                if zb > d[i] + TOUCH_M and vz > 0:
                     vxy = (trans[i - 1, :2] - trans[i - 2, :2]) / dt
                     in_air = (times[i - 1], trans[i - 1, 2], vz, trans[i - 1, :2].copy(), vxy)
             if in_air is None:
@@ -246,8 +251,9 @@ def solve_root(offsets: np.ndarray, times: np.ndarray, allow_flight: bool,
         tau = times[i] - t0
         zb = z0 + vz * tau - 0.5 * G * tau * tau
         xy = xy0 + vxy * tau
-        if zb <= d[i]:
-            # landing: the solver grid step where the ballistic torso meets the contact height
+        if zb <= d[i] + TOUCH_M:
+            # landing: the first solver grid step where a foot point is within TOUCH_M of the
+            # floor (a foot that grazes the floor has landed: it is held, it does not skim)
             flights.append((t0, times[i], z0, vz, xy0, vxy))
             in_air = None
             anchor = int(low[i])

@@ -32,8 +32,9 @@ hip's excursion sets the distance between the feet at double support (a 40° spl
 puts the heels ~0.45 m apart plus the foot's roll), whatever the torso height or pitch
 (a pitch moves both hips' flexion the same way, so it cannot widen one leg's range at
 the other's expense). A gait starts from standing: the curves ramp
-in over the first cycle (two for running). A circle path turns the torso at speed / radius and leans it
-into the turn (centripetal tilt atan(v² / (g r))).
+in over the first cycle (two for running). A circle path turns the torso at speed / radius
+(the torso's path is then a circle of the asked radius to within 3 %); it does not lean
+into the turn (see ``_torso_rotation``).
 """
 
 from __future__ import annotations
@@ -46,7 +47,7 @@ from scipy.interpolate import CubicSpline
 from bench.errors import InputError
 
 from . import register
-from .base import (G, ANGLE_INDEX, MotionContext, MotionSample, foot_offsets, matrix_to_quat,
+from .base import (ANGLE_INDEX, MotionContext, MotionSample, foot_offsets, matrix_to_quat,
                    smoothstep, solve_root, solver_grid, states_from, yaw_pitch_roll_matrix)
 
 __all__ = ["WalkParams", "RunParams", "gait_curves", "walk", "run"]
@@ -140,15 +141,14 @@ def gait_curves(kind: str, phase: np.ndarray, scale: float, envelope: np.ndarray
     return th
 
 
-def _torso_rotation(p, yaw: np.ndarray, envelope: np.ndarray, speed: float) -> np.ndarray:
-    """Returns R_world_torso (M, 3, 3): heading, forward lean, lean into a circle's turn."""
+def _torso_rotation(p, yaw: np.ndarray, envelope: np.ndarray) -> np.ndarray:
+    """Returns R_world_torso (M, 3, 3): heading and forward lean. No lean into a circle's
+    turn: the torso and pelvis are one rigid part, so rolling it by φ lowers the inner hip
+    by 2 w sin φ (6 cm at the run's defaults, w the half hip width); the inner foot then
+    carried every stance, the outer one touched only after long falls, and a 1.4 m circle
+    came out as a 0.4-0.9 m spiral."""
     pitch = np.radians(p.lean_deg) * (0.3 + 0.7 * envelope)
-    if p.path == "circle":
-        sign = 1.0 if p.turn == "left" else -1.0
-        roll = -sign * np.arctan((speed * envelope) ** 2 / (G * p.radius_m))
-    else:
-        roll = np.zeros_like(yaw)
-    return yaw_pitch_roll_matrix(yaw, pitch, roll)
+    return yaw_pitch_roll_matrix(yaw, pitch, np.zeros_like(yaw))
 
 
 def _steady_speed(kind: str, p, ctx: MotionContext, scale: float) -> float:
@@ -196,7 +196,7 @@ def _gait(kind: str, p, ctx: MotionContext) -> MotionSample:
         dist = speed * _ramp_integral(t, ramp)
         yaw = np.radians(p.heading_deg) + (0.0 if p.path == "line" else
                                            (1.0 if p.turn == "left" else -1.0) * dist / p.radius_m)
-        return th, _torso_rotation(p, yaw, e, speed)
+        return th, _torso_rotation(p, yaw, e)
 
     grid = solver_grid(float(ctx.times[-1]))
     th_g, R_g = curves(grid)
