@@ -39,6 +39,26 @@ def test_acquisition_on_the_rendered_hull_labels_most_voxels(voxel_size):
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize("target", [(0.0, 0.3), (0.3, 0.0), (0.0, -0.6)])
+def test_acquisition_off_the_rigs_centre_finds_four_limbs(target):
+    # the acquisition pose seen by a ring centred 0.3-0.6 m away from the body: the hull's
+    # ghost volume differs with the place. Before the torso took the flesh in front of and
+    # behind it that joined two limbs, and before a sleeve of thigh flesh stopped passing for
+    # the calf, these scored 0.83, 0.79 and (the walking scenario's start) a body facing
+    # backwards; measured 0.94, 0.93, 0.96 when written. Still failing, and not tested: the
+    # body 0.6 m along +x (0.59: the torso template turns its wide axis to the depth).
+    from bench.capture import Capture
+    from bench.scenario import load_scenario
+    from bench.sequence import generate_sequence
+    s = load_scenario("scenarios/static.toml", ["frames=1", f"cameras.target=[{target[0]},{target[1]},1.2]"])
+    f = next(iter(Capture(s, generate_sequence(s)).frames()))
+    est = Tracker(TrackerConfig()).step(f.hull.grid)
+    m = f.truth >= 0
+    assert float(np.mean(est.labels[m] == f.truth[m])) >= 0.9
+    assert set(np.unique(est.labels[m])) == set(range(10))
+
+
+@pytest.mark.slow
 def test_rendered_walk_is_tracked_for_60_frames():
     # the walking scenario at 25 mm, 60 frames: mean error over the 23 points of the frames
     # from the first "tracking" one (the bench's scoring). Measured 24.7 mm when written

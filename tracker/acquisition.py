@@ -143,6 +143,20 @@ def _half_width(vs: VoxelSet, centre: np.ndarray, axis: np.ndarray, u: np.ndarra
     return float(np.median(ext)) if ext else 0.0
 
 
+def _joined(vs: VoxelSet, found: dict, torso_mask: np.ndarray, neck, u, r_u: float) -> bool:
+    """Returns whether fewer than four limbs were found and one limb component borders the
+    torso on both sides of its axis (its border spans more than the torso's half-width r_u
+    along the lateral direction u): two limbs joined by flesh outside the torso mask."""
+    limbs = found["arm"] + found["leg"]
+    if len(limbs) >= 4:
+        return False
+    for L in limbs:
+        lat = (vs.pts[vs.touching(L["mask"], torso_mask)] - neck) @ u
+        if lat.size and float(lat.max() - lat.min()) > r_u:
+            return True
+    return False
+
+
 def acquire(vs: VoxelSet, *, head_min_diameter: float, head_max_diameter: float,
             ekf_kwargs: dict) -> Acquired | None:
     """Returns the acquired model of one frame, or None when no person can be made out."""
@@ -231,6 +245,23 @@ def acquire(vs: VoxelSet, *, head_min_diameter: float, head_max_diameter: float,
         f2 = find_limbs(m_ext, t_g.length)
         if len(f2["leg"]) == 2:
             torso_mask, found = m_ext, f2
+    # Two limbs can stay joined through torso flesh the grown template left outside: its front
+    # and back where the hull is deeper than the template's width cap (seen on the acquisition
+    # pose 0.6 m off the volume's centre: the hull's ghost volume added 5 cm in front of and
+    # behind the chest, the two arms and that shell made one component and the second arm was
+    # never found). A component whose border with the torso reaches across the torso's axis is
+    # such a join. Limbs leave the torso sideways (arms at the shoulders, legs below), so the
+    # remaining voxels in front of and behind the torso, between its sides (|lateral| <= its
+    # half-width) and along its length, are given to the torso, and the limbs found again.
+    if _joined(vs, found, torso_mask, neck, t_g.u, t_g.r_u):
+        d = rp - t_g.anchor
+        along, lat = d @ t_g.axis, d @ t_g.u
+        slab = (along >= 0) & (along <= t_g.length + extra) & (np.abs(lat) <= t_g.r_u)
+        m_w = torso_mask.copy()
+        m_w[rest[slab]] = True
+        f2 = find_limbs(m_w, t_g.length)
+        if len(f2["arm"]) + len(f2["leg"]) > len(found["arm"]) + len(found["leg"]):
+            torso_mask, found = m_w, f2
     limbs = found["arm"] + found["leg"]
 
     # upper and lower parts of each limb
@@ -268,6 +299,13 @@ def acquire(vs: VoxelSet, *, head_min_diameter: float, head_max_diameter: float,
             for k2 in range(1, n2 + 1):
                 mm = c2 == k2
                 if mm.sum() < 3:
+                    continue
+                # flesh left around the upper part (a sleeve: its centroid inside the upper
+                # template's cylinder, seen when a straight thigh's template grew past the
+                # knee) is no lower part: its direction from the joint's end points back up
+                cm = pts[mm].mean(axis=0) - L["joint"]
+                a_cm = float(cm @ tu.axis)
+                if 0.0 <= a_cm <= tu.length and np.linalg.norm(cm - a_cm * tu.axis) <= tu.r_u:
                     continue
                 dmin = float(np.min(np.linalg.norm(pts[mm] - tu.end, axis=1)))
                 if dmin < best_d:
