@@ -19,6 +19,11 @@ Each check returns figures for checks.json; ``run_checks`` raises ``PhysicsCheck
   The slip is measured on the motion followed at ``bench.sequence.CHECK_HZ`` (60 Hz) when
   the capture is slower: at 5 fps a running foot can touch, fly and touch again 20 cm on
   between two frames, which the frames alone would count as slip.
+* ``VOLUME_TOL_M`` : the scene (every geom, the seat included) must stay inside the capture
+  volume (``voxels.bounds``) to within 1 cm, the floor's own tolerance (a foot on the floor
+  is at the volume's bottom face); a part outside it is cut from the visual hull. Figures in
+  checks.json's ``capture_volume`` (``bench.sequence``); ``voxbench run`` refuses a scene
+  that leaves the volume, ``voxbench simulate`` only reports it.
 * flight (jump, and reported for every kind): frames where every geom is above the floor
   by ``FLIGHT_CLEARANCE_M``; a jump must have some, and its torso height over each flight
   of at least 3 frames is fitted with a parabola whose curvature gives g.
@@ -26,7 +31,6 @@ Each check returns figures for checks.json; ``run_checks`` raises ``PhysicsCheck
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 
 import mujoco
 import numpy as np
@@ -35,7 +39,7 @@ from bench.errors import InputError
 from tracker.body import angle_limits
 
 __all__ = ["PhysicsCheckError", "FLOOR_TOL_M", "DEEP_PENETRATION_M", "SEAT_TOL_M", "SLIP_MAX_M",
-           "CONTACT_TOL_M", "FLIGHT_CLEARANCE_M", "ADJACENT_PARTS", "geom_lowest_z", "box_corners",
+           "CONTACT_TOL_M", "FLIGHT_CLEARANCE_M", "VOLUME_TOL_M", "ADJACENT_PARTS", "geom_half_extents", "geom_lowest_z", "box_corners",
            "penetrations", "foot_slip", "flight_frames", "fit_gravity", "run_checks"]
 
 FLOOR_TOL_M = 0.01
@@ -44,6 +48,7 @@ SEAT_TOL_M = 0.01
 SLIP_MAX_M = 0.02
 CONTACT_TOL_M = 0.0001
 FLIGHT_CLEARANCE_M = 0.001
+VOLUME_TOL_M = 0.01
 
 ADJACENT_PARTS = frozenset(frozenset(p) for p in (
     ("torso", "head"), ("torso", "l_upper_arm"), ("torso", "r_upper_arm"),
@@ -55,23 +60,28 @@ class PhysicsCheckError(InputError):
     """A generated motion breaks a physical check (the scenario asks for the impossible)."""
 
 
-def geom_lowest_z(geoms, xpos: np.ndarray, xmat: np.ndarray) -> np.ndarray:
-    """Returns (N, G) the lowest z of each geom: xpos (N, G, 3), xmat (N, G, 3, 3)."""
-    out = np.empty(xpos.shape[:2])
+def geom_half_extents(geoms, xmat: np.ndarray) -> np.ndarray:
+    """Returns (N, G, 3) the half sizes along world x, y, z of each geom's axis-aligned
+    bounding box (support functions of its sphere, capsule, ellipsoid or box): xmat (N, G, 3, 3)."""
+    out = np.empty(xmat.shape[:3])
     for g, info in enumerate(geoms):
-        c, R, s = xpos[:, g], xmat[:, g], np.asarray(info.size)
-        rz = R[:, 2, :]                                   # world z of each local axis
+        R, s = xmat[:, g], np.asarray(info.size)          # R[:, k, :]: world axis k in local axes
         if info.type == "sphere":
-            out[:, g] = c[:, 2] - s[0]
+            out[:, g] = s[0]
         elif info.type == "capsule":
-            out[:, g] = c[:, 2] - np.abs(rz[:, 2]) * s[1] - s[0]
+            out[:, g] = np.abs(R[:, :, 2]) * s[1] + s[0]
         elif info.type == "ellipsoid":
-            out[:, g] = c[:, 2] - np.sqrt(((rz * s) ** 2).sum(1))
+            out[:, g] = np.sqrt(((R * s) ** 2).sum(2))
         elif info.type == "box":
-            out[:, g] = c[:, 2] - (np.abs(rz) * s).sum(1)
+            out[:, g] = (np.abs(R) * s).sum(2)
         else:
             raise ValueError(f"geom {info.name}: unsupported type {info.type}")
     return out
+
+
+def geom_lowest_z(geoms, xpos: np.ndarray, xmat: np.ndarray) -> np.ndarray:
+    """Returns (N, G) the lowest z of each geom: xpos (N, G, 3), xmat (N, G, 3, 3)."""
+    return xpos[:, :, 2] - geom_half_extents(geoms, xmat)[:, :, 2]
 
 
 _SIGNS = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], float)

@@ -27,6 +27,7 @@ from typing import Optional
 
 import numpy as np
 
+from bench.errors import InputError
 from bench.fileio import atomic_path, atomic_write_text, write_json_atomic
 from bench.progress import Progress, report
 from tracker.body import PART_NAMES, POINT_NAMES, STATE_NAMES, BodyModel
@@ -209,6 +210,22 @@ def _tracker_outputs(est, body_default) -> dict:
     }
 
 
+def refuse_outside_volume(volume: dict, scenario) -> None:
+    """Raises InputError (one line) when the scene leaves the capture volume: the visual hull
+    would cut the part off, and the scores would measure the volume, not the tracker."""
+    if volume["inside"]:
+        return
+    o = volume["first_outside"]
+    where = f" ({scenario.source})" if scenario.source else ""
+    raise InputError(f"the scene leaves the capture volume{where}: at frame {o['frame']} geom {o['geom']} "
+                     f"reaches {o['axis']} = {o['coordinate_m']:.2f} m, voxels.bounds allow "
+                     f"{o['bounds_m'][0]:.2f} .. {o['bounds_m'][1]:.2f} m; the scene needs "
+                     f"{volume['scene_min_m'][0]:.2f} .. {volume['scene_max_m'][0]:.2f} m in x, "
+                     f"{volume['scene_min_m'][1]:.2f} .. {volume['scene_max_m'][1]:.2f} m in y, "
+                     f"up to {volume['scene_max_m'][2]:.2f} m in z: widen voxels.bounds or shrink "
+                     f"the motion (radius_m, frames)")
+
+
 def run_scenario(scenario, out_dir=None, progress: Optional[Progress] = None) -> dict:
     """Runs the scenario end to end into out_dir (default ``default_run_dir``); returns the metrics.
 
@@ -221,15 +238,16 @@ def run_scenario(scenario, out_dir=None, progress: Optional[Progress] = None) ->
     from tracker import Tracker
 
     out = Path(out_dir) if out_dir is not None else default_run_dir(scenario)
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "metrics.json").unlink(missing_ok=True)        # a rerun is not scored until it is
-    atomic_write_text(out / "scenario.toml", scenario_to_toml(scenario))
-
     report(progress, "simulate", 0, 1)
     t0 = time.perf_counter()
     seq = generate_sequence(scenario)
     n = len(seq.times)
     sim_ms = 1000.0 * (time.perf_counter() - t0) / max(n, 1)
+    refuse_outside_volume(seq.checks["capture_volume"], scenario)
+
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "metrics.json").unlink(missing_ok=True)        # a rerun is not scored until it is
+    atomic_write_text(out / "scenario.toml", scenario_to_toml(scenario))
     write_truth(seq, out)
     report(progress, "simulate", 1, 1)
 

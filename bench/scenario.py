@@ -75,7 +75,7 @@ class CamerasConfig:
     #: ring: evenly spaced azimuths at radius_m and height_m, looking at target; list: positions/targets
     layout: str = field(default="ring", metadata={"choices": ("ring", "list")})
     #: 4.5 m (not 4): the ring at 2.2 m with focal_px 420 then sees every corner of the default
-    #: 3 x 3 x 2.2 m volume with >= 15 px to spare (bench.cameras.volume_margin_px)
+    #: 3 x 3 x 2.4 m volume with >= 3 px to spare (bench.cameras.volume_margin_px)
     radius_m: float = field(default=4.5, metadata=_r(0.5, 50.0))
     height_m: float = field(default=2.2, metadata=_r(0.0, 20.0))
     #: point every ring camera looks at; empty: the centre of the capture volume
@@ -117,7 +117,7 @@ class VoxelsConfig:
     #: voxel edge length (mm)
     size_mm: float = field(default=25.0, metadata=_r(5.0, 200.0))
     #: [[xmin, ymin, zmin], [xmax, ymax, zmax]] in metres: the capture volume
-    bounds: tuple[tuple[float, ...], ...] = ((-1.5, -1.5, 0.0), (1.5, 1.5, 2.2))
+    bounds: tuple[tuple[float, ...], ...] = ((-1.5, -1.5, 0.0), (1.5, 1.5, 2.4))
     #: a voxel is occupied when seen inside the silhouette by at least this many cameras;
     #: 0 means all cameras
     min_views: int = field(default=0, metadata=_r(0, 16))

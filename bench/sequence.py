@@ -5,6 +5,10 @@ humanoid (qpos + ``mj_kinematics``) into sites and geom poses, physically checke
 writes what ``voxbench simulate`` promises (truth.parquet, checks.json, humanoid.xml,
 body.json, angles.png, poses.png).
 
+Place: the scene (every geom, the seat included, over every frame) is moved horizontally so
+that its box is centred in the capture volume (``voxels.bounds``); checks.json's
+``capture_volume`` says whether it fits (``voxbench run`` refuses a scene that does not).
+
 Timeline: frame i is at t = i / fps. With ``motion.acquisition`` on, the subject holds the
 acquisition pose for ``acquisition_s`` (``acquisition_frames`` frames), blends into the
 motion over ``motions.acquisition.BLEND_S``, and the motion's own clock starts after it.
@@ -13,12 +17,12 @@ motion over ``motions.acquisition.BLEND_S``, and the motion's own clock starts a
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
-from bench.checks import run_checks
+from bench.checks import VOLUME_TOL_M, geom_half_extents, run_checks
 from bench.errors import InputError
 from bench.humanoid import Humanoid, build_humanoid
 from bench.motions import get_motion
@@ -99,6 +103,29 @@ def _poses(humanoid: Humanoid, states: np.ndarray):
     return points, xpos, xmat
 
 
+def _scene_box(humanoid: Humanoid, xpos: np.ndarray, xmat: np.ndarray):
+    """Returns (lo (3,), hi (3,)): the box holding every geom (seat included) over every frame."""
+    ext = geom_half_extents(humanoid.geoms, xmat)
+    return (xpos - ext).min(axis=(0, 1)), (xpos + ext).max(axis=(0, 1))
+
+
+def _volume_figures(humanoid: Humanoid, xpos, xmat, b_lo, b_hi) -> dict:
+    """Returns checks.json's capture-volume figures: the box of the scene's frames against
+    voxels.bounds, and where the scene first leaves them (frame, geom, axis, coordinate)."""
+    ext = geom_half_extents(humanoid.geoms, xmat)
+    lo, hi = xpos - ext, xpos + ext
+    over = np.maximum(b_lo - lo, hi - b_hi)                       # (N, G, 3), > 0 outside
+    out = {"bounds_m": [b_lo.tolist(), b_hi.tolist()], "scene_min_m": lo.min(axis=(0, 1)).tolist(),
+           "scene_max_m": hi.max(axis=(0, 1)).tolist(), "tolerance_m": VOLUME_TOL_M,
+           "inside": bool(over.max() <= VOLUME_TOL_M), "first_outside": None}
+    if not out["inside"]:
+        f, g, a = (int(v) for v in np.argwhere(over > VOLUME_TOL_M)[0])
+        side = lo[f, g, a] if lo[f, g, a] < b_lo[a] else hi[f, g, a]
+        out["first_outside"] = {"frame": f, "geom": humanoid.geoms[g].name, "axis": "xyz"[a],
+                                "coordinate_m": float(side), "bounds_m": [float(b_lo[a]), float(b_hi[a])]}
+    return out
+
+
 def generate_sequence(scenario) -> Sequence:
     """Returns the checked ground-truth sequence of a scenario; raises InputError (one line)
     for an impossible motion or a broken physical check."""
@@ -115,17 +142,33 @@ def generate_sequence(scenario) -> Sequence:
     states, motion, sample, subject, feet = _motion_states(kind, params, subject0, feet0, mc, scenario, times)
     acq_frames = int((times < mc.acquisition_s).sum()) if mc.acquisition else 0
 
+    # centre the scene in the capture volume: its box (every geom, the seat included) over
+    # the motion followed at CHECK_HZ from 0 to the last frame's time, a grid that depends on
+    # the duration only, so one motion captured at any rate is placed the same
     humanoid = build_humanoid(subject, sample.seat)
+    t_c = np.union1d(np.arange(0.0, times[-1], 1.0 / CHECK_HZ), times[-1:])
+    st_c = _motion_states(kind, params, subject0, feet0, mc, scenario, t_c)[0]
+    lo, hi = _scene_box(humanoid, *_poses(humanoid, st_c)[1:])
+    b_lo, b_hi = (np.asarray(v, float) for v in scenario.voxels.bounds)
+    shift = np.zeros(3)
+    shift[:2] = (b_lo[:2] + b_hi[:2]) / 2 - (lo[:2] + hi[:2]) / 2
+    states[:, :2] += shift[:2]
+    seat = sample.seat
+    if seat is not None:
+        seat = replace(seat, x=seat.x + shift[0], y=seat.y + shift[1])
+        humanoid = build_humanoid(subject, seat)
     points, xpos, xmat = _poses(humanoid, states)
     dense = None
     if mc.kind in _SLIP_KINDS and fps < CHECK_HZ and n > 1:
         # the same continuous-time motion followed at CHECK_HZ (the frame times included)
         t_d = np.union1d(np.arange(0.0, times[-1], 1.0 / CHECK_HZ), times)
         st_d, mo_d, _, _, _ = _motion_states(kind, params, subject0, feet0, mc, scenario, t_d)
+        st_d[:, :2] += shift[:2]
         _, xpos_d, xmat_d = _poses(humanoid, st_d)
         dense = (xpos_d, xmat_d, mo_d)
     checks = run_checks(humanoid, mc.kind, times, states, xpos, xmat, motion, dense=dense)
     checks = {"kind": mc.kind, "fps": fps, "acquisition_frames": acq_frames, **checks,
+              "capture_volume": _volume_figures(humanoid, xpos, xmat, b_lo, b_hi),
               "motion": sample.info}
     return Sequence(subject=subject, humanoid=humanoid, times=times, states=states, points=points,
                     geom_xpos=xpos, geom_xmat=xmat, seat_visible=bool(sample.seat is not None and sample.seat_visible),

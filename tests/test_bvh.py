@@ -10,7 +10,7 @@ import pytest
 from bench.bvh import (BVH_TO_BENCH, CMU_UNIT_M, SHARED_POINTS, clip_targets, joint_positions,
                        parse_bvh, read_bvh, retarget, subject_from_clip)
 from bench.errors import InputError
-from bench.scenario import load_scenario
+from bench.scenario import load_scenario, scenario_from_dict
 from bench.sequence import generate_sequence
 
 MOCAP = Path(__file__).resolve().parents[1] / ".." / "shared" / "mocap"
@@ -120,6 +120,25 @@ def test_cmu_scenarios_generate_and_pass_checks():
         m = seq.checks["motion"]
         assert seq.checks["passed"] and m["retarget_mean_residual_mm"] <= 40.0
         assert seq.subject.height_m == pytest.approx(m["subject_height_m"])
+
+
+@needs_clips
+def test_clip_heading_turns_the_whole_clip_about_the_vertical():
+    from tracker.kinematics import quat_to_matrix
+    base = {"frames": 12, "fps": 5.0, "motion": {"kind": "bvh", "clip": str(WALK), "start_s": 2.0}}
+    a = generate_sequence(scenario_from_dict(base))
+    b = generate_sequence(scenario_from_dict({**base, "motion": {**base["motion"], "heading_deg": 90.0}}))
+    np.testing.assert_allclose(a.states[:, 7:], b.states[:, 7:], atol=1e-12)   # same angles
+    np.testing.assert_allclose(a.states[:, 2], b.states[:, 2], atol=1e-12)     # same heights
+    # sites relative to the first torso position: rotated by +90 deg about z (x -> y)
+    pa = a.points - a.states[0, :3]
+    pb = b.points - b.states[0, :3]
+    np.testing.assert_allclose(pb[..., 0], -pa[..., 1], atol=1e-9)
+    np.testing.assert_allclose(pb[..., 1], pa[..., 0], atol=1e-9)
+    Rb = quat_to_matrix(b.states[5, 3:7])
+    np.testing.assert_allclose(Rb[:, 0], [-quat_to_matrix(a.states[5, 3:7])[1, 0],
+                                          quat_to_matrix(a.states[5, 3:7])[0, 0],
+                                          quat_to_matrix(a.states[5, 3:7])[2, 0]], atol=1e-9)
 
 
 @needs_clips

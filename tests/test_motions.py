@@ -216,9 +216,12 @@ def test_sit_is_valid_however_the_sequence_is_cut(frames, seed, acquisition):
     seq = _seq("sit", frames=frames, seed=seed, acquisition=acquisition)
     assert seq.checks["passed"] and seq.checks["seat_max_penetration_m"] <= 0.01
     full = _seq("sit", frames=100, seed=seed, acquisition=acquisition)
-    # the motion is causal: a shorter sequence is the start of the longer one, seat included
-    np.testing.assert_array_equal(seq.states, full.states[:frames])
-    np.testing.assert_array_equal(seq.geom_xpos[0, -1], full.geom_xpos[0, -1])
+    # the motion is causal: a shorter sequence is the start of the longer one, seat included,
+    # up to one horizontal shift (each scene is centred in the capture volume over its span)
+    d = full.states[0, :2] - seq.states[0, :2]
+    np.testing.assert_allclose(seq.states[:, :2] + d, full.states[:frames, :2], atol=1e-12)
+    np.testing.assert_array_equal(seq.states[:, 2:], full.states[:frames, 2:])
+    np.testing.assert_allclose(seq.geom_xpos[0, -1, :2] + d, full.geom_xpos[0, -1, :2], atol=1e-12)
     h = full.humanoid
     i = int(np.argmax(full.states[:, IDX["l_knee_flex"]]))
     h.set_state(full.states[i])
@@ -269,6 +272,57 @@ def test_circle_path_has_the_asked_radius(kind, radius, height):
         "motion": {"kind": kind, "path": "circle", "radius_m": radius}}))
     steady = seq.times >= 5.0                     # after acquisition, blend and ramp-in
     assert _fit_circle_radius(seq.states[steady, :2]) == pytest.approx(radius, rel=0.03)
+
+
+def _surface_samples(info, c, R, n=4000, rng=np.random.default_rng(0)):
+    # points on the geom's surface from its own parametrisation, world frame
+    u = rng.normal(size=(n, 3))
+    u /= np.linalg.norm(u, axis=1, keepdims=True)
+    s = np.asarray(info.size)
+    if info.type == "sphere":
+        local = s[0] * u
+    elif info.type == "ellipsoid":
+        local = s * u
+    elif info.type == "capsule":
+        local = s[0] * u + np.outer(np.sign(u[:, 2]) * s[1], [0, 0, 1])
+    else:                                        # box: corners plus points on the faces
+        from bench.checks import box_corners
+        return np.concatenate([box_corners(s, c[None], R[None])[0],
+                               c + (np.clip(2 * u, -1, 1) * s) @ R.T])
+    return c + local @ R.T
+
+
+def test_geom_boxes_hold_the_geoms_tightly(seqs):
+    # each geom's axis-aligned box (support functions) against points sampled on its surface
+    from bench.checks import geom_half_extents
+    seq = seqs["dance"]
+    ext = geom_half_extents(seq.humanoid.geoms, seq.geom_xmat)
+    for f in (0, 37, 61):
+        for g, info in enumerate(seq.humanoid.geoms):
+            c = seq.geom_xpos[f, g]
+            pts = _surface_samples(info, c, seq.geom_xmat[f, g])
+            assert np.all(pts >= c - ext[f, g] - 1e-12) and np.all(pts <= c + ext[f, g] + 1e-12)
+            # tight: sampled extremes come within 1.5 % of the geom's largest size
+            tol = 0.015 * max(info.size)
+            assert np.all(pts.min(0) <= c - ext[f, g] + tol) and np.all(pts.max(0) >= c + ext[f, g] - tol)
+
+
+@pytest.mark.parametrize("name", ["walking", "running", "jumping", "sitting", "dancing", "static",
+                                  "cmu_walk", "cmu_hop"])
+def test_shipped_scenarios_fit_and_are_centred_in_the_capture_volume(name):
+    # the whole scene over every frame, from the geoms' MuJoCo poses and sizes (a box per
+    # frame: the geoms' surface samples would do the same, slower)
+    from bench.checks import geom_half_extents
+    s = load_scenario(f"scenarios/{name}.toml")
+    seq = generate_sequence(s)
+    ext = geom_half_extents(seq.humanoid.geoms, seq.geom_xmat)
+    lo = (seq.geom_xpos - ext).min(axis=(0, 1))
+    hi = (seq.geom_xpos + ext).max(axis=(0, 1))
+    b_lo, b_hi = np.array(s.voxels.bounds)
+    assert np.all(lo >= b_lo - 0.01) and np.all(hi <= b_hi + 0.01)
+    # centred on the motion followed at 60 Hz: the frames' own box is within a few cm of it
+    np.testing.assert_allclose((lo + hi)[:2] / 2, (b_lo + b_hi)[:2] / 2, atol=0.03)
+    assert seq.checks["capture_volume"]["inside"]
 
 
 def test_solver_holds_every_foot_the_checks_see_touching():

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from bench.cli import main
+from bench.scenario import VoxelsConfig
 from bench.voxel_truth import load_voxel_truth
 from tracker.cameras import read_rig
 from tracker.grid import VoxelGrid
@@ -33,7 +34,7 @@ def test_render_writes_what_the_tracker_can_recarve(tmp_path):
         assert sils.dtype == np.uint8 and set(np.unique(sils)) <= {0, 255}
         grid = VoxelGrid.load(out / "voxels" / f"{frame:05d}.npz")
         assert grid.voxel_size == pytest.approx(0.04)
-        again = VisualHull(cams, ((-1.5, -1.5, 0.0), (1.5, 1.5, 2.2)), 0.04).carve(sils > 0)
+        again = VisualHull(cams, VoxelsConfig().bounds, 0.04).carve(sils > 0)
         np.testing.assert_array_equal(again.grid.occupancy, grid.occupancy)
         idx, labels = load_voxel_truth(out / "voxel_truth" / f"{frame:05d}.npz")
         np.testing.assert_array_equal(idx, grid.occupied_indices())
@@ -61,5 +62,5 @@ def test_sitting_with_occluder_masks_is_labelled_and_recarvable(tmp_path):
     frame = 20
     sils = np.stack([cv2.imread(str(out / "silhouettes" / f"cam{c}" / f"{frame:05d}.png"), cv2.IMREAD_UNCHANGED)
                      for c in range(6)]) > 0
-    again = VisualHull(cams, ((-1.5, -1.5, 0.0), (1.5, 1.5, 2.2)), 0.025, occluders=masks).carve(sils)
+    again = VisualHull(cams, VoxelsConfig().bounds, 0.025, occluders=masks).carve(sils)
     np.testing.assert_array_equal(again.grid.occupancy, VoxelGrid.load(out / "voxels" / f"{frame:05d}.npz").occupancy)

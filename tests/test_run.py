@@ -116,3 +116,14 @@ def test_run_bad_input_is_one_line_and_exit_2(tmp_path, capsys):
     assert main(["run", str(tmp_path / "bad2.toml"), "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 3 and all(e.startswith("voxbench run: error:") for e in err)
+
+
+def test_run_refuses_a_scene_that_leaves_the_capture_volume(tmp_path, capsys):
+    # a 1.5 m circle in the 3 m volume: the body and the acquisition pose's arms reach past
+    # its side walls; nothing is written (the hull would cut the body, the scores lie)
+    out = tmp_path / "o"
+    assert main(["run", "scenarios/walking.toml", "--out", str(out), "--set", "motion.radius_m=1.5",
+                 "--set", "frames=60"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "leaves the capture volume" in err[0] and "voxels.bounds" in err[0]
+    assert not out.exists()

@@ -16,7 +16,8 @@ from pathlib import Path
 import numpy as np
 
 from . import register
-from .base import MotionContext, MotionSample, foot_offsets, foot_points
+from .base import (MotionContext, MotionSample, foot_offsets, foot_points, matrix_to_quat,
+                   yaw_pitch_roll_matrix)
 
 __all__ = ["BvhParams", "DEFAULT_CLIP", "resolve_clip", "bvh"]
 
@@ -35,6 +36,9 @@ class BvhParams:
     start_s: float = field(default=0.0, metadata={"range": (0.0, 3600.0)})
     #: "clip": the recorded person's segment lengths; "scenario": the scenario's subject
     subject: str = field(default="clip", metadata={"choices": ("clip", "scenario")})
+    #: turn of the whole clip about the vertical, deg (0 = as recorded, after the change to
+    #: the humanoid's axes); a straight walk along a diagonal fits a square capture volume
+    heading_deg: float = field(default=0.0, metadata={"range": (-180.0, 180.0)})
 
 
 def resolve_clip(clip: str, base_dir: Path) -> Path:
@@ -59,6 +63,11 @@ def bvh(p: BvhParams, ctx: MotionContext) -> MotionSample:
     fit = retarget(subject.body, clip_targets(clip, t_clip), subject)
     x = fit.states.copy()
     R = np.array([quat_to_matrix(q) for q in x[:, 3:7]])
+    if p.heading_deg:
+        Rz = yaw_pitch_roll_matrix(np.radians(p.heading_deg), 0.0, 0.0)
+        x[:, :3] = x[:, :3] @ Rz.T
+        R = Rz[None] @ R
+        x[:, 3:7] = matrix_to_quat(R)
     low = (foot_offsets(subject, feet, x[:, 7:], R)[:, :, 2] + x[:, 2:3]).min()
     x[:, 2] -= low
     x[:, :2] -= x[:, :2].mean(0)

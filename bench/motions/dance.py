@@ -93,7 +93,5 @@ def dance(p: DanceParams, ctx: MotionContext) -> MotionSample:
     grid = solver_grid(float(ctx.times[-1]))
     th_g, R_g = _curves(p, grid)
     path = solve_root(foot_offsets(ctx.subject, ctx.foot_points, th_g, R_g), grid, False)
-    lo, hi = path.trans[:, :2].min(0), path.trans[:, :2].max(0)
-    path = path.shifted(-(lo + hi) / 2)
     th, R = _curves(p, ctx.times)
     return MotionSample(states_from(path.at(ctx.times), matrix_to_quat(R), th))

@@ -83,8 +83,9 @@ class WalkParams:
     speed_mps: float = field(default=0.0, metadata={"range": (0.0, 2.2)})
     cadence_spm: float = field(default=108.0, metadata={"range": (60.0, 140.0)})
     path: str = field(default="circle", metadata={"choices": ("circle", "line")})
-    #: circle radius (m), centred in the capture volume
-    radius_m: float = field(default=1.2, metadata={"range": (0.5, 50.0)})
+    #: circle radius (m); 0.9 keeps the acquisition pose's arms (reaching ~0.7 m out from
+    #: the torso at the circle's start) and the whole circle inside the default 3 m volume
+    radius_m: float = field(default=0.9, metadata={"range": (0.5, 50.0)})
     turn: str = field(default="left", metadata={"choices": ("left", "right")})
     #: line direction (deg, 0 = +x, 90 = +y); the start heading of a circle
     heading_deg: float = field(default=0.0, metadata={"range": (-180.0, 180.0)})
@@ -102,7 +103,7 @@ class RunParams:
     speed_mps: float = field(default=2.2, metadata={"range": (0.0, 5.0)})
     cadence_spm: float = field(default=165.0, metadata={"range": (130.0, 210.0)})
     path: str = field(default="circle", metadata={"choices": ("circle", "line")})
-    radius_m: float = field(default=1.4, metadata={"range": (0.8, 50.0)})
+    radius_m: float = field(default=0.8, metadata={"range": (0.6, 50.0)})
     turn: str = field(default="left", metadata={"choices": ("left", "right")})
     heading_deg: float = field(default=0.0, metadata={"range": (-180.0, 180.0)})
     arm_swing: float = field(default=1.0, metadata={"range": (0.0, 2.0)})
@@ -201,8 +202,6 @@ def _gait(kind: str, p, ctx: MotionContext) -> MotionSample:
     grid = solver_grid(float(ctx.times[-1]))
     th_g, R_g = curves(grid)
     path = solve_root(foot_offsets(ctx.subject, ctx.foot_points, th_g, R_g), grid, kind == "run")
-    lo, hi = path.trans[:, :2].min(0), path.trans[:, :2].max(0)
-    path = path.shifted(-(lo + hi) / 2)           # centre the path in the capture volume
     th, R = curves(ctx.times)
     states = states_from(path.at(ctx.times), matrix_to_quat(R), th)
     return MotionSample(states, info={"hip_scale": scale, "cadence_spm": p.cadence_spm,

@@ -1,4 +1,4 @@
-"""Benchmark: carving the humanoid's silhouettes with 6 cameras over 3 x 3 x 2.2 m
+"""Benchmark: carving the humanoid's silhouettes with 6 cameras over 3 x 3 x 2.4 m
 (targets <= 5 ms at 25 mm, <= 40 ms at 10 mm, peak memory at 10 mm <= 1 GiB), against a
 naive projection of every voxel centre (and Open3D's carve_silhouette when installed)."""
 
