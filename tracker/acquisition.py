@@ -39,7 +39,7 @@ Steps, as the paper orders them:
    torso's symmetric cross-section cannot give: left-right is the line through the shoulders
    (else the hips, else the torso's wider cross-section axis), and the sign of forward comes
    from the feet (the lowest voxels of
-   each leg lie forward of the leg's axis, as a foot does); with no usable feet, from the knees
+   each leg lie forward of its shin, as a foot does); with no usable feet, from the knees
    (a bent knee points forward); failing both, the torso's depth axis with an arbitrary sign
    (documented fallback; the EKF and tracking then carry on, mirrored).
 5. **Upper arms / thighs**: a small round template (radius one voxel) anchored at the joint,
@@ -253,15 +253,25 @@ def acquire(vs: VoxelSet, *, head_min_diameter: float, head_max_diameter: float,
     # such a join. Limbs leave the torso sideways (arms at the shoulders, legs below), so the
     # remaining voxels in front of and behind the torso, between its sides (|lateral| <= its
     # half-width) and along its length, are given to the torso, and the limbs found again.
-    if _joined(vs, found, torso_mask, neck, t_g.u, t_g.r_u):
+    # Where the hull's ghost volume makes the torso deeper than wide, the template's wide axis
+    # u is its depth and the join runs along its sides instead: the slab across u would then
+    # swallow the arms, the slab across v parts the limbs. Both are tried; the one that finds
+    # more limbs is kept.
+    n_found = len(found["arm"]) + len(found["leg"])
+    if _joined(vs, found, torso_mask, neck, t_g.u, t_g.r_u) or _joined(vs, found, torso_mask, neck, t_g.v, t_g.r_u):
         d = rp - t_g.anchor
-        along, lat = d @ t_g.axis, d @ t_g.u
-        slab = (along >= 0) & (along <= t_g.length + extra) & (np.abs(lat) <= t_g.r_u)
-        m_w = torso_mask.copy()
-        m_w[rest[slab]] = True
-        f2 = find_limbs(m_w, t_g.length)
-        if len(f2["arm"]) + len(f2["leg"]) > len(found["arm"]) + len(found["leg"]):
-            torso_mask, found = m_w, f2
+        along = d @ t_g.axis
+        best = None
+        for lateral_dir in (t_g.u, t_g.v):
+            slab = (along >= 0) & (along <= t_g.length + extra) & (np.abs(d @ lateral_dir) <= t_g.r_u)
+            m_w = torso_mask.copy()
+            m_w[rest[slab]] = True
+            f2 = find_limbs(m_w, t_g.length)
+            n2 = len(f2["arm"]) + len(f2["leg"])
+            if n2 > n_found and (best is None or n2 > best[0]):
+                best = (n2, m_w, f2)
+        if best is not None:
+            _, torso_mask, found = best
     limbs = found["arm"] + found["leg"]
 
     # upper and lower parts of each limb
@@ -329,17 +339,21 @@ def acquire(vs: VoxelSet, *, head_min_diameter: float, head_max_diameter: float,
         r_low = anth.RADIUS_FRACTION[low_key] * stature
         L["lower_radius"] = _radius_band(lp, elbow, low[0], low[1], anth.WIDTH_CAP * r_low)
 
-    # facing direction: feet forward of the leg axis, else knees; left = up x forward
+    # facing direction: feet forward of the shins, else knees; left = up x forward. A leg's
+    # foot is its voxels within an ankle height of its lowest one, the shin the next two ankle
+    # heights up; the foot reaches forward of the ankle (Winter: foot 0.152 H long, the ankle
+    # over its back third). (Measuring the foot beyond the calf's far end along the calf's
+    # axis failed where the thigh template grew to the ankle: the calf found was the foot.)
     legs = [L for L in limbs if L["kind"] == "leg"]
     fwd = np.zeros(3)
+    h_ankle = anth.ANKLE_HEIGHT_FRACTION * stature
     for L in legs:
-        al, length = L["lower"]
-        knee = L["upper"][3]
         lp = pts[L["mask"]]
-        along = (lp - knee) @ al
-        foot = along > length
-        if foot.sum() >= 2:
-            off = lp[foot].mean(axis=0) - (knee + al * along[foot].mean())
+        hgt = lp @ up
+        hgt = hgt - hgt.min()
+        foot, shin = hgt <= h_ankle, (hgt > h_ankle) & (hgt <= 3 * h_ankle)
+        if foot.sum() >= 2 and shin.sum() >= 2:
+            off = lp[foot].mean(axis=0) - lp[shin].mean(axis=0)
             fwd += off - (off @ up) * up
     if np.linalg.norm(fwd) < 1e-3:
         for L in legs:                      # a bent knee points forward
