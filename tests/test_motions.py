@@ -191,6 +191,23 @@ def test_simulate_cli_bad_input_exits_2(tmp_path, capsys):
     assert "speed_mps" in capsys.readouterr().err
 
 
+def test_simulate_reports_a_scene_that_leaves_the_capture_volume(tmp_path, capsys):
+    # simulate writes the truth (a motion outside the volume is still ground truth) and says
+    # where the scene leaves the volume; checks.json holds the same figures
+    from bench.cli import main
+    assert main(["simulate", "scenarios/walking.toml", "--out", str(tmp_path), "--set", "motion.radius_m=1.5"]) == 0
+    out = capsys.readouterr().out
+    assert "leaves the capture volume" in out and "voxbench run would refuse it" in out
+    vol = json.loads((tmp_path / "checks.json").read_text())["capture_volume"]
+    assert not vol["inside"] and vol["first_outside"]["axis"] in "xyz"
+    o = vol["first_outside"]
+    assert not (o["bounds_m"][0] - 0.01 <= o["coordinate_m"] <= o["bounds_m"][1] + 0.01)
+    # the truth's own points reach past the bounds too (the sites, not the geoms' boxes)
+    df = pd.read_parquet(tmp_path / "truth.parquet")
+    ys = df[[f"{p}_y" for p in POINT_NAMES]].to_numpy()
+    assert ys.min() < -1.5 or ys.max() > 1.5
+
+
 def test_natural_walk_has_the_clinical_hip_and_knee_ranges():
     # the default walk (speed_mps = 0: the curves as tabulated) at the shortest and tallest
     # of Fig. 11's statures; after acquisition, blend and the one-cycle ramp-in (~2.9 s)

@@ -25,6 +25,11 @@ def run(args) -> int:
     res = c.get("motion", {}).get("retarget_mean_residual_mm")
     if res is not None:
         extra += f", retargeting mean residual {res:.1f} mm"
+    vol = c["capture_volume"]
+    if not vol["inside"]:
+        o = vol["first_outside"]
+        extra += (f"; the scene leaves the capture volume (frame {o['frame']}: {o['geom']} at "
+                  f"{o['axis']} = {o['coordinate_m']:.2f} m), so voxbench run would refuse it")
     print(f"{scenario.name}: {c['frames']} frames of {seq.kind} at {c['fps']:g} fps; checks passed "
           f"(floor {c['floor_max_penetration_m'] * 1000:.1f} mm, self {c['self_max_penetration_m'] * 1000:.1f} mm"
           f"{extra}) -> {paths['truth.parquet'].parent}")
