@@ -8,6 +8,10 @@ import numpy as np
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
+#: the shared CMU clips (``../shared/mocap`` beside the repository); tests that need them skip
+#: where that folder is absent
+CLIPS_PRESENT = (REPO / ".." / "shared" / "mocap" / "cmu_131_01_walk.bvh").exists()
+needs_clips = pytest.mark.skipif(not CLIPS_PRESENT, reason="shared CMU clips not present")
 
 
 def random_states(rng: np.random.Generator, n: int) -> np.ndarray:

@@ -15,7 +15,7 @@ from bench.sequence import generate_sequence
 
 MOCAP = Path(__file__).resolve().parents[1] / ".." / "shared" / "mocap"
 WALK, HOP = MOCAP / "cmu_131_01_walk.bvh", MOCAP / "cmu_131_03_hop.bvh"
-needs_clips = pytest.mark.skipif(not WALK.exists(), reason="shared CMU clips not present")
+from conftest import needs_clips
 
 
 @needs_clips

@@ -11,6 +11,7 @@ import pandas as pd
 import pytest
 
 from bench.checks import SLIP_MAX_M, box_corners, geom_lowest_z
+from conftest import needs_clips
 from bench.errors import InputError
 from bench.motions import motion_kinds
 from bench.scenario import ScenarioError, load_scenario, scenario_from_dict
@@ -325,7 +326,8 @@ def test_geom_boxes_hold_the_geoms_tightly(seqs):
 
 
 @pytest.mark.parametrize("name", ["walking", "running", "jumping", "sitting", "dancing", "static",
-                                  "cmu_walk", "cmu_hop"])
+                                  pytest.param("cmu_walk", marks=needs_clips),
+                                  pytest.param("cmu_hop", marks=needs_clips)])
 def test_shipped_scenarios_fit_and_are_centred_in_the_capture_volume(name):
     # the whole scene over every frame, from the geoms' MuJoCo poses and sizes (a box per
     # frame: the geoms' surface samples would do the same, slower)

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from bench.geom_voxels import voxelize_geoms
+from conftest import needs_clips
 from bench.humanoid import build_humanoid
 from bench.motions import motion_kinds
 from bench.scenario import MotionConfig, Scenario, SubjectConfig
@@ -77,7 +78,8 @@ def test_walk_tracked_for_100_frames(walk_seq):
 # outer sphere pulled the head centre); the centre cuts of tracker.head bring every kind to
 # 50/50 at 25 mm (measured max error 18 mm, bvh).
 @pytest.mark.slow
-@pytest.mark.parametrize("kind", sorted(motion_kinds()))
+@pytest.mark.parametrize("kind", [pytest.param(k, marks=needs_clips) if k == "bvh" else k
+                                  for k in sorted(motion_kinds())])
 def test_head_within_two_cm_on_every_motion_kind(kind):
     seq = generate_sequence(Scenario(frames=50, fps=10.0, motion=MotionConfig(kind=kind)))
     tr = Tracker(TrackerConfig())

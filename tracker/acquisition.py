@@ -28,7 +28,13 @@ Steps, as the paper orders them:
    legs (with the torso extended down until the legs part when only one is found below, up to
    1.4 times the average torso's length: growth can stop early where the waist narrows); the
    second of a pair must border the torso at least 0.6 of the torso's half-width away from the
-   first, across the torso's axis (else it is a piece of the same side's flesh).
+   first, across the torso's axis (else it is a piece of the same side's flesh). When fewer
+   than four are found and one component's border with the torso reaches across the torso's
+   axis, two limbs are joined by torso flesh outside the template (the hull's ghost volume in
+   front of and behind the chest, beyond the width cap): the remaining voxels between the
+   torso's sides (a slab across one cross-section axis, the wide one or the other, whichever
+   parts more limbs: the hull's torso can come out deeper than wide) go to the torso and the
+   limbs are found again (``_joined``).
    Shoulders and hips are the centroids of each component's voxels that touch the torso (a
    component that does not touch the torso is no limb, nor is one with fewer than
    ``MIN_LIMB_FRACTION`` = 2.5 % of the voxels: pieces of shoulder or hip flesh, noise; a
@@ -38,8 +44,8 @@ Steps, as the paper orders them:
    off the limb's axis. Left and right need the person's facing direction, which the
    torso's symmetric cross-section cannot give: left-right is the line through the shoulders
    (else the hips, else the torso's wider cross-section axis), and the sign of forward comes
-   from the feet (the lowest voxels of
-   each leg lie forward of its shin, as a foot does); with no usable feet, from the knees
+   from the feet (each leg's voxels within an ankle height of its lowest lie forward of those
+   of the shin above, as a foot does); with no usable feet, from the knees
    (a bent knee points forward); failing both, the torso's depth axis with an arbitrary sign
    (documented fallback; the EKF and tracking then carry on, mirrored).
 5. **Upper arms / thighs**: a small round template (radius one voxel) anchored at the joint,
@@ -47,7 +53,8 @@ Steps, as the paper orders them:
    joint than 0.4 of the average part length do not steer its axis (``templates.fit``, skip:
    the flesh of the shoulder girdle or pelvis the torso left over would turn it);
    **lower arms / calves**: the connected component of the rest of the limb nearest the upper
-   part's far end. Its length is its extent from the elbow / knee; the extent includes the hand
+   part's far end, unless its centroid lies inside the upper template's cylinder (a sleeve of
+   flesh the upper template left around itself, not the part beyond it). Its length is its extent from the elbow / knee; the extent includes the hand
    or the foot below the ankle, which the model does not have, so it is scaled by
    forearm / (forearm + hand) and calf / (calf + ankle height) of ``anthropometry`` (Winter).
    When no lower part is found or it continues the upper part's axis within ``BENT_DEG`` = 20°,
