@@ -156,6 +156,46 @@ def test_mahalanobis_baseline_runs_and_labels():
     assert np.mean(est.labels == truth) > 0.5
 
 
+def _head_on_shoulders(voxel_size, H2, Hr, offset):
+    # an upright head ellipsoid (half-length H2, radius Hr) whose lower end is the neck joint
+    # at z0, on a 3 cm neck cylinder down into a torso ellipsoid: occupancy of voxel centres
+    n = int(np.ceil(1.0 / voxel_size))
+    g = (np.arange(n) + 0.5) * voxel_size
+    X, Y, Z = np.meshgrid(g, g, g, indexing="ij")
+    cx, cy, z0 = 0.5 + offset[0], 0.5 + offset[1], 0.45 + offset[2]
+    head = ((X - cx) ** 2 + (Y - cy) ** 2) / Hr ** 2 + ((Z - z0 - H2) / H2) ** 2 <= 1
+    neck = ((X - cx) ** 2 + (Y - cy) ** 2 <= 0.03 ** 2) & (Z >= z0 - 0.06) & (Z <= z0 + 0.01)
+    torso = ((X - cx) / 0.12) ** 2 + ((Y - cy) / 0.19) ** 2 + ((Z - (z0 - 0.34)) / 0.3) ** 2 <= 1
+    return VoxelGrid(head | neck | torso, np.zeros(3), voxel_size), np.array([cx, cy, z0 + H2])
+
+
+@pytest.mark.parametrize("voxel_size", [0.02, 0.025])
+def test_head_half_length_from_the_profile_of_a_voxelised_head(voxel_size):
+    # analytic heads (half-length 8, 10, 12 cm) on a neck and a torso, voxelised at random
+    # sub-voxel offsets, the head's axis known: the profile fit's mean error against the
+    # paper's extent from the neck point (the mean of the head sphere's voxels that touch the
+    # rest). Measured when written, mean |error| profile / extent: 4.7 / 9.1 % at 20 mm,
+    # 5.4 / 8.0 % at 25 mm; single heads are off by up to 20 %, so the bound is on the mean.
+    # Not at 30 mm: there the two are on par on this exact voxelisation (10.2 / 9.8 %; a small
+    # head is five slabs tall), though on the rendered hulls of the ci sweep the profile's
+    # head errors were 3.0-9.6 % (mean 5.3) against the extent's 5.8-8.3 % (mean 7.0).
+    from tracker.head import head_half_length
+    from tracker.voxels import VoxelSet
+    rng = np.random.default_rng(11)
+    prof, ext = [], []
+    for H2, Hr in ((0.08, 0.055), (0.10, 0.07), (0.12, 0.08)):
+        for _ in range(4):
+            grid, centre = _head_on_shoulders(voxel_size, H2, Hr, rng.uniform(0, voxel_size, 3))
+            vs = VoxelSet(grid)
+            axis_point = centre - [0.0, 0.0, H2]                  # the neck joint, on the axis
+            prof.append(head_half_length(vs, centre, axis_point, 0.125) / H2 - 1)
+            head = np.linalg.norm(vs.pts - centre, axis=1) <= 0.125
+            neck = vs.pts[vs.touching(head, ~head)].mean(axis=0)
+            ext.append(0.5 * ((vs.pts[head] - neck)[:, 2].max() + 0.5 * voxel_size) / H2 - 1)
+    assert np.mean(np.abs(prof)) <= 0.08
+    assert np.mean(np.abs(prof)) < np.mean(np.abs(ext))
+
+
 @pytest.mark.parametrize("voxel_size", [0.02, 0.025, 0.03])
 def test_torso_half_width_of_a_voxelised_ellipsoid(voxel_size):
     # A solid ellipsoid voxelised by centre occupancy at a random sub-voxel offset: the run of

@@ -64,7 +64,7 @@ import numpy as np
 
 from .voxels import VoxelSet
 
-__all__ = ["HeadResult", "find_head", "UP"]
+__all__ = ["HeadResult", "find_head", "head_half_length", "UP"]
 
 REFINE_TOP = 5
 UP = np.array([0.0, 0.0, 1.0])          # the world's up (voxel grids: z up, floor at z = 0)
@@ -149,6 +149,49 @@ def find_head(vs: VoxelSet, r_in: float, r_out: float, *, near: np.ndarray | Non
         centre = _centre_above_neck(vs.pts, mask, centre, neck, r_out)
     centre = _centre_free_of_body(vs, mask, centre, 0.5 * (r_in + r_out), rout, rcol)
     return HeadResult(centre, neck, mask, float(crust[best]), int(score[best]))
+
+
+def head_half_length(vs: VoxelSet, centre: np.ndarray, neck: np.ndarray, reach: float) -> float | None:
+    """Returns the head's half-length λH2 (m) from its cross-section profile, or None when the
+    profile does not show a head on a neck.
+
+    The model's head is an ellipsoid of revolution whose lower end is the neck joint. Along
+    its axis (neck → centre) its cross-section area is a parabola whose two roots are its
+    ends. The voxels within ``reach`` of the axis are counted in slabs one voxel thick, from
+    the top down; the narrowest slab below the centre (within 0.25 m) is the neck, which still
+    holds the head's lower tip; a parabola fitted (least squares) to the counts of the slabs
+    from the top down to it gives the two ends, to a fraction of a voxel. (The paper's extent
+    from the neck point, the mean of the head sphere's voxels touching the body, is biased by
+    a voxel or more: the fixed sphere cuts a large head above its neck joint and reaches a
+    small head's shoulders. Measured on the acquisition pose of three Fig. 11 statures x two
+    seeds at 20, 25 and 30 mm: mean |error| 12.0 % -> 3.7 %, worst 20.8 % -> 7.0 %, within
+    5 % in 2 -> 14 of 18; stopping the fit above the narrowest slab: 3.6 %, worst 10.7 %.)
+    """
+    s = vs.voxel_size
+    ax = np.asarray(centre, float) - np.asarray(neck, float)
+    n = float(np.linalg.norm(ax))
+    if n < 1e-9:
+        return None
+    ax /= n
+    p = vs.pts - centre
+    h = p @ ax
+    near = np.linalg.norm(p - np.outer(h, ax), axis=1) <= reach
+    if not near.any():
+        return None
+    top = float(h[near].max())
+    levels = top - s * np.arange(int((top + 0.3) / s) + 1)
+    counts = np.histogram(h[near], bins=np.concatenate([levels[::-1] - s / 2, [top + s / 2]]))[0][::-1]
+    below = np.flatnonzero((levels <= 0.0) & (levels >= -0.25))
+    if below.size == 0:
+        return None
+    i_neck = int(below[np.argmin(counts[below])])
+    if i_neck < 3:
+        return None
+    g, b, c = np.polyfit(levels[:i_neck + 1], counts[:i_neck + 1], 2)
+    disc = b * b - 4.0 * g * c
+    if g >= 0.0 or disc <= 0.0:
+        return None
+    return float(np.sqrt(disc) / (2.0 * abs(g)))
 
 
 def _centre_above_neck(pts: np.ndarray, mask: np.ndarray, centre: np.ndarray, neck: np.ndarray,
