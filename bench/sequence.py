@@ -5,9 +5,10 @@ humanoid (qpos + ``mj_kinematics``) into sites and geom poses, physically checke
 writes what ``voxbench simulate`` promises (truth.parquet, checks.json, humanoid.xml,
 body.json, angles.png, poses.png).
 
-Place: the scene (every geom, the seat included, over every frame) is moved horizontally so
-that its box is centred in the capture volume (``voxels.bounds``); checks.json's
-``capture_volume`` says whether it fits (``voxbench run`` refuses a scene that does not).
+Place: the scene (every geom, the seat included, over the motion followed at ``CENTRE_HZ``)
+is moved horizontally so that its box is centred in the capture volume (``voxels.bounds``);
+checks.json's ``capture_volume`` says whether the frames fit (``voxbench run`` refuses a scene
+that does not).
 
 Timeline: frame i is at t = i / fps. With ``motion.acquisition`` on, the subject holds the
 acquisition pose for ``acquisition_s`` (``acquisition_frames`` frames), blends into the
@@ -67,6 +68,11 @@ def _base_dir(scenario) -> Path:
 #: the slip check follows the motion at least this often (Hz): between two frames of a
 #: slow capture a running foot can leave the floor and land again further on
 CHECK_HZ = 60.0
+#: the scene is centred in the capture volume on its box over the motion followed this often
+#: (Hz): at 20 Hz a body part at 2 m/s moves 10 cm between samples, so the box misses an
+#: extreme by at most ~5 cm and the centring by half that (the volume check itself uses the
+#: frames); a BVH clip is retargeted at every sample, 6-7 ms each
+CENTRE_HZ = 20.0
 #: kinds whose stance-foot slip is checked
 _SLIP_KINDS = ("walk", "run")
 
@@ -143,10 +149,10 @@ def generate_sequence(scenario) -> Sequence:
     acq_frames = int((times < mc.acquisition_s).sum()) if mc.acquisition else 0
 
     # centre the scene in the capture volume: its box (every geom, the seat included) over
-    # the motion followed at CHECK_HZ from 0 to the last frame's time, a grid that depends on
+    # the motion followed at CENTRE_HZ from 0 to the last frame's time, a grid that depends on
     # the duration only, so one motion captured at any rate is placed the same
     humanoid = build_humanoid(subject, sample.seat)
-    t_c = np.union1d(np.arange(0.0, times[-1], 1.0 / CHECK_HZ), times[-1:])
+    t_c = np.union1d(np.arange(0.0, times[-1], 1.0 / CENTRE_HZ), times[-1:])
     st_c = _motion_states(kind, params, subject0, feet0, mc, scenario, t_c)[0]
     lo, hi = _scene_box(humanoid, *_poses(humanoid, st_c)[1:])
     b_lo, b_hi = (np.asarray(v, float) for v in scenario.voxels.bounds)

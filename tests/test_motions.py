@@ -339,7 +339,7 @@ def test_shipped_scenarios_fit_and_are_centred_in_the_capture_volume(name):
     hi = (seq.geom_xpos + ext).max(axis=(0, 1))
     b_lo, b_hi = np.array(s.voxels.bounds)
     assert np.all(lo >= b_lo - 0.01) and np.all(hi <= b_hi + 0.01)
-    # centred on the motion followed at 60 Hz: the frames' own box is within a few cm of it
+    # centred on the motion followed at 20 Hz: the frames' own box is within a few cm of it
     np.testing.assert_allclose((lo + hi)[:2] / 2, (b_lo + b_hi)[:2] / 2, atol=0.03)
     assert seq.checks["capture_volume"]["inside"]
 
