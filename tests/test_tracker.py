@@ -176,10 +176,11 @@ def test_head_half_length_from_the_profile_of_a_voxelised_head(voxel_size):
     # paper's extent from the neck point (the mean of the head sphere's voxels that touch the
     # rest). Measured when written, mean |error| profile / extent: 4.7 / 9.1 % at 20 mm,
     # 5.4 / 8.0 % at 25 mm; single heads are off by up to 20 %, so the bound is on the mean.
+    # The radius, from the parabola's vertex, is within 2.1 mm (3.1 mm at 30 mm) of every head.
     # Not at 30 mm: there the two are on par on this exact voxelisation (10.2 / 9.8 %; a small
     # head is five slabs tall), though on the rendered hulls of the ci sweep the profile's
     # head errors were 3.0-9.6 % (mean 5.3) against the extent's 5.8-8.3 % (mean 7.0).
-    from tracker.head import head_half_length
+    from tracker.head import head_profile
     from tracker.voxels import VoxelSet
     rng = np.random.default_rng(11)
     prof, ext = [], []
@@ -188,7 +189,9 @@ def test_head_half_length_from_the_profile_of_a_voxelised_head(voxel_size):
             grid, centre = _head_on_shoulders(voxel_size, H2, Hr, rng.uniform(0, voxel_size, 3))
             vs = VoxelSet(grid)
             axis_point = centre - [0.0, 0.0, H2]                  # the neck joint, on the axis
-            prof.append(head_half_length(vs, centre, axis_point, 0.125) / H2 - 1)
+            radius, half_length = head_profile(vs, centre, axis_point, 0.125)
+            prof.append(half_length / H2 - 1)
+            assert abs(radius - Hr) <= 0.004            # the widest section (measured <= 2.1 mm)
             head = np.linalg.norm(vs.pts - centre, axis=1) <= 0.125
             neck = vs.pts[vs.touching(head, ~head)].mean(axis=0)
             ext.append(0.5 * ((vs.pts[head] - neck)[:, 2].max() + 0.5 * voxel_size) / H2 - 1)

@@ -5,12 +5,12 @@ Steps, as the paper orders them:
 1. **Head**: the spherical crust over the whole volume (``tracker.head``), r_in / r_out half the
    smallest / largest head diameter expected (``TrackerConfig.head_min/max_diameter_m``),
    near-ties between head-like candidates broken by height (world z up, ``tracker.head``).
-   Measured head dimensions (not refined later, paper 4.2): half-length λH2 from the head's
-   cross-section profile along neck → centre (``head.head_half_length``: a parabola through the
-   slab counts above the narrowest slab, whose roots are the head ellipsoid's ends), else (no
-   such profile, or a length outside a quarter of the smallest to three quarters of the
-   largest head diameter) half the extent of the head voxels from the neck (+ half a voxel);
-   radius λH0 from their
+   Measured head dimensions (not refined later, paper 4.2): half-length λH2 and radius λH0
+   from the head's cross-section profile along neck → centre (``head.head_profile``: a
+   parabola through the slab counts down to the narrowest slab, whose roots are the head
+   ellipsoid's ends and whose vertex is its widest section), else (no such profile, or a
+   length outside a quarter of the smallest to three quarters of the largest head diameter)
+   half the extent of the head voxels from the neck (+ half a voxel) and the radius from their
    spread about that axis, sqrt(5/2 · mean d⊥²) (a solid ellipsoid of radius a has
    mean d⊥² = 2a²/5).
 2. **Stature**: the extent of all voxels along the body's up direction (neck → head, after the
@@ -85,7 +85,7 @@ from . import templates as tp
 from .body import N_STATE, PART_NAMES, POINT_NAMES, BodyModel
 from .ekf import EKF
 from .geometry import frame_from_axes, matrix_to_quat
-from .head import UP, find_head, head_half_length
+from .head import UP, find_head, head_profile
 from .voxels import VoxelSet
 
 __all__ = ["Acquired", "acquire", "FIT_ROUNDS"]
@@ -184,10 +184,12 @@ def acquire(vs: VoxelSet, *, head_min_diameter: float, head_max_diameter: float,
         return None
     h_axis /= np.linalg.norm(h_axis)
     hp = pts[head.mask]
-    H2 = head_half_length(vs, head.centre, neck, head_max_diameter / 2)
-    if H2 is None or not (0.25 * head_min_diameter <= H2 <= 0.75 * head_max_diameter):
-        H2 = 0.5 * (float(np.max((hp - neck) @ h_axis)) + 0.5 * s)     # the paper's extent
-    H0 = min(float(np.sqrt(2.5 * np.mean(np.sum((hp - neck - np.outer((hp - neck) @ h_axis, h_axis)) ** 2, 1)))), H2)
+    prof = head_profile(vs, head.centre, neck, head_max_diameter / 2)
+    if prof is not None and 0.25 * head_min_diameter <= prof[1] <= 0.75 * head_max_diameter:
+        H0, H2 = min(prof[0], prof[1]), prof[1]
+    else:                                                       # the paper's extent
+        H2 = 0.5 * (float(np.max((hp - neck) @ h_axis)) + 0.5 * s)
+        H0 = min(float(np.sqrt(2.5 * np.mean(np.sum((hp - neck - np.outer((hp - neck) @ h_axis, h_axis)) ** 2, 1)))), H2)
 
     # torso: average template fitted at the neck, then shrunk and grown
     rest = np.flatnonzero(~head.mask)
