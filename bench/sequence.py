@@ -109,17 +109,16 @@ def _poses(humanoid: Humanoid, states: np.ndarray):
     return points, xpos, xmat
 
 
-def _scene_box(humanoid: Humanoid, xpos: np.ndarray, xmat: np.ndarray):
-    """Returns (lo (3,), hi (3,)): the box holding every geom (seat included) over every frame."""
+def _geom_boxes(humanoid: Humanoid, xpos: np.ndarray, xmat: np.ndarray):
+    """Returns (lo, hi), each (N, G, 3): every geom's axis-aligned box in every frame."""
     ext = geom_half_extents(humanoid.geoms, xmat)
-    return (xpos - ext).min(axis=(0, 1)), (xpos + ext).max(axis=(0, 1))
+    return xpos - ext, xpos + ext
 
 
 def _volume_figures(humanoid: Humanoid, xpos, xmat, b_lo, b_hi) -> dict:
     """Returns checks.json's capture-volume figures: the box of the scene's frames against
     voxels.bounds, and where the scene first leaves them (frame, geom, axis, coordinate)."""
-    ext = geom_half_extents(humanoid.geoms, xmat)
-    lo, hi = xpos - ext, xpos + ext
+    lo, hi = _geom_boxes(humanoid, xpos, xmat)
     over = np.maximum(b_lo - lo, hi - b_hi)                       # (N, G, 3), > 0 outside
     out = {"bounds_m": [b_lo.tolist(), b_hi.tolist()], "scene_min_m": lo.min(axis=(0, 1)).tolist(),
            "scene_max_m": hi.max(axis=(0, 1)).tolist(), "tolerance_m": VOLUME_TOL_M,
@@ -154,7 +153,8 @@ def generate_sequence(scenario) -> Sequence:
     humanoid = build_humanoid(subject, sample.seat)
     t_c = np.union1d(np.arange(0.0, times[-1], 1.0 / CENTRE_HZ), times[-1:])
     st_c = _motion_states(kind, params, subject0, feet0, mc, scenario, t_c)[0]
-    lo, hi = _scene_box(humanoid, *_poses(humanoid, st_c)[1:])
+    lo, hi = _geom_boxes(humanoid, *_poses(humanoid, st_c)[1:])
+    lo, hi = lo.min(axis=(0, 1)), hi.max(axis=(0, 1))
     b_lo, b_hi = (np.asarray(v, float) for v in scenario.voxels.bounds)
     shift = np.zeros(3)
     shift[:2] = (b_lo[:2] + b_hi[:2]) / 2 - (lo[:2] + hi[:2]) / 2

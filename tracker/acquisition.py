@@ -154,16 +154,16 @@ def _half_width(vs: VoxelSet, centre: np.ndarray, axis: np.ndarray, u: np.ndarra
     return float(np.median(ext)) if ext else 0.0
 
 
-def _joined(vs: VoxelSet, found: dict, torso_mask: np.ndarray, neck, u, r_u: float) -> bool:
+def _joined(vs: VoxelSet, found: dict, torso_mask: np.ndarray, directions, r_u: float) -> bool:
     """Returns whether fewer than four limbs were found and one limb component borders the
     torso on both sides of its axis (its border spans more than the torso's half-width r_u
-    along the lateral direction u): two limbs joined by flesh outside the torso mask."""
+    along one of the lateral ``directions``): two limbs joined by flesh outside the torso mask."""
     limbs = found["arm"] + found["leg"]
     if len(limbs) >= 4:
         return False
     for L in limbs:
-        lat = (vs.pts[vs.touching(L["mask"], torso_mask)] - neck) @ u
-        if lat.size and float(lat.max() - lat.min()) > r_u:
+        lat = vs.pts[vs.touching(L["mask"], torso_mask)] @ np.array(directions).T     # (B, D)
+        if len(lat) and float((lat.max(axis=0) - lat.min(axis=0)).max()) > r_u:
             return True
     return False
 
@@ -273,7 +273,7 @@ def acquire(vs: VoxelSet, *, head_min_diameter: float, head_max_diameter: float,
     # swallow the arms, the slab across v parts the limbs. Both are tried; the one that finds
     # more limbs is kept.
     n_found = len(found["arm"]) + len(found["leg"])
-    if _joined(vs, found, torso_mask, neck, t_g.u, t_g.r_u) or _joined(vs, found, torso_mask, neck, t_g.v, t_g.r_u):
+    if _joined(vs, found, torso_mask, (t_g.u, t_g.v), t_g.r_u):
         d = rp - t_g.anchor
         along = d @ t_g.axis
         best = None

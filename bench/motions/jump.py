@@ -120,8 +120,6 @@ def jump(p: JumpParams, ctx: MotionContext) -> MotionSample:
     t_end = float(ctx.times[-1])
     grid = solver_grid(t_end)
     _, _, path = _path(p, ctx, push, grid)
-    x0 = path.trans[0, :2].copy()
-    path = path.shifted(-x0)
     u = np.mod(ctx.times, p.period_s)
     th, pitch = _curves(p, push, u)
     R = yaw_pitch_roll_matrix(np.full_like(u, np.radians(p.heading_deg)), pitch, 0.0)

@@ -94,7 +94,9 @@ def sit(p: SitParams, ctx: MotionContext) -> MotionSample:
     path = solve_root(foot_offsets(subj, ctx.foot_points, th_g, R_g), grid, False)
     # seated, the torso is upright, so the hip joints are straight below its centroid
     hip_x, hip_y = path.at(np.array([t_seated]))[0, :2]
-    path = path.shifted((-hip_x + 0.1, -hip_y))    # the seated hips a little behind the centre
+    # the motion's own frame: seated hips at x = 0.1, the seat placed from there (bench.sequence
+    # then centres the whole scene, seat included, in the capture volume)
+    path = path.shifted((-hip_x + 0.1, -hip_y))
     # the seat reaches 15 cm behind the hip joints and stops 8 cm short of the shanks (the
     # shank leans while sitting down and standing up), whatever the thigh's length
     back = 0.1 - 0.15
