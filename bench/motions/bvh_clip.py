@@ -3,7 +3,7 @@
 The clip is sampled at the scenario's times (``start_s`` into the clip, linear between
 the clip's frames, its last pose held past its end), its shared points are fitted by the
 model within the joint limits, and the result is moved so that the feet's lowest point
-over the clip touches the floor and the clip's mean torso position is the volume's centre.
+over the clip touches the floor (``bench.sequence`` centres the scene in the volume).
 By default the subject is the recorded person (segment lengths from the clip's skeleton);
 ``subject = "scenario"`` retargets onto the scenario's subject instead.
 """
@@ -70,7 +70,6 @@ def bvh(p: BvhParams, ctx: MotionContext) -> MotionSample:
         x[:, 3:7] = matrix_to_quat(R)
     low = (foot_offsets(subject, feet, x[:, 7:], R)[:, :, 2] + x[:, 2:3]).min()
     x[:, 2] -= low
-    x[:, :2] -= x[:, :2].mean(0)
     duration = (len(clip.motion) - 1) * clip.frame_time
     info = {"clip": str(path), "clip_frames": int(len(clip.motion)), "clip_fps": 1.0 / clip.frame_time,
             "clip_held_s": float(max(0.0, t_clip[-1] - duration)), "subject": p.subject,
