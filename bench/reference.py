@@ -7,6 +7,7 @@ from __future__ import annotations
 import dataclasses
 import inspect
 import re
+import types
 import typing
 
 __all__ = ["field_docs", "reference_markdown"]
@@ -38,33 +39,46 @@ def _accepts(f, tp) -> str:
         return f"{fmt(lo)} .. {fmt(hi)}"
     if meta.get("path"):
         return "file path"
+    if typing.get_origin(tp) in (typing.Union, types.UnionType):      # X | None: a profile switch
+        tp = next(a for a in typing.get_args(tp) if a is not type(None))
     return getattr(tp, "__name__", str(tp)).replace("typing.", "")
 
 
-def _default(f):
+def _literal(v) -> str:
+    if isinstance(v, str):
+        return f'`"{v}"`'
+    if isinstance(v, bool):
+        return f"`{str(v).lower()}`"
+    return f"`{v}`"
+
+
+def _default(f, profiles=None):
+    if profiles and f.default is None:
+        # a switch: None means "as the profile says"
+        return ", ".join(f"{p} {_literal(vals[f.name])}" for p, vals in profiles.items())
     if f.default is not dataclasses.MISSING:
         v = f.default
     elif f.default_factory is not dataclasses.MISSING:
         v = f.default_factory()
     else:
         return ""
-    if isinstance(v, str):
-        return f'`"{v}"`'
-    if isinstance(v, bool):
-        return f"`{str(v).lower()}`"
     if isinstance(v, tuple):
         v = list(v) if not v or not isinstance(v[0], tuple) else [list(x) for x in v]
-    return f"`{v}`"
+    return _literal(v)
 
 
 def _rows(cls, prefix: str, skip=()) -> list[str]:
+    from tracker.config import PROFILES, SWITCHES, TrackerConfig
+
     hints = typing.get_type_hints(cls)
     docs = field_docs(cls)
     out = []
     for f in dataclasses.fields(cls):
         if f.name in skip or f.metadata.get("internal") or dataclasses.is_dataclass(hints[f.name]):
             continue
-        out.append(f"| `{prefix}{f.name}` | {_default(f)} | {_accepts(f, hints[f.name])} | {docs.get(f.name, '')} |")
+        profiles = PROFILES if cls is TrackerConfig and f.name in SWITCHES else None
+        out.append(f"| `{prefix}{f.name}` | {_default(f, profiles)} | {_accepts(f, hints[f.name])} "
+                   f"| {docs.get(f.name, '')} |")
     return out
 
 

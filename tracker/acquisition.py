@@ -1,16 +1,23 @@
 """Model acquisition in the first frame (paper section 4.1, Figs. 7 and 8).
 
-Steps, as the paper orders them:
+Steps, as the paper orders them. Five additions beyond the paper have their own switches
+(``TrackerConfig``; off in the ``paper`` profile): ``head_profile`` (step 1), ``torso_width_run``
+(step 3), ``joined_limbs`` and ``joint_on_limb_axis`` (step 4), and ``head_centre_cuts``
+(``tracker.head``). The rest is the paper or a choice where it is silent: the upright head
+search, the stature, the extension of the torso until the legs part (the paper's "growth will
+stop at the place where legs part"), telling arms from legs and left from right, the sleeve
+test for the lower part, the straight-limb split and the radii band, and the iterated EKF fit
+of step 6 (the paper's "adjusted to the data using the EKF", from a zero-angle start).
 
 1. **Head**: the spherical crust over the whole volume (``tracker.head``), r_in / r_out half the
    smallest / largest head diameter expected (``TrackerConfig.head_min/max_diameter_m``),
    near-ties between head-like candidates broken by height (world z up, ``tracker.head``).
-   Measured head dimensions (not refined later, paper 4.2): half-length λH2 and radius λH0
-   from the head's cross-section profile along neck → centre (``head.head_profile``: a
+   Measured head dimensions (not refined later, paper 4.2): beyond the paper (switch
+   ``head_profile``), half-length λH2 and radius λH0 from the head's cross-section profile along neck → centre (``head.head_profile``: a
    parabola through the slab counts down to the narrowest slab, whose roots are the head
    ellipsoid's ends and whose vertex is its widest section), else (no such profile, or a
    length outside a quarter of the smallest to three quarters of the largest head diameter)
-   half the extent of the head voxels from the neck (+ half a voxel) and the radius from their
+   (and with the switch off) half the extent of the head voxels from the neck (+ half a voxel) and the radius from their
    spread about that axis, sqrt(5/2 · mean d⊥²) (a solid ellipsoid of radius a has
    mean d⊥² = 2a²/5).
 2. **Stature**: the extent of all voxels along the body's up direction (neck → head, after the
@@ -22,7 +29,7 @@ Steps, as the paper orders them:
    the grown half-axes, λT2 half the grown length, except the half-width: a cylinder grown inside
    a body that narrows toward both ends stops where the band's fill drops, well inside the
    widest section (measured at 25 mm: 139 mm on a 166 mm torso, which put the shoulders, at
-   ±d_shoulder·λT1, 37 mm too far in). λT1 is the lateral extent of the run of occupied voxels
+   ±d_shoulder·λT1, 37 mm too far in). Beyond the paper (switch ``torso_width_run``): λT1 is the lateral extent of the run of occupied voxels
    from the axis at the torso's middle (``_half_width``: median of both sides and three slabs;
    sampled every s/4, + s/4: the last occupied sample lies on average a quarter voxel inside
    the surface) when that is wider than the grown template and within the width cap (an arm
@@ -34,7 +41,7 @@ Steps, as the paper orders them:
    second of a pair must border the torso at least 0.6 of the torso's half-width away from the
    first, across the torso's axis (else it is a piece of the same side's flesh). When fewer
    than four are found and one component's border with the torso reaches across the torso's
-   axis, two limbs are joined by torso flesh outside the template (the hull's ghost volume in
+   axis (beyond the paper, switch ``joined_limbs``), two limbs are joined by torso flesh outside the template (the hull's ghost volume in
    front of and behind the chest, beyond the width cap): the remaining voxels between the
    torso's sides (a slab across one cross-section axis, the wide one or the other, whichever
    parts more limbs: the hull's torso can come out deeper than wide) go to the torso and the
@@ -42,8 +49,8 @@ Steps, as the paper orders them:
    Shoulders and hips are the centroids of each component's voxels that touch the torso (a
    component that does not touch the torso is no limb, nor is one with fewer than
    ``MIN_LIMB_FRACTION`` = 2.5 % of the voxels: pieces of shoulder or hip flesh, noise; a
-   forearm with its hand is about 3 % of a body's volume, a whole arm 6-7 %). The
-   joint is then moved onto the limb component's
+   forearm with its hand is about 3 % of a body's volume, a whole arm 6-7 %). Beyond the paper
+   (switch ``joint_on_limb_axis``), the joint is then moved onto the limb component's
    principal axis line (its projection there): the border lies at the torso template's edge,
    off the limb's axis. Left and right need the person's facing direction, which the
    torso's symmetric cross-section cannot give: left-right is the line through the shoulders
@@ -83,6 +90,7 @@ import numpy as np
 from . import anthropometry as anth
 from . import templates as tp
 from .body import N_STATE, PART_NAMES, POINT_NAMES, BodyModel
+from .config import TrackerConfig
 from .ekf import EKF
 from .geometry import frame_from_axes, matrix_to_quat
 from .head import UP, find_head, head_profile
@@ -169,13 +177,19 @@ def _joined(vs: VoxelSet, found: dict, torso_mask: np.ndarray, directions, r_u: 
 
 
 def acquire(vs: VoxelSet, *, head_min_diameter: float, head_max_diameter: float,
-            ekf_kwargs: dict) -> Acquired | None:
-    """Returns the acquired model of one frame, or None when no person can be made out."""
+            ekf_kwargs: dict, switches: TrackerConfig) -> Acquired | None:
+    """Returns the acquired model of one frame, or None when no person can be made out.
+
+    switches : a resolved ``TrackerConfig``; its ``head_profile``, ``head_centre_cuts``,
+    ``torso_width_run``, ``joined_limbs`` and ``joint_on_limb_axis`` turn the additions beyond
+    the paper on or off (module docstring).
+    """
+    sw = switches
     if vs.M < 50:
         return None
     s = vs.voxel_size
     pts = vs.pts
-    head = find_head(vs, head_min_diameter / 2, head_max_diameter / 2, up=UP)
+    head = find_head(vs, head_min_diameter / 2, head_max_diameter / 2, up=UP, centre_cuts=sw.head_centre_cuts)
     if head is None or head.neck is None or head.mask.sum() < MIN_LIMB_VOXELS:
         return None
     neck = head.neck
@@ -184,7 +198,7 @@ def acquire(vs: VoxelSet, *, head_min_diameter: float, head_max_diameter: float,
         return None
     h_axis /= np.linalg.norm(h_axis)
     hp = pts[head.mask]
-    prof = head_profile(vs, head.centre, neck, head_max_diameter / 2)
+    prof = head_profile(vs, head.centre, neck, head_max_diameter / 2) if sw.head_profile else None
     if prof is not None and 0.25 * head_min_diameter <= prof[1] <= 0.75 * head_max_diameter:
         H0, H2 = min(prof[0], prof[1]), prof[1]
     else:                                                       # the paper's extent
@@ -215,7 +229,7 @@ def acquire(vs: VoxelSet, *, head_min_diameter: float, head_max_diameter: float,
     torso_mask[rest[in_torso]] = True
     t_centre = neck + 0.5 * t_g.length * axis
     r_u = t_g.r_u
-    w = _half_width(vs, t_centre, axis, t_g.u)
+    w = _half_width(vs, t_centre, axis, t_g.u) if sw.torso_width_run else 0.0
     if r_u < w <= anth.WIDTH_CAP * T[1]:
         r_u = w
     lamT = tuple(sorted((t_g.r_v, r_u)) + [max(t_g.length / 2, r_u)])
@@ -273,7 +287,7 @@ def acquire(vs: VoxelSet, *, head_min_diameter: float, head_max_diameter: float,
     # swallow the arms, the slab across v parts the limbs. Both are tried; the one that finds
     # more limbs is kept.
     n_found = len(found["arm"]) + len(found["leg"])
-    if _joined(vs, found, torso_mask, (t_g.u, t_g.v), t_g.r_u):
+    if sw.joined_limbs and _joined(vs, found, torso_mask, (t_g.u, t_g.v), t_g.r_u):
         d = rp - t_g.anchor
         along = d @ t_g.axis
         best = None
@@ -306,7 +320,8 @@ def acquire(vs: VoxelSet, *, head_min_diameter: float, head_max_diameter: float,
         # shoulder by up to the shoulder's flesh); the template is anchored at its projection
         # on the limb's principal axis line, which is also the joint measurement
         c_l = lp.mean(axis=0)
-        L["joint"] = c_l + ((L["joint"] - c_l) @ a) * a
+        if sw.joint_on_limb_axis:
+            L["joint"] = c_l + ((L["joint"] - c_l) @ a) * a
         r_avg = anth.RADIUS_FRACTION[up_key] * stature
         l_avg = anth.LENGTH_FRACTION[up_key] * stature
         t0 = tp.Template(L["joint"], a, tp.perpendicular(a), 0.3 * l_avg, s, s)

@@ -2,13 +2,24 @@
 
 Defaults live here and only here. Field metadata ``range`` / ``choices`` is read by the
 bench's scenario validator (the tracker itself does not read files).
+
+Profiles and switches
+---------------------
+``profile = "paper"`` runs only what the paper (Mikić et al.) describes; ``"full"`` (the
+default) adds what this tracker does beyond it. Every addition has its own switch, a field
+named in ``SWITCHES`` whose default ``None`` means "as the profile says" (``PROFILES``); an
+explicit value overrides the profile. ``TrackerConfig.resolved()`` fills the ``None`` switches
+in; the tracker only ever runs a resolved config. What stays the same in both profiles is
+either the paper or a choice where the paper is silent, documented in the module that makes
+it (``acquisition``, ``labeling``, ``head``, ``ekf``, ``tracker``).
 """
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 
-__all__ = ["TrackerConfig"]
+__all__ = ["TrackerConfig", "PROFILES", "SWITCHES"]
 
 
 @dataclass(frozen=True)
@@ -17,6 +28,9 @@ class TrackerConfig:
 
     #: voxel labeling: the paper's head/torso/limb procedure, or the earlier Mahalanobis one
     labeling: str = field(default="paper", metadata={"choices": ("paper", "mahalanobis")})
+    #: "paper": only what the paper describes; "full": with every addition beyond it (each
+    #: switch below that is not set explicitly takes its profile's value)
+    profile: str = field(default="full", metadata={"choices": ("paper", "full")})
     #: process model of the EKF
     process_model: str = field(default="random_walk",
                                metadata={"choices": ("random_walk", "constant_velocity")})
@@ -35,8 +49,6 @@ class TrackerConfig:
     #: a voxel farther than this from every predicted limb part (in units of the part's
     #: ellipsoid inflated by one voxel) is left unassigned
     limb_gate: float = field(default=2.5, metadata={"range": (1.0, 100.0)})
-    #: iterations of the EKF update (1 = the plain EKF of the paper; more = iterated EKF)
-    ekf_iterations: int = field(default=2, metadata={"range": (1, 20)})
     #: length network: relative std of a measured length, std of the Height measurement (m)
     bn_measurement_cv: float = field(default=0.2, metadata={"range": (0.01, 2.0)})
     bn_height_sigma_m: float = field(default=0.03, metadata={"range": (0.001, 1.0)})
@@ -48,3 +60,70 @@ class TrackerConfig:
     lost_explained_fraction: float = field(default=0.5, metadata={"range": (0.0, 1.0)})
     #: ... or when the normalised innovation squared per measured coordinate exceeds this
     lost_nis_per_dof: float = field(default=25.0, metadata={"range": (1.0, 1e6)})
+
+    # -- switches: additions beyond the paper (None = as the profile says) ---------------
+    #: beyond the paper: iterations of the EKF update, the iterated EKF (relinearised about
+    #: each iterate); the paper's EKF linearises once about the prediction (1)
+    ekf_iterations: int | None = field(default=None, metadata={"range": (1, 20)})
+    #: beyond the paper: after the update, a limb left far from its own measured points is
+    #: re-posed by a multi-start fit of its angles alone (``Tracker._repair_limbs``)
+    limb_repair: bool | None = None
+    #: beyond the paper: a connected piece of limb voxels touching the torso is split among the
+    #: limbs whose joints it touches, without the Mahalanobis gate (``labeling._assign_limbs``);
+    #: the paper assigns by distance from the moved prediction only
+    limb_attachment: bool | None = None
+    #: beyond the paper: when the best head centre near the prediction is not head-like, the
+    #: head is searched over the whole volume (the paper searches near the prediction only)
+    head_fallback: bool | None = None
+    #: beyond the paper: the lost-track test (voxels explained, innovation) and re-acquisition
+    #: after a lost frame; off, every frame with voxels is tracked from the prediction (an
+    #: empty one is lost, prediction only) and only the first model is acquired
+    lost_track: bool | None = None
+    #: beyond the paper: re-acquisition first tries the head alone (searched everywhere with
+    #: the known size, the last posture moved there) before full acquisition; needs lost_track
+    cheap_reacquisition: bool | None = None
+    #: beyond the paper: the tracking torso template starts from the predicted torso axis; the
+    #: paper aims it through the centroid of the non-head voxels
+    torso_from_prediction: bool | None = None
+    #: beyond the paper: the torso's twist about its axis from the voxels' elongated cross-section
+    #: and its voxels inside the elliptic (λT0, λT1) template; the paper's round template gives
+    #: no twist (kept from the prediction) and labels the voxels inside it
+    torso_elliptic: bool | None = None
+    #: beyond the paper: limb voxels outside the upper arm / thigh template and not beyond the
+    #: joint (shoulder girdle, pelvis) are labeled torso; the paper labels them lower arm / calf
+    joint_flesh_to_torso: bool | None = None
+    #: beyond the paper: the upper / lower part template is also fitted from the direction of
+    #: the limb's voxels, and the start holding more voxels wins (the paper: from the prediction)
+    part_fit_restart: bool | None = None
+    #: beyond the paper: the head centre recomputed from the head proper, the neck and shoulder
+    #: voxels of the head sphere cut away (``tracker.head``); the paper: the sphere's mean
+    head_centre_cuts: bool | None = None
+    #: beyond the paper: acquisition measures the head's length and radius from its cross-section
+    #: profile (``head.head_profile``); the paper: the head voxels' extent from the neck
+    head_profile: bool | None = None
+    #: beyond the paper: acquisition widens the grown torso to the run of occupied voxels at its
+    #: middle (``acquisition._half_width``); the paper: the grown template's width
+    torso_width_run: bool | None = None
+    #: beyond the paper: acquisition parts two limbs joined by torso flesh outside the grown
+    #: template by giving that flesh to the torso (``acquisition._joined``)
+    joined_limbs: bool | None = None
+    #: beyond the paper: acquisition moves each shoulder / hip from the centroid of the limb's
+    #: border with the torso (the paper's joint) onto the limb's principal axis
+    joint_on_limb_axis: bool | None = None
+
+    def resolved(self) -> TrackerConfig:
+        """Returns a copy with every switch left at None set to its profile's value."""
+        prof = PROFILES[self.profile]
+        return dataclasses.replace(self, **{k: prof[k] for k in SWITCHES if getattr(self, k) is None})
+
+
+#: the switch fields: the additions beyond the paper, in the order of the dataclass
+SWITCHES: tuple[str, ...] = ("ekf_iterations", "limb_repair", "limb_attachment", "head_fallback", "lost_track",
+                             "cheap_reacquisition", "torso_from_prediction", "torso_elliptic",
+                             "joint_flesh_to_torso", "part_fit_restart", "head_centre_cuts", "head_profile",
+                             "torso_width_run", "joined_limbs", "joint_on_limb_axis")
+#: each switch's value per profile: "paper" turns every addition off, "full" turns it on
+PROFILES: dict[str, dict[str, object]] = {
+    "paper": {"ekf_iterations": 1, **{k: False for k in SWITCHES[1:]}},
+    "full": {"ekf_iterations": 2, **{k: True for k in SWITCHES[1:]}},
+}

@@ -20,7 +20,9 @@ After each update the quaternion is renormalised (its covariance is carried thro
 normalisation's Jacobian (I - q̂q̂ᵀ)/|q|, so the unobservable norm direction has no variance) and
 the angles are clamped to their limits (paper section 2: an angle past its limit is set to the
 limit). ``update(iterations=n)`` with n > 1 is the iterated EKF (Gauss-Newton relinearisation
-about the current iterate); n = 1 is the plain EKF of the paper.
+about the current iterate); n = 1 is the plain EKF of the paper. The tracker's n is the
+switch ``TrackerConfig.ekf_iterations`` (the iterated EKF is beyond the paper: profile ``paper``
+1, ``full`` 2).
 """
 
 from __future__ import annotations

@@ -7,6 +7,10 @@ that touch a non-head body voxel (26-neighbourhood).
 
 Choices where the paper is silent
 ---------------------------------
+(and one change and one addition, marked). The open-bin score below *replaces* the paper's raw
+count rather than adding to it, so it has no switch: with the raw count the crust settles on
+the chest (measured below) and neither profile would find a head at all.
+
 * The raw count "surface voxels in the crust" does not single out the head on our bodies: a
   centre in the chest or between the thighs sees as many surface voxels in a crust of head size
   (measured: chest 251 vs head 196 at 25 mm). What makes the head a head is that it is a *ball*:
@@ -39,7 +43,8 @@ Choices where the paper is silent
 * The head voxels are those inside the outer sphere; the centre is recomputed as their mean
   and the sphere re-cut once around it (the paper's "true centre recomputed from those voxels").
   These labels and the neck (the mean of the head voxels touching the rest) are the paper's.
-* The *centre* is then recomputed from the head proper: the outer sphere (it must cover the
+* Beyond the paper (switch ``TrackerConfig.head_centre_cuts``): the *centre* is then
+  recomputed from the head proper: the outer sphere (it must cover the
   whole head) also holds neck and, when the head is tilted onto a shoulder, shoulder voxels,
   which pulled the mean toward them (measured: 12.7 mm low on the upright CMU subject at 25 mm,
   26-29 mm with the head lying sideways; 20-26 mm on every kind at 30 mm). Two cuts, each
@@ -90,7 +95,8 @@ class HeadResult:
 
 def find_head(vs: VoxelSet, r_in: float, r_out: float, *, near: np.ndarray | None = None,
               search_radius: float = 0.0, exclude: np.ndarray | None = None,
-              label_radius: float | None = None, up: np.ndarray | None = None) -> HeadResult | None:
+              label_radius: float | None = None, up: np.ndarray | None = None,
+              centre_cuts: bool = True) -> HeadResult | None:
     """Returns the head found by the crust template, or None when there are no candidates.
 
     r_in, r_out : crust radii (m); near : predicted centre (3,) to search around, or None for
@@ -99,7 +105,8 @@ def find_head(vs: VoxelSet, r_in: float, r_out: float, *, near: np.ndarray | Non
     cover the whole head, or the top of the head counts as "non-head" and pulls the neck up.
     up : the world's up direction, or None. When given, the centre is the highest (along up)
     of the candidates scoring within ``UPRIGHT_MARGIN`` open bins of the best (module
-    docstring).
+    docstring). centre_cuts : recompute the centre from the head proper (module docstring; beyond
+    the paper, switch ``TrackerConfig.head_centre_cuts``); False: the head sphere's mean.
     """
     if vs.M == 0:
         return None
@@ -145,9 +152,10 @@ def find_head(vs: VoxelSet, r_in: float, r_out: float, *, near: np.ndarray | Non
         centre = vs.pts[mask].mean(axis=0)
     border = vs.touching(mask, ~mask)
     neck = vs.pts[border].mean(axis=0) if border.any() else None
-    if neck is not None:
-        centre = _centre_above_neck(vs.pts, mask, centre, neck, r_out)
-    centre = _centre_free_of_body(vs, mask, centre, 0.5 * (r_in + r_out), rout, rcol)
+    if centre_cuts:
+        if neck is not None:
+            centre = _centre_above_neck(vs.pts, mask, centre, neck, r_out)
+        centre = _centre_free_of_body(vs, mask, centre, 0.5 * (r_in + r_out), rout, rcol)
     return HeadResult(centre, neck, mask, float(crust[best]), int(score[best]))
 
 

@@ -5,35 +5,42 @@ Given the predicted state x̂ and the body dimensions, one frame is labeled in t
 1. **Head**: the spherical crust (``tracker.head``) with r_in = λH0 (head radius) and
    r_out = λH2 (half the head length), searched only within ``head_search_radius_m`` of the
    predicted head centre. Head voxels (within λH2 + one voxel of the centre, so the sphere
-   covers the whole head), head centre and neck as in ``tracker.head``. Beyond the paper: when
-   the best centre near the prediction is not head-like (fewer than ``HEAD_MIN_OPEN_BINS`` = 17
+   covers the whole head), head centre and neck as in ``tracker.head``. Beyond the paper
+   (switch ``head_fallback``): when the best centre near the prediction is not head-like (fewer than ``HEAD_MIN_OPEN_BINS`` = 17
    of the 26 directions open; measured at 25 mm: a head 19-22, a knee 14, the chest 9), the
    head moved farther than the search radius (a jump at 10 fps) and the whole volume is
    searched with the known head size (with the world's up, as at acquisition: ``tracker.head``).
 2. **Torso**: the torso template (round cross-section of radius λT1, length 2λT2) anchored at
-   the neck and fitted (``templates.fit``) starting from the predicted torso axis. The torso's
+   the neck and fitted (``templates.fit``) starting from the predicted torso axis (beyond the
+   paper, switch ``torso_from_prediction``; the paper aims it through the centroid of the
+   non-head voxels). Beyond the paper (switch ``torso_elliptic``): the torso's
    twist about its axis, which a round template cannot see, is taken from the principal
    directions of the cross-section of the voxels inside the *elliptic* template (λT0, λT1)
    when that cross-section is clearly elongated (ratio of principal spreads >= 1.15), and from
-   the prediction otherwise. The torso voxels are those inside the elliptic template with
-   half a voxel of margin. The torso frame gives torso_c, the shoulders and the hips.
+   the prediction otherwise, and the torso voxels are those inside the elliptic template with
+   half a voxel of margin; the paper's (switch off): the twist from the prediction, the voxels
+   inside the round template. The torso frame gives torso_c, the shoulders and the hips.
 3. **Limbs moved**: the predicted angles are kept and the torso pose replaced by the measured
    one, so the predicted limbs follow the new torso (Fig. 6d).
 4. **Limb voxels**: every voxel not head or torso goes to the limb (pair of parts) whose part
    is nearest in normalised distance (``geometry.normalised_distances``: the part's ellipsoid
    inflated by one voxel); voxels farther than ``limb_gate`` (in units of the inflated part)
    from every limb part stay unassigned (-1). This is the paper's Mahalanobis assignment with
-   the part's own dimensions as its covariance. Beyond the paper (``_assign_limbs``): a
+   the part's own dimensions as its covariance (the gate is a choice where the paper is
+   silent: a voxel far from every limb is noise or visual-hull excess). Beyond the paper
+   (switch ``limb_attachment``, ``_assign_limbs``): a
    connected component of these voxels that touches the torso is split only among the limbs
    whose joints it touches, without the gate, so that a limb predicted far from where it is
    (a swing at 10 fps, a wrong first fit on a visual hull) is still found where it is attached.
 5. **Upper arm / thigh**: a template of the part's length and radius + one voxel, anchored at
    the shoulder / hip, fitted inside the limb's voxels from the moved prediction's direction
    and, when that holds little of the limb, also from the direction of the limb's voxels
-   (``_fit_part``; the voxels within two radii of the joint do not steer it: ``templates.fit``, skip).
-   The elbow / knee is its far end. Limb voxels outside that template and not beyond the joint
-   by more than the part's radius + one voxel are torso flesh (shoulder girdle, pelvis) and
-   labeled torso. The rest of the limb is lower arm / calf; its template is
+   (``_fit_part``, beyond the paper: switch ``part_fit_restart``; the voxels within two radii
+   of the joint do not steer it, a choice: ``templates.fit``, skip).
+   The elbow / knee is its far end. Beyond the paper (switch ``joint_flesh_to_torso``): limb
+   voxels outside that template and not beyond the joint by more than the part's radius + one
+   voxel are torso flesh (shoulder girdle, pelvis) and labeled torso. The rest of the limb is
+   lower arm / calf; its template is
    anchored at the elbow / knee and fitted the same way; the hand / foot point is its far end.
 6. **Points**: part centroids are the template midpoints, joints the template ends (the paper's
    "centroids and endpoints of appropriate blobs"). A part with fewer than ``MIN_VOXELS``
@@ -52,6 +59,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .body import PART_NAMES, POINT_NAMES, BodyModel
+from .config import TrackerConfig
 from .geometry import frame_from_axes, matrix_to_quat, normalised_distances, part_frames
 from .head import UP, find_head
 from .kinematics import points as model_points
@@ -96,8 +104,14 @@ def _empty(M: int) -> FrameLabels:
 
 
 def label_paper(vs: VoxelSet, body: BodyModel, x_pred: np.ndarray, *, head_search_radius: float,
-                limb_gate: float) -> FrameLabels:
-    """Returns the paper's labeling of one frame (module docstring, steps 1-6)."""
+                limb_gate: float, switches: TrackerConfig) -> FrameLabels:
+    """Returns the paper's labeling of one frame (module docstring, steps 1-6).
+
+    switches : a resolved ``TrackerConfig``; its switches ``head_fallback``, ``head_centre_cuts``,
+    ``torso_from_prediction``, ``torso_elliptic``, ``limb_attachment``, ``joint_flesh_to_torso``
+    and ``part_fit_restart`` turn this labeling's additions beyond the paper on or off.
+    """
+    sw = switches
     out = _empty(vs.M)
     if vs.M == 0:
         return out
@@ -112,9 +126,9 @@ def label_paper(vs: VoxelSet, body: BodyModel, x_pred: np.ndarray, *, head_searc
     # 1. head near its prediction
     r_in, r_out = lam[1][0], max(lam[1][0], lam[1][2])
     head = find_head(vs, r_in, r_out, near=p_pred[Q["head_c"]], search_radius=head_search_radius,
-                     label_radius=r_out + s)
-    if head is None or head.open_bins < HEAD_MIN_OPEN_BINS:
-        wide = find_head(vs, r_in, r_out, label_radius=r_out + s, up=UP)
+                     label_radius=r_out + s, centre_cuts=sw.head_centre_cuts)
+    if sw.head_fallback and (head is None or head.open_bins < HEAD_MIN_OPEN_BINS):
+        wide = find_head(vs, r_in, r_out, label_radius=r_out + s, up=UP, centre_cuts=sw.head_centre_cuts)
         if wide is not None and (head is None or wide.open_bins > head.open_bins):
             head = wide
     if head is not None and head.mask.sum() >= MIN_VOXELS:
@@ -134,18 +148,26 @@ def label_paper(vs: VoxelSet, body: BodyModel, x_pred: np.ndarray, *, head_searc
     T0, T1, T2 = lam[0]
     down = -R_pred[:, 2]
     left_pred = R_pred[:, 1]
-    t_round = tp.Template(neck, down, tp.perpendicular(down, left_pred), 2 * T2, T1, T1)
     ri = np.flatnonzero(rest)
-    t_fit, _ = tp.fit(pts[ri], t_round)
+    if not sw.torso_from_prediction and ri.size:
+        # the paper: the axis through the centroid of the non-head voxels
+        a0 = pts[ri].mean(axis=0) - neck
+        if np.linalg.norm(a0) > 1e-9:
+            down = a0 / np.linalg.norm(a0)
+    t_round = tp.Template(neck, down, tp.perpendicular(down, left_pred), 2 * T2, T1, T1)
+    t_fit, in_round = tp.fit(pts[ri], t_round)
     axis = t_fit.axis
     u = tp.perpendicular(axis, left_pred)
-    t_ell = tp.Template(neck, axis, u, 2 * T2, T1 + 0.5 * s, T0 + 0.5 * s)
-    in_ell = tp.inside(pts[ri], t_ell)
-    u_pca, elong = tp.cross_section_axes(pts[ri], t_ell, in_ell)
-    if elong >= TWIST_MIN_ELONGATION:
-        u = u_pca
+    if sw.torso_elliptic:
         t_ell = tp.Template(neck, axis, u, 2 * T2, T1 + 0.5 * s, T0 + 0.5 * s)
         in_ell = tp.inside(pts[ri], t_ell)
+        u_pca, elong = tp.cross_section_axes(pts[ri], t_ell, in_ell)
+        if elong >= TWIST_MIN_ELONGATION:
+            u = u_pca
+            t_ell = tp.Template(neck, axis, u, 2 * T2, T1 + 0.5 * s, T0 + 0.5 * s)
+            in_ell = tp.inside(pts[ri], t_ell)
+    else:
+        in_ell = in_round                   # the paper: the voxels inside the round template
     torso_mask = np.zeros(vs.M, bool)
     torso_mask[ri[in_ell]] = True
     labels[torso_mask] = P["torso"]
@@ -169,7 +191,7 @@ def label_paper(vs: VoxelSet, body: BodyModel, x_pred: np.ndarray, *, head_searc
     limb_parts = tuple(P[p] for limb in LIMBS.values() for p in limb[:2])
     d = normalised_distances(pts[rem], body, x_mod, s, limb_parts)
     d_limb = np.minimum(d[:, 0::2], d[:, 1::2])                     # (n, 4) per limb
-    limb_of, ok = _assign_limbs(vs, rem, torso_mask, d_limb, p_mod, limb_gate)
+    limb_of, ok = _assign_limbs(vs, rem, torso_mask, d_limb, p_mod, limb_gate, attach=sw.limb_attachment)
     _, _, long_mod = part_frames(body, x_mod)
     for k, (limb, (up, low, j0, j1, j2)) in enumerate(LIMBS.items()):
         members = rem[ok & (limb_of == k)]
@@ -182,12 +204,12 @@ def label_paper(vs: VoxelSet, body: BodyModel, x_pred: np.ndarray, *, head_searc
         anchor = p_mod[Q[j0]]
         lu = lam[P[up]]
         t_up, in_up = _fit_part(pts[members], anchor, long_mod[P[up]], 2 * lu[2], lu[0] + s,
-                                skip=2 * lu[0])
+                                skip=2 * lu[0], restart=sw.part_fit_restart)
         labels[members] = P[low]
         labels[members[in_up]] = P[up]
         # flesh at the joint's level or behind it, outside the upper template, is the torso's
         # (shoulder girdle, pelvis), which the torso template's round ends do not cover
-        behind = ~in_up & (((pts[members] - anchor) @ t_up.axis) < lu[0] + s)
+        behind = ~in_up & (((pts[members] - anchor) @ t_up.axis) < lu[0] + s) & sw.joint_flesh_to_torso
         labels[members[behind]] = P["torso"]
         in_up = in_up[~behind]
         members = members[~behind]
@@ -201,7 +223,8 @@ def label_paper(vs: VoxelSet, body: BodyModel, x_pred: np.ndarray, *, head_searc
         out.limb_fit[limb] = (anchor, t_up.axis, elbow, None)
         if lower.size < MIN_VOXELS:
             continue
-        t_low, in_low = _fit_part(pts[lower], elbow, long_mod[P[low]], 2 * ll[2], ll[0] + s)
+        t_low, in_low = _fit_part(pts[lower], elbow, long_mod[P[low]], 2 * ll[2], ll[0] + s,
+                                  restart=sw.part_fit_restart)
         if in_low.sum() < MIN_VOXELS:
             continue
         z[Q[f"{low}_c"]], meas[Q[f"{low}_c"]] = elbow + ll[2] * t_low.axis, True
@@ -211,7 +234,7 @@ def label_paper(vs: VoxelSet, body: BodyModel, x_pred: np.ndarray, *, head_searc
 
 
 def _assign_limbs(vs: VoxelSet, rem: np.ndarray, torso_mask: np.ndarray, d_limb: np.ndarray,
-                  p_mod: np.ndarray, limb_gate: float) -> tuple[np.ndarray, np.ndarray]:
+                  p_mod: np.ndarray, limb_gate: float, *, attach: bool) -> tuple[np.ndarray, np.ndarray]:
     """Returns (limb index (n,), assigned (n,) bool) of the remaining voxels ``rem``.
 
     Step 4 of the module docstring, made robust to a poor prediction: each 26-connected
@@ -224,10 +247,13 @@ def _assign_limbs(vs: VoxelSet, rem: np.ndarray, torso_mask: np.ndarray, d_limb:
     beyond it (far from every predicted limb) are given to the attached limbs in this way.
     A component that does not touch the torso (a piece cut off by the
     carving) goes by normalised distance with the gate, as the paper's assignment does.
+    ``attach`` False (switch ``limb_attachment``, the paper): every voxel goes that way.
     """
     n = len(rem)
     limb_of = np.argmin(d_limb, axis=1)
     ok = d_limb[np.arange(n), limb_of] <= limb_gate
+    if not attach:
+        return limb_of, ok
     sub = np.zeros(vs.M, bool)
     sub[rem] = True
     comp, nc = vs.components(sub)
@@ -253,17 +279,20 @@ def _assign_limbs(vs: VoxelSet, rem: np.ndarray, torso_mask: np.ndarray, d_limb:
 
 
 def _fit_part(pts: np.ndarray, anchor: np.ndarray, a_pred: np.ndarray, length: float, radius: float,
-              skip: float = 0.0) -> tuple[tp.Template, np.ndarray]:
+              skip: float = 0.0, *, restart: bool) -> tuple[tp.Template, np.ndarray]:
     """Returns the part template anchored at ``anchor`` fitted inside ``pts`` (one limb's voxels).
 
     Fitted twice, from the moved prediction's direction and from the direction of the
     centroid of the limb voxels within the part's length of the anchor (the paper starts from
     the prediction only; when the prediction is off by more than the part's radius its
     template holds none of the limb and cannot steer); the start whose fitted template holds
-    more voxels wins, the prediction on a tie.
+    more voxels wins, the prediction on a tie. ``restart`` False (switch ``part_fit_restart``,
+    the paper): from the prediction only.
     """
     t0 = tp.Template(anchor, a_pred, tp.perpendicular(a_pred), length, radius, radius)
     best = tp.fit(pts, t0, skip=skip)
+    if not restart:
+        return best
     dv = pts - anchor
     dist = np.linalg.norm(dv, axis=1)
     near = (dist <= length) & (dist > skip)

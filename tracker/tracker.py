@@ -19,6 +19,22 @@
   frame does not pass the lost-track test either, by full acquisition. Body dimensions already
   refined are kept through a loss.
 
+Profiles (``tracker.config``): the tracker runs ``config.resolved()``. Beyond the paper, each
+with its switch: the iterated EKF (``ekf_iterations``), limb repair (``limb_repair``), the
+lost-track test and re-acquisition (``lost_track``), the cheap route (``cheap_reacquisition``),
+and the labeling's and acquisition's own (``labeling``, ``acquisition``). With ``lost_track``
+off (the paper) no frame with voxels is lost: it is tracked from the prediction; an empty frame
+is lost (the prediction, nothing measured, as a Kalman filter without a measurement) and the
+next one is tracked again; only the sequence's first model is acquired (tried again on every
+frame until one is found). ``explained`` and ``nis`` are still computed and reported.
+
+Choices where the paper is silent (the same in both profiles): the length measurements below;
+``refine_max_frames`` (the paper stops when the lengths stop changing; a run of straight-limbed
+frames measures nothing, so a cap is needed for "stop changing" to be decided); the
+acquisition's model fitted to its points by three rounds of three-iteration updates (the paper:
+"adjusted to the data using the EKF", from a zero-angle start that one linearisation cannot
+reach).
+
 Length measurements during refinement (the paper leaves them to the labeling): for each limb
 whose fitted lower axis is bent by more than ``BENT_DEG`` = 20° from its upper axis (a straight
 limb shows no border between its parts, paper 4.2), the upper length is the extent of the limb's
@@ -27,12 +43,12 @@ and the lower length the extent of the remaining limb voxels along the lower axi
 elbow / knee, scaled by forearm / (forearm + hand) or calf / (calf + ankle height) for the hand
 or foot the model does not have (``anthropometry``). Left and right are averaged.
 
-Limb repair (beyond the paper, ``Tracker._repair_limbs``): after the update, a limb whose
+Limb repair (beyond the paper, switch ``limb_repair``, ``Tracker._repair_limbs``): after the update, a limb whose
 measured points lie on average more than ``REPAIR_SIGMAS`` = 2.5 r_point from the model is
 re-posed by a multi-start fit of that limb's angles alone (the EKF's local minimum on a limb
 predicted on the wrong side of its joint).
 
-Lost-track test (beyond the paper; documented criteria): after the update, a frame is lost when
+Lost-track test (beyond the paper, switch ``lost_track``; documented criteria): after the update, a frame is lost when
 the model explains fewer than ``lost_explained_fraction`` of the occupied voxels (a voxel is
 explained when it lies within ``EXPLAIN_GATE`` = 1.5 of some part, in units of the part
 inflated by one voxel), or when the normalised innovation squared per measured coordinate
@@ -100,7 +116,7 @@ class Tracker:
     """The voxel tracker under test (see the module docstring for the modes)."""
 
     def __init__(self, config: TrackerConfig | None = None):
-        self.config = config or TrackerConfig()
+        self.config = (config or TrackerConfig()).resolved()
         c = self.config
         self._ekf_kwargs = dict(process_model=c.process_model, q_pos_m=c.q_pos_m, q_quat=c.q_quat,
                                 q_angle_rad=c.q_angle_rad, r_point_m=c.r_point_m)
@@ -122,7 +138,7 @@ class Tracker:
         timings = {"acquire": 0.0, "label": 0.0, "ekf": 0.0, "refine": 0.0}
         if vs.M == 0:
             return self._lost_estimate(vs, timings)
-        if self.ekf is None or self.lost:
+        if self.ekf is None or (self.lost and self.config.lost_track):
             return self._acquire_or_recover(vs, timings, t0)
         return self._track(vs, timings)
 
@@ -132,7 +148,7 @@ class Tracker:
         if c.labeling == "mahalanobis":
             return label_mahalanobis(vs, self.body, x_pred, limb_gate=c.limb_gate)
         return label_paper(vs, self.body, x_pred, head_search_radius=head_search or c.head_search_radius_m,
-                           limb_gate=c.limb_gate)
+                           limb_gate=c.limb_gate, switches=c)
 
     def _track(self, vs: VoxelSet, timings: dict, mode_override: str | None = None) -> Estimate:
         c = self.config
@@ -142,7 +158,8 @@ class Tracker:
         timings["label"] = 1e3 * (time.perf_counter() - t)
         t = time.perf_counter()
         x = self.ekf.update(self.body, fl.points, fl.measured, iterations=c.ekf_iterations)
-        x = self._repair_limbs(x, fl.points, fl.measured)
+        if c.limb_repair:
+            x = self._repair_limbs(x, fl.points, fl.measured)
         timings["ekf"] = 1e3 * (time.perf_counter() - t)
         mode = "tracking"
         if self.refining:
@@ -152,7 +169,7 @@ class Tracker:
             mode = "refining" if self.refining else "tracking"
         explained = self._explained(vs, x)
         nis = self.ekf.last_nis
-        if self._is_lost(fl, explained, nis):
+        if c.lost_track and self._is_lost(fl, explained, nis):
             self.lost = True
             mode = "lost"
         return Estimate(x=x, P=self.ekf.P, body=self.body, labels=fl.labels, points=fl.points,
@@ -161,12 +178,13 @@ class Tracker:
 
     def _acquire_or_recover(self, vs: VoxelSet, timings: dict, t0: float) -> Estimate:
         c = self.config
-        if self.ekf is not None and self.body is not None:
+        if c.cheap_reacquisition and self.ekf is not None and self.body is not None:
             # cheap re-acquisition: head anywhere, last posture moved there
             t = time.perf_counter()
             lam = self.body.lam_array
             head = find_head(vs, lam[1][0], max(lam[1][0], lam[1][2]),
-                             label_radius=max(lam[1][0], lam[1][2]) + vs.voxel_size, up=UP)
+                             label_radius=max(lam[1][0], lam[1][2]) + vs.voxel_size, up=UP,
+                             centre_cuts=c.head_centre_cuts)
             if head is not None:
                 x = self.ekf.x
                 x[:3] += head.centre - model_points(self.body, x)[_HEAD_C]
@@ -178,7 +196,7 @@ class Tracker:
                     return Estimate(**{**est.__dict__, "mode": "acquiring"})
         t = time.perf_counter()
         acq = acquire(vs, head_min_diameter=c.head_min_diameter_m, head_max_diameter=c.head_max_diameter_m,
-                      ekf_kwargs=self._ekf_kwargs)
+                      ekf_kwargs=self._ekf_kwargs, switches=c)
         if acq is None:
             timings["acquire"] = 1e3 * (time.perf_counter() - t)
             return self._lost_estimate(vs, timings)
@@ -201,7 +219,7 @@ class Tracker:
         fl = self._label(vs, x)
         timings["label"] = 1e3 * (time.perf_counter() - t)
         explained = self._explained(vs, x)
-        if explained < c.lost_explained_fraction:
+        if c.lost_track and explained < c.lost_explained_fraction:
             # the acquired model does not explain the voxels (noise, a partial person)
             est = self._lost_estimate(vs, timings)
             if first:
