@@ -1,12 +1,18 @@
-"""The regression gate: every gated metric of every run against a committed baseline.
+"""The regression gate: every gated metric of every grid point against a committed baseline.
 
-A baseline (``reports/baseline.json``) holds, per gated metric, the direction that is
-better and an absolute and a relative tolerance, and per run (keyed by its label: the grid
-point for a sweep, the scenario name for a single run) the value of each gated metric.
-A value fails when it is worse than the baseline by more than
-``max(abs, rel * |baseline|)``; a missing value (None: e.g. the tracker never reached
-tracking) fails unless the baseline is missing too. Runs of the baseline that are absent
-from the results are bad input, not a pass.
+A baseline (``reports/baseline.json``) holds, per gated metric, the direction that is better
+and an absolute and a relative tolerance, and per grid point (keyed by its label: the grid
+point for a sweep, the scenario name for a single run) each gated metric's mean, standard
+deviation and count over the point's seeds. The gate compares means over seeds: a value fails
+when its mean is worse than the baseline's by more than
+
+    max(abs, rel * |baseline mean|, SPREAD_Z * s_baseline * sqrt(1/n_baseline + 1/n_result)),
+
+the last term the spread recorded in the baseline (a two-sample difference of means at about
+95 % when the seeds' spread is what the baseline saw; zero with one seed). A missing value
+(None: e.g. a size never within 5 %) fails unless the baseline is missing too; a point any of
+whose seeds failed fails. Points of the baseline that are absent from the results are bad
+input, not a pass, and so is a baseline without tolerances or with a non-numeric value.
 """
 
 from __future__ import annotations
@@ -20,9 +26,11 @@ from typing import Mapping
 from bench.errors import InputError
 
 __all__ = ["DEFAULT_TOLERANCES", "Tolerance", "GateRow", "GateResult", "load_results",
-           "make_baseline", "load_baseline", "compare", "format_table", "BASELINE_FORMAT"]
+           "make_baseline", "load_baseline", "compare", "format_table", "BASELINE_FORMAT", "SPREAD_Z"]
 
-BASELINE_FORMAT = "voxbench-baseline/1"
+BASELINE_FORMAT = "voxbench-baseline/2"
+#: multiples of the standard error of a difference of means the gate allows (about 95 %)
+SPREAD_Z = 2.0
 
 
 @dataclass(frozen=True)
@@ -33,26 +41,34 @@ class Tolerance:
     abs: float
     rel: float
 
-    def limit(self, base: float) -> float:
-        """Returns the worst value that still passes against baseline value base."""
-        allowed = max(self.abs, self.rel * abs(base))
+    def limit(self, base: float, spread: float = 0.0) -> float:
+        """Returns the worst mean that still passes against baseline mean base; spread is the
+        allowance for the seeds' spread (see the module docstring)."""
+        allowed = max(self.abs, self.rel * abs(base), spread)
         return base + allowed if self.better == "lower" else base - allowed
 
 
-#: The gated metrics. Runs are deterministic, so the tolerances only absorb numerical
-#: differences across machines and library versions; a real regression is larger.
+#: The gated metrics. Runs are deterministic, so the abs/rel tolerances only absorb numerical
+#: differences across machines and library versions; a real regression is larger. The seeds'
+#: spread widens them where the baseline saw a large one.
 DEFAULT_TOLERANCES: dict[str, Tolerance] = {
     "mpjpe_mm": Tolerance("lower", 5.0, 0.15),
+    "acquisition_mpjpe_mm": Tolerance("lower", 10.0, 0.25),
+    "joint_angle_mae_deg_observable": Tolerance("lower", 2.0, 0.15),
     "joint_angle_mae_deg": Tolerance("lower", 2.0, 0.15),
     "joint_rotation_error_deg_mean": Tolerance("lower", 2.0, 0.15),
     "torso_position_error_mm": Tolerance("lower", 5.0, 0.15),
     "torso_orientation_error_deg": Tolerance("lower", 2.0, 0.15),
     "size_error_pct_max": Tolerance("lower", 2.0, 0.15),
-    "size_converged_frame": Tolerance("lower", 3.0, 0.0),
+    "dimension_error_pct_max": Tolerance("lower", 3.0, 0.15),
+    "size_stable_frame": Tolerance("lower", 3.0, 0.0),
+    "size_accurate_frame": Tolerance("lower", 3.0, 0.0),
+    "head_found_rate_acquisition": Tolerance("higher", 0.03, 0.0),
     "head_found_rate": Tolerance("higher", 0.03, 0.0),
     "label_accuracy": Tolerance("higher", 0.03, 0.0),
     "lost_frames": Tolerance("lower", 1.0, 0.0),
     "reacquisitions": Tolerance("lower", 1.0, 0.0),
+    "unestimated_frames": Tolerance("lower", 0.0, 0.0),
 }
 
 
@@ -87,36 +103,56 @@ class GateResult:
 
 # ----------------------------------------------------------------------------- results
 
-def load_results(path) -> dict[str, dict]:
-    """Returns {run label: {"status", "error", "hash", "metrics"}} of a run folder
-    (its metrics.json) or a sweep folder (its records); InputError when it is neither."""
+def _point_summary(recs: list[dict]) -> dict:
+    """Returns {"status", "error", "hashes", "seeds", "metrics": {metric: summarise(...)}} of
+    one grid point's records (its seeds); failed when any seed failed."""
     from bench.metrics import scalar_metrics
+    from bench.stats import summarise
+    failed = [r for r in recs if r["status"] != "ok"]
+    flats = [scalar_metrics(r.get("metrics") or {}) for r in recs if r["status"] == "ok"]
+    keys = sorted({k for f in flats for k in f})
+    return {"status": "failed" if failed else "ok",
+            "error": "; ".join(f"seed {r.get('seed')}: {r.get('error')}" for r in failed) or None,
+            "hashes": sorted(r["hash"] for r in recs if r.get("hash")), "seeds": len(recs),
+            "metrics": {k: summarise(f.get(k) for f in flats) for k in keys}}
+
+
+def _read_json(path: Path, what: str):
+    try:
+        with open(path, encoding="utf-8") as f:
+            return json.load(f)
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
+        raise InputError(f"{what} {path} cannot be read as JSON: {str(e).splitlines()[0]}") from None
+
+
+def load_results(path) -> dict[str, dict]:
+    """Returns {grid point label: _point_summary} of a sweep folder (its records grouped by
+    point over seeds) or a run folder (its metrics.json, one seed); InputError when it is
+    neither."""
     from bench.sweep import SWEEP_MANIFEST, read_records
     path = Path(path)
     if not path.is_dir():
         raise InputError(f"expected a run or sweep folder, got {'a file' if path.exists() else 'nothing'}: {path}")
     if (path / SWEEP_MANIFEST).is_file():
-        with open(path / SWEEP_MANIFEST, encoding="utf-8") as f:
-            manifest = json.load(f)
+        manifest = _read_json(path / SWEEP_MANIFEST, "sweep manifest")
         records = read_records(path)
-        out = {}
-        for pt in manifest["points"]:
+        groups: dict[str, list] = {}
+        for pt in manifest.get("points", []):
             rec = records.get(pt["hash"])
-            if rec is None:
-                continue
-            out[pt["label"]] = {"status": rec["status"], "error": rec.get("error"), "hash": rec["hash"],
-                                "metrics": scalar_metrics(rec.get("metrics") or {})}
-        return out
+            if rec is not None:
+                groups.setdefault(pt.get("point") or pt["label"], []).append(rec)
+        return {k: _point_summary(v) for k, v in groups.items()}
     mpath = path / "metrics.json"
     if mpath.is_file():
         from bench.scenario import load_scenario, scenario_hash
-        with open(mpath, encoding="utf-8") as f:
-            metrics = json.load(f)
+        metrics = _read_json(mpath, "metrics file")
+        if not isinstance(metrics, dict):
+            raise InputError(f"metrics file {mpath} must hold a JSON object, got {type(metrics).__name__}")
         spath = path / "scenario.toml"
         scen = load_scenario(spath) if spath.is_file() else None
         name = scen.name if scen else path.name
-        return {name: {"status": "ok", "error": None, "hash": scenario_hash(scen) if scen else None,
-                       "metrics": scalar_metrics(metrics)}}
+        rec = {"status": "ok", "error": None, "hash": scenario_hash(scen) if scen else None, "metrics": metrics}
+        return {name: _point_summary([rec])}
     raise InputError(f"{path} is neither a run folder (no metrics.json) nor a sweep folder (no {SWEEP_MANIFEST})")
 
 
@@ -127,47 +163,60 @@ def _tol_to_dict(t: Tolerance) -> dict:
 
 
 def load_baseline(path) -> tuple[dict[str, Tolerance], dict[str, dict]]:
-    """Returns (tolerances by metric, runs by label) of a baseline file."""
+    """Returns (tolerances by metric, points by label) of a baseline file."""
     path = Path(path)
-    try:
-        with open(path, encoding="utf-8") as f:
-            d = json.load(f)
-    except FileNotFoundError:
-        raise InputError(f"baseline not found: {path} (make one with --update)") from None
-    except json.JSONDecodeError as e:
-        raise InputError(f"baseline is not valid JSON: {e} ({path})") from None
+    if not path.is_file():
+        raise InputError(f"baseline not found: {path} (make one with --update)")
+    d = _read_json(path, "baseline")
     if not isinstance(d, dict) or d.get("format") != BASELINE_FORMAT:
-        raise InputError(f"baseline format must be {BASELINE_FORMAT!r}, got {d.get('format') if isinstance(d, dict) else d!r} ({path})")
+        got = d.get("format") if isinstance(d, dict) else type(d).__name__
+        raise InputError(f"baseline format must be {BASELINE_FORMAT!r}, got {got!r} ({path}; regenerate it with "
+                         f"voxbench gate RESULTS --update)")
     tols = {}
-    for m, t in d.get("tolerances", {}).items():
+    raw = d.get("tolerances")
+    if not isinstance(raw, dict) or not raw:
+        raise InputError(f"baseline has no tolerances: nothing would be checked ({path})")
+    for m, t in raw.items():
         try:
             tol = Tolerance(str(t["better"]), float(t["abs"]), float(t["rel"]))
         except (KeyError, TypeError, ValueError):
             raise InputError(f"tolerances.{m} must be {{better, abs, rel}}, got {t!r} ({path})") from None
-        if tol.better not in ("lower", "higher") or tol.abs < 0 or tol.rel < 0:
-            raise InputError(f"tolerances.{m}: better must be lower or higher and abs, rel >= 0, got {t!r} ({path})")
+        if tol.better not in ("lower", "higher") or not (0 <= tol.abs < math.inf and 0 <= tol.rel < math.inf):
+            raise InputError(f"tolerances.{m}: better must be lower or higher and abs, rel finite and >= 0, "
+                             f"got {t!r} ({path})")
         tols[m] = tol
     runs = d.get("runs")
     if not isinstance(runs, dict) or not runs:
         raise InputError(f"baseline has no runs ({path})")
+    for run, base in runs.items():
+        ms = base.get("metrics") if isinstance(base, dict) else None
+        if not isinstance(ms, dict):
+            raise InputError(f"runs.{run}.metrics must be a table of metrics, got {ms!r} ({path})")
+        for m, s in ms.items():
+            for k in ("mean", "std", "n"):
+                v = s.get(k) if isinstance(s, dict) else s
+                if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v)):
+                    raise InputError(f"runs.{run}.metrics.{m}.{k} must be a finite number or null, got {v!r} ({path})")
     return tols, runs
 
 
 def make_baseline(results: Mapping[str, dict], source: str,
                   tolerances: Mapping[str, Tolerance] | None = None) -> dict:
-    """Returns the baseline dict of results (every run must be ok)."""
+    """Returns the baseline dict of results (every point must be ok)."""
     failed = [k for k, r in results.items() if r["status"] != "ok"]
     if failed:
         raise InputError(f"cannot make a baseline from failed runs: {', '.join(failed)}")
     if not results:
         raise InputError(f"cannot make a baseline from no runs ({source})")
     tols = dict(tolerances or DEFAULT_TOLERANCES)
+    empty = {"mean": None, "std": None, "n": 0}
     return {
         "format": BASELINE_FORMAT,
         "made_from": source,
         "tolerances": {m: _tol_to_dict(t) for m, t in tols.items()},
-        "runs": {k: {"scenario_hash": r.get("hash"),
-                     "metrics": {m: r["metrics"].get(m) for m in tols}} for k, r in sorted(results.items())},
+        "runs": {k: {"scenario_hashes": r.get("hashes", []), "seeds": r.get("seeds", 1),
+                     "metrics": {m: {kk: r["metrics"].get(m, empty).get(kk) for kk in ("mean", "std", "n")}
+                                 for m in tols}} for k, r in sorted(results.items())},
     }
 
 
@@ -180,9 +229,17 @@ def _num(v) -> float | None:
     return v if math.isfinite(v) else None
 
 
+def spread_allowance(base: Mapping, n_result: int) -> float:
+    """Returns SPREAD_Z · s_b · sqrt(1/n_b + 1/n_result) of a baseline summary (0 without a spread)."""
+    s, n = _num(base.get("std")), base.get("n") or 0
+    if s is None or n < 2 or n_result < 1:
+        return 0.0
+    return SPREAD_Z * s * math.sqrt(1.0 / n + 1.0 / n_result)
+
+
 def compare(results: Mapping[str, dict], tolerances: Mapping[str, Tolerance],
             baseline_runs: Mapping[str, dict]) -> GateResult:
-    """Returns the gate's verdict on results against the baseline runs."""
+    """Returns the gate's verdict on results (``load_results``) against the baseline points."""
     rows = []
     for run, base in baseline_runs.items():
         res = results.get(run)
@@ -192,17 +249,18 @@ def compare(results: Mapping[str, dict], tolerances: Mapping[str, Tolerance],
             rows.append(GateRow(run, "status", None, None, None, False, f"run failed: {res.get('error')}"))
             continue
         note = ""
-        if base.get("scenario_hash") and res.get("hash") and base["scenario_hash"] != res["hash"]:
+        if base.get("scenario_hashes") and res.get("hashes") and sorted(base["scenario_hashes"]) != res["hashes"]:
             note = "scenario changed since the baseline"
         for metric, tol in tolerances.items():
-            b = _num(base.get("metrics", {}).get(metric))
-            v = _num(res["metrics"].get(metric))
+            bs = base.get("metrics", {}).get(metric) or {}
+            vs = res["metrics"].get(metric) or {}
+            b, v = _num(bs.get("mean")), _num(vs.get("mean"))
             if b is None:
                 rows.append(GateRow(run, metric, None, v, None, True, note or "no baseline value"))
             elif v is None:
                 rows.append(GateRow(run, metric, b, None, tol.limit(b), False, "no value"))
             else:
-                lim = tol.limit(b)
+                lim = tol.limit(b, spread_allowance(bs, int(vs.get("n") or 1)))
                 ok = v <= lim if tol.better == "lower" else v >= lim
                 rows.append(GateRow(run, metric, b, v, lim, ok, note))
     missing = tuple(sorted(set(baseline_runs) - set(results)))

@@ -5,9 +5,14 @@
 
 * ``scenario.toml``: the fully resolved scenario (``voxbench run DIR/scenario.toml`` repeats it);
 * ``estimates.parquet``: per frame the tracker's state (``STATE_NAMES``), its model's 23
-  points (``<point>_x/_y/_z``, world m), its part lengths (``len_<part>``, m), ``mode``,
+  points (``<point>_x/_y/_z``, world m), its part lengths (``len_<part>``, m) and
+  half-dimensions (``lam0_<part>``, ``lam1_<part>``, ``lam2_<part>``, m), ``mode``,
   ``head_found``, the head centre it measured (``head_meas_x/_y/_z``, NaN when none),
-  ``n_voxels`` and the time of each stage (``ms_<stage>``);
+  ``n_voxels`` and the time of each stage (``ms_<stage>``); a frame for which the tracker
+  returned nothing has NaN values (scored with its last estimate, ``bench.metrics``);
+* ``head_finder.parquet``: per frame the centre the paper's acquisition head finder gives when
+  run over the whole volume, independently of tracking (``head_acq_x/_y/_z``, NaN when none;
+  ``ms_head_acq``), for ``head_found_rate_acquisition`` (``scoring.acquisition_head``);
 * ``tracker_labels/<frame:05d>.npz``: the tracker's label of every occupied voxel;
 * ``frames.parquet``: per frame the errors (see ``bench.metrics``);
 * ``metrics.json``, ``report.html``, ``report.md`` and the report's figures.
@@ -33,10 +38,13 @@ from bench.progress import Progress, report
 from tracker.body import PART_NAMES, POINT_NAMES, STATE_NAMES, BodyModel
 
 __all__ = ["EstimateLog", "run_scenario", "default_run_dir", "score_run", "finish_run",
-           "estimates_table", "frames_table", "write_labels", "read_labels", "STAGES"]
+           "estimates_table", "frames_table", "write_labels", "read_labels", "STAGES",
+           "HEAD_FINDER_TABLE", "acquisition_head_centre"]
 
 #: stages timed per frame (ms); simulate is the sequence's generation time divided by its frames
 STAGES = ("simulate", "render", "carve", "acquire", "label", "ekf")
+#: the acquisition head finder's centre per frame (see the module docstring)
+HEAD_FINDER_TABLE = "head_finder.parquet"
 
 
 def default_run_dir(scenario) -> Path:
@@ -72,16 +80,18 @@ class EstimateLog:
     x: list = field(default_factory=list)             # (23,) each
     points: list = field(default_factory=list)        # (23, 3) model points
     lengths: list = field(default_factory=list)       # (10,) m
+    lam: list = field(default_factory=list)           # (10, 3) m
     mode: list = field(default_factory=list)
     head_found: list = field(default_factory=list)
     head_meas: list = field(default_factory=list)     # (3,) or NaN
     n_voxels: list = field(default_factory=list)
     ms: dict = field(default_factory=lambda: {s: [] for s in STAGES})
 
-    def append(self, *, x, points, lengths, mode, head_found, head_meas, n_voxels, ms: dict) -> None:
+    def append(self, *, x, points, lengths, lam, mode, head_found, head_meas, n_voxels, ms: dict) -> None:
         self.x.append(np.asarray(x, float))
         self.points.append(np.asarray(points, float))
         self.lengths.append(np.asarray(lengths, float))
+        self.lam.append(np.asarray(lam, float))
         self.mode.append(str(mode))
         self.head_found.append(bool(head_found))
         self.head_meas.append(np.asarray(head_meas, float))
@@ -102,8 +112,12 @@ def estimates_table(log: EstimateLog, times: np.ndarray):
     for j, name in enumerate(POINT_NAMES):
         for c, ax in enumerate("xyz"):
             cols[f"{name}_{ax}"] = P[:, j, c]
+    lam = np.array(log.lam).reshape(n, 10, 3)
     for j, part in enumerate(PART_NAMES):
         cols[f"len_{part}"] = L[:, j]
+    for j, part in enumerate(PART_NAMES):
+        for d in range(3):
+            cols[f"lam{d}_{part}"] = lam[:, j, d]
     cols["mode"] = log.mode
     cols["head_found"] = log.head_found
     for c, ax in enumerate("xyz"):
@@ -124,18 +138,26 @@ def frames_table(per_frame: dict, times):
     from bench.metrics import ROTATION_JOINTS
     from tracker.body import ANGLE_NAMES
     n = len(per_frame["mode"])
+    from bench.metrics import DIMENSIONS
     cols = {"frame": np.arange(n), "time_s": np.asarray(times, float)[:n], "mode": list(per_frame["mode"]),
-            "scored": per_frame["scored"], "mpjpe_mm": per_frame["mpjpe_mm"]}
+            "scored": per_frame["scored"], "held": per_frame["held"], "mpjpe_mm": per_frame["mpjpe_mm"]}
     for j, p in enumerate(POINT_NAMES):
         cols[f"err_{p}_mm"] = per_frame["point_err_mm"][:, j]
     for j, a in enumerate(ANGLE_NAMES):
         cols[f"err_{a}_deg"] = per_frame["angle_err_deg"][:, j]
     for j, jn in enumerate(ROTATION_JOINTS):
         cols[f"rot_err_{jn}_deg"] = per_frame["rotation_err_deg"][:, j]
-    for k in ("torso_position_error_mm", "torso_orientation_error_deg", "head_error_mm", "label_accuracy"):
+    for k, v in per_frame["shoulder_swing_twist_deg"].items():         # l_swing, l_twist, ...
+        side, what = k.split("_")
+        cols[f"{side}_shoulder_{what}_err_deg"] = v
+    for k in ("torso_position_error_mm", "torso_orientation_error_deg", "head_error_mm",
+              "head_acquisition_error_mm", "label_accuracy"):
         cols[k] = per_frame[k]
     for j, part in enumerate(PART_NAMES):
         cols[f"size_err_{part}_pct"] = per_frame["size_error_pct"][:, j]
+    for j, part in enumerate(PART_NAMES):
+        for d, name in enumerate(DIMENSIONS):
+            cols[f"dim_err_{part}_{name}_pct"] = per_frame["dimension_error_pct"][:, j, d]
     return pd.DataFrame(cols)
 
 
@@ -143,10 +165,13 @@ def frames_table(per_frame: dict, times):
 
 def score_run(run_dir) -> tuple[dict, object]:
     """Returns (metrics, frames DataFrame) of a run folder from its files alone
-    (truth.parquet, body.json, estimates.parquet, voxel_truth/, tracker_labels/)."""
+    (scenario.toml, truth.parquet, body.json, estimates.parquet, head_finder.parquet,
+    voxel_truth/, tracker_labels/)."""
     import pandas as pd
     from bench.metrics import compute_metrics
+    from bench.scenario import load_scenario
     d = Path(run_dir)
+    scenario = load_scenario(d / "scenario.toml")
     truth = pd.read_parquet(d / "truth.parquet")
     est = pd.read_parquet(d / "estimates.parquet")
     with open(d / "body.json", encoding="utf-8") as f:
@@ -161,21 +186,33 @@ def score_run(run_dir) -> tuple[dict, object]:
             est_l.append(e)
             lf.append(int(fr))
     timings = {s: est[f"ms_{s}"].to_numpy(float) for s in STAGES if f"ms_{s}" in est}
+    lam_cols = [f"lam{k}_{p}" for p in PART_NAMES for k in range(3)]
+    lam_est = est[lam_cols].to_numpy(float).reshape(len(est), 10, 3) if all(c in est for c in lam_cols) else None
+    head_acq = None
+    if (d / HEAD_FINDER_TABLE).is_file():
+        head_acq = pd.read_parquet(d / HEAD_FINDER_TABLE)[["head_acq_x", "head_acq_y", "head_acq_z"]].to_numpy(float)
     metrics, per = compute_metrics(
         body_true=body, x_true=truth[list(STATE_NAMES)].to_numpy(float), p_true=_points_of(truth),
         x_est=est[list(STATE_NAMES)].to_numpy(float), p_est=_points_of(est),
-        len_est=est[[f"len_{p}" for p in PART_NAMES]].to_numpy(float), modes=est["mode"].tolist(),
-        head_est=est[["head_meas_x", "head_meas_y", "head_meas_z"]].to_numpy(float),
+        len_est=est[[f"len_{p}" for p in PART_NAMES]].to_numpy(float), lam_est=lam_est, modes=est["mode"].tolist(),
+        head_est=est[["head_meas_x", "head_meas_y", "head_meas_z"]].to_numpy(float), head_acq=head_acq,
+        from_frame=scenario.scoring.from_frame,
         true_labels=true_l if lf else None, est_labels=est_l if lf else None, label_frames=lf, timings=timings)
     return metrics, frames_table(per, truth["time_s"].to_numpy(float))
 
 
-def finish_run(run_dir, log: EstimateLog, times: np.ndarray, *, report_html: bool = True) -> dict:
-    """Writes estimates.parquet, scores the run, writes frames.parquet, metrics.json and the
-    report; returns the metrics."""
+def finish_run(run_dir, log: EstimateLog, times: np.ndarray, *, head_acq=None,
+               report_html: bool = True) -> dict:
+    """Writes estimates.parquet (and head_finder.parquet when head_acq, a dict of (N,) arrays
+    ``head_acq_x/_y/_z``, ``ms_head_acq``, is given), scores the run, writes frames.parquet,
+    metrics.json and the report; returns the metrics."""
+    import pandas as pd
     d = Path(run_dir)
     with atomic_path(d / "estimates.parquet") as tmp:
         estimates_table(log, times).to_parquet(tmp, index=False)
+    if head_acq is not None:
+        with atomic_path(d / HEAD_FINDER_TABLE) as tmp:
+            pd.DataFrame({"frame": np.arange(len(log.mode)), **head_acq}).to_parquet(tmp, index=False)
     metrics, frames = score_run(d)
     with atomic_path(d / "frames.parquet") as tmp:
         frames.to_parquet(tmp, index=False)
@@ -189,8 +226,12 @@ def finish_run(run_dir, log: EstimateLog, times: np.ndarray, *, report_html: boo
 # ----------------------------------------------------------------------------- the pipeline
 
 def _tracker_outputs(est, body_default) -> dict:
-    """Returns the EstimateLog fields of one tracker Estimate."""
+    """Returns the EstimateLog fields of one tracker Estimate (None: the tracker returned
+    nothing for the frame, logged as ``lost`` with no state)."""
     from tracker.kinematics import points as model_points
+    if est is None:
+        return {"x": np.full(23, np.nan), "points": np.full((23, 3), np.nan), "lengths": np.full(10, np.nan),
+                "lam": np.full((10, 3), np.nan), "mode": "lost", "head_found": False, "head_meas": np.full(3, np.nan)}
     body = est.body if est.body is not None else body_default
     x = np.asarray(est.x, float)
     ok = body is not None and np.all(np.isfinite(x))
@@ -204,10 +245,27 @@ def _tracker_outputs(est, body_default) -> dict:
         "x": x,
         "points": model_points(body, x) if ok else np.full((23, 3), np.nan),
         "lengths": np.array([body.length(p) for p in PART_NAMES]) if body is not None else np.full(10, np.nan),
+        "lam": body.lam_array if body is not None else np.full((10, 3), np.nan),
         "mode": est.mode,
         "head_found": bool(getattr(est, "head_found", False)),
         "head_meas": head,
     }
+
+
+def acquisition_head_centre(grid, config) -> tuple[np.ndarray, float]:
+    """Returns (the centre (3,) the tracker's acquisition head finder gives on grid, NaN when
+    it finds none; its time in ms): the spherical crust with the smallest and largest head
+    diameters of the tracker's config, over the whole volume (paper 4.1), whatever the
+    tracker is doing."""
+    from tracker.head import UP, find_head
+    from tracker.voxels import VoxelSet
+    t = time.perf_counter()
+    vs = VoxelSet(grid)
+    head = None
+    if vs.M:
+        head = find_head(vs, config.head_min_diameter_m / 2, config.head_max_diameter_m / 2, up=UP)
+    centre = np.asarray(head.centre, float) if head is not None else np.full(3, np.nan)
+    return centre, 1e3 * (time.perf_counter() - t)
 
 
 def refuse_outside_volume(volume: dict, scenario) -> None:
@@ -226,11 +284,13 @@ def refuse_outside_volume(volume: dict, scenario) -> None:
                      f"the motion (radius_m, frames)")
 
 
-def run_scenario(scenario, out_dir=None, progress: Optional[Progress] = None) -> dict:
+def run_scenario(scenario, out_dir=None, progress: Optional[Progress] = None, tracker_factory=None) -> dict:
     """Runs the scenario end to end into out_dir (default ``default_run_dir``); returns the metrics.
 
     progress(stage, done, total) is called for the stages "simulate" and "track" (render,
-    carve and track, frame by frame).
+    carve and track, frame by frame). tracker_factory(tracker config) makes the tracker
+    (default ``tracker.Tracker``): an object whose ``step(grid)`` returns an Estimate, or
+    None for a frame it has no estimate for.
     """
     from bench.capture import open_capture, plot_views, write_capture_frame
     from bench.scenario import scenario_to_toml
@@ -252,10 +312,12 @@ def run_scenario(scenario, out_dir=None, progress: Optional[Progress] = None) ->
     report(progress, "simulate", 1, 1)
 
     capture = open_capture(scenario, seq, out)
-    tracker = Tracker(scenario.tracker)
+    tracker = (tracker_factory or Tracker)(scenario.tracker)
     (out / "tracker_labels").mkdir(exist_ok=True)
 
     log = EstimateLog()
+    head_acq = {"head_acq_x": [], "head_acq_y": [], "head_acq_z": [], "ms_head_acq": []} \
+        if scenario.scoring.acquisition_head else None
     body = None
     views_frame = n // 2
     report(progress, "track", 0, n)
@@ -264,15 +326,19 @@ def run_scenario(scenario, out_dir=None, progress: Optional[Progress] = None) ->
         est = tracker.step(grid)
         ms = {"simulate": sim_ms, "render": f.ms["render"] + f.ms.get("silhouettes", 0.0), "carve": f.ms["carve"]}
         for k in ("acquire", "label", "ekf"):
-            ms[k] = float(est.timings_ms.get(k, np.nan))
-        body = est.body if est.body is not None else body
+            ms[k] = float(est.timings_ms.get(k, np.nan)) if est is not None else np.nan
+        body = est.body if est is not None and est.body is not None else body
         log.append(**_tracker_outputs(est, body), n_voxels=int(grid.occupancy.sum()), ms=ms)
+        if head_acq is not None:
+            c, t_ms = acquisition_head_centre(grid, scenario.tracker)
+            for k, v in zip(("head_acq_x", "head_acq_y", "head_acq_z", "ms_head_acq"), (*c, t_ms)):
+                head_acq[k].append(float(v))
         write_capture_frame(out, f)
-        labels = np.asarray(est.labels) if est.labels is not None else np.full(len(f.truth), -1)
+        labels = np.asarray(est.labels) if est is not None and est.labels is not None else np.full(len(f.truth), -1)
         write_labels(out / "tracker_labels" / f"{f.frame:05d}.npz", labels)
         if f.frame == views_frame:
             with atomic_path(out / "views.png") as tmp:
                 plot_views(f, tmp)
         report(progress, "track", f.frame + 1, n)
 
-    return finish_run(out, log, seq.times)
+    return finish_run(out, log, seq.times, head_acq=head_acq)

@@ -5,8 +5,9 @@ defaults live only in these dataclasses. Unknown keys, wrong types and out-of-ra
 values raise ``ScenarioError`` with one line naming the file, the key, what was expected
 and what came. ``--set dotted.key=value`` overrides go through the same validation.
 
-A sweep file names a ``base`` scenario (relative to the sweep file) and a ``[grid]``
-of quoted dotted keys to lists of values.
+A sweep file names a ``base`` scenario (relative to the sweep file), a ``[grid]`` of quoted
+dotted keys to lists of values, and optionally ``seeds = N``: every grid point is run with N
+seeds (its own seed and the N - 1 after it).
 """
 
 from __future__ import annotations
@@ -27,7 +28,7 @@ from tracker.config import TrackerConfig
 
 __all__ = [
     "ScenarioError", "Scenario", "SubjectConfig", "MotionConfig", "CamerasConfig",
-    "SilhouettesConfig", "VoxelsConfig", "RenderConfig", "Sweep",
+    "SilhouettesConfig", "VoxelsConfig", "RenderConfig", "ScoringConfig", "Sweep",
     "load_scenario", "scenario_from_dict", "scenario_to_dict", "scenario_to_toml",
     "scenario_hash", "parse_set", "load_sweep", "validate_dataclass", "read_toml", "apply_overrides",
 ]
@@ -137,6 +138,18 @@ class RenderConfig:
 
 
 @dataclass(frozen=True)
+class ScoringConfig:
+    """What the bench scores (the bench decides, never the tracker's mode)."""
+
+    #: the first scored frame: every frame from it to the end is scored whatever the tracker's
+    #: mode (1 = every frame but the first, the one acquisition sees with no past)
+    from_frame: int = field(default=1, metadata=_r(0, 100000))
+    #: score the paper's acquisition head finder on every scored frame, run over the whole
+    #: volume independently of tracking (head_found_rate_acquisition; costs one finder per frame)
+    acquisition_head: bool = True
+
+
+@dataclass(frozen=True)
 class Scenario:
     """One fully resolved scenario."""
 
@@ -157,6 +170,7 @@ class Scenario:
     voxels: VoxelsConfig = field(default_factory=VoxelsConfig)
     render: RenderConfig = field(default_factory=RenderConfig)
     tracker: TrackerConfig = field(default_factory=TrackerConfig)
+    scoring: ScoringConfig = field(default_factory=ScoringConfig)
     #: the file it was loaded from (not part of the resolved scenario)
     source: str = field(default="", compare=False, metadata={"internal": True})
 
@@ -288,6 +302,9 @@ def _check_cross(s: Scenario, where: str) -> None:
     if s.voxels.min_views > c.count:
         raise ScenarioError(f"voxels.min_views must be at most cameras.count = {c.count}, "
                             f"got {s.voxels.min_views} ({where})")
+    if s.scoring.from_frame >= s.frames:
+        raise ScenarioError(f"scoring.from_frame must be below frames = {s.frames} (a run must score a frame), "
+                            f"got {s.scoring.from_frame} ({where})")
     t = s.tracker
     if t.head_min_diameter_m >= t.head_max_diameter_m:
         raise ScenarioError(f"tracker.head_min_diameter_m must be below tracker.head_max_diameter_m, got "
@@ -412,14 +429,20 @@ def scenario_hash(s: Scenario, n: int = 10) -> str:
 
 # ----------------------------------------------------------------------------- sweeps
 
+#: most seeds a sweep may repeat each grid point with
+MAX_SEEDS = 1000
+
+
 @dataclass(frozen=True)
 class Sweep:
-    """A sweep: the base scenario file and the grid of dotted keys to value lists."""
+    """A sweep: the base scenario file, the grid of dotted keys to value lists, and how many
+    seeds each grid point is run with (the base scenario's seed, seed + 1, ...)."""
 
     name: str
     base: Path
     grid: dict[str, tuple]
     source: Path
+    seeds: int = 1
 
     def points(self) -> list[dict[str, Any]]:
         """Returns the cartesian product of the grid as a list of {dotted key: value}."""
@@ -437,14 +460,24 @@ class Sweep:
             out.append((pt, dataclasses.replace(s, source=str(self.base))))
         return out
 
+    def runs(self) -> list[tuple[dict[str, Any], int, Scenario]]:
+        """Returns (grid values, seed, scenario) for every run: each grid point with each of
+        the ``seeds`` seeds from the point's own seed on."""
+        return [(pt, s.seed + i, dataclasses.replace(s, seed=s.seed + i))
+                for pt, s in self.scenarios() for i in range(self.seeds)]
+
 
 def load_sweep(path) -> Sweep:
     """Returns the validated sweep of a TOML file (every grid point is validated too)."""
     path = Path(path)
     d = read_toml(path)
-    unknown = set(d) - {"name", "description", "base", "grid"}
+    unknown = set(d) - {"name", "description", "base", "grid", "seeds"}
     if unknown:
-        raise ScenarioError(f"unknown key {sorted(unknown)[0]!r} in sweep; expected name, description, base, grid ({path})")
+        raise ScenarioError(f"unknown key {sorted(unknown)[0]!r} in sweep; expected name, description, base, grid, "
+                            f"seeds ({path})")
+    seeds = d.get("seeds", 1)
+    if isinstance(seeds, bool) or not isinstance(seeds, int) or not 1 <= seeds <= MAX_SEEDS:
+        raise ScenarioError(f"seeds must be an integer in [1, {MAX_SEEDS}], got {_describe(seeds)} ({path})")
     if not isinstance(d.get("base"), str):
         raise ScenarioError(f"base must be the path of a scenario file, got {_describe(d.get('base'))} ({path})")
     grid = d.get("grid", {})
@@ -453,7 +486,9 @@ def load_sweep(path) -> Sweep:
     for k, v in grid.items():
         if not isinstance(v, list) or not v:
             raise ScenarioError(f"grid.{k!r} must be a non-empty list, got {_describe(v)} ({path})")
+    if seeds > 1 and "seed" in grid:
+        raise ScenarioError(f"a sweep with seeds = {seeds} must not also have 'seed' in its grid ({path})")
     sw = Sweep(name=str(d.get("name", path.stem)), base=(path.parent / d["base"]).resolve(),
-               grid={k: tuple(v) for k, v in grid.items()}, source=path)
+               grid={k: tuple(v) for k, v in grid.items()}, source=path, seeds=seeds)
     sw.scenarios()   # validate every point now, before anything runs
     return sw

@@ -5,7 +5,11 @@ Layout of a sweep folder ``DIR``::
     DIR/sweep.json              what was asked: name, source, base, grid, every point's hash
     DIR/runs/<motion kind>-<hash>/  each run's own folder (everything ``voxbench run`` writes)
     DIR/results/<hash>.json     each run's record, written atomically when the run ends
-    DIR/results.parquet         one row per finished run: grid values, scalar metrics, status
+    DIR/results.parquet         one row per finished run: point, seed, grid values, scalar metrics,
+                                status, and per grid point over its seeds the mean, standard
+                                deviation, count and 95 % bootstrap interval of each summary
+                                metric (``<metric>_mean``, ``_std``, ``_n``, ``_ci_lo``, ``_ci_hi``;
+                                ``bench.stats``), the same on every row of the point
 
 A run is named by the hash of its fully resolved scenario, so a resumed sweep
 (``resume=True``) runs only the points that have no record yet, and nothing is
@@ -72,7 +76,9 @@ def default_sweep_dir(sweep) -> Path:
 
 @dataclass(frozen=True)
 class SweepTask:
-    """One grid point to run: its resolved scenario (as TOML text) and where it goes."""
+    """One run of a grid point with one seed: its resolved scenario (as TOML text) and where
+    it goes. ``point`` is the grid point's label (what its seeds share), ``label`` the run's
+    (the point's, with ``,seed=N`` when the sweep has several seeds)."""
 
     hash: str
     label: str
@@ -80,6 +86,8 @@ class SweepTask:
     scenario_toml: str
     run_dir: str          # relative to the sweep folder
     out_dir: str          # the sweep folder (absolute)
+    point: str = ""
+    seed: int = 0
 
     @property
     def result_path(self) -> Path:
@@ -92,15 +100,16 @@ def plan_sweep(sweep, out_dir) -> list[SweepTask]:
     from bench.scenario import scenario_hash, scenario_to_toml
     out_dir = Path(out_dir).resolve()
     tasks, seen = [], {}
-    for point, scen in sweep.scenarios():
+    for point, seed, scen in sweep.runs():
         h = scenario_hash(scen)
-        label = point_label(point)
+        plabel = point_label(point)
+        label = plabel if sweep.seeds == 1 else f"{plabel},seed={seed}"
         if h in seen:
             raise InputError(f"grid points {seen[h]!r} and {label!r} resolve to the same scenario "
                              f"({sweep.source})")
         seen[h] = label
         tasks.append(SweepTask(hash=h, label=label, grid=dict(point), scenario_toml=scenario_to_toml(scen),
-                               run_dir=f"runs/{scen.motion.kind}-{h}", out_dir=str(out_dir)))
+                               run_dir=f"runs/{scen.motion.kind}-{h}", out_dir=str(out_dir), point=plabel, seed=seed))
     return tasks
 
 
@@ -121,8 +130,8 @@ def execute_task(task: SweepTask, run_fn: Optional[RunFn] = None) -> dict:
     fn = run_fn or _default_run_fn
     run_dir = Path(task.out_dir) / task.run_dir
     t0 = time.perf_counter()
-    record = {"hash": task.hash, "label": task.label, "grid": task.grid, "run_dir": task.run_dir,
-              "status": "ok", "error": None, "traceback": None, "metrics": None}
+    record = {"hash": task.hash, "label": task.label, "point": task.point, "seed": task.seed, "grid": task.grid,
+              "run_dir": task.run_dir, "status": "ok", "error": None, "traceback": None, "metrics": None}
     try:
         scen = scenario_from_dict(tomllib.loads(task.scenario_toml), f"{task.run_dir}/scenario.toml")
         record["metrics"] = jsonable(dict(fn(scen, run_dir)))
@@ -150,21 +159,31 @@ def read_records(out_dir) -> dict[str, dict]:
 
 
 def results_table(records, grid_keys):
-    """Returns a DataFrame with one row per record: label, hash, status, error, run_dir,
-    each grid key and each scalar metric (see ``bench.metrics.scalar_metrics``)."""
+    """Returns a DataFrame with one row per record: label, point, seed, hash, status, error,
+    run_dir, each grid key, each scalar metric (``bench.metrics.scalar_metrics``) and the
+    point's summary over its ok seeds (``bench.stats.summary_columns``)."""
     import pandas as pd
     from bench.metrics import scalar_metrics
-    rows = []
+    from bench.stats import summary_columns
+    rows, groups = [], {}
     for rec in records:
-        row = {"label": rec["label"], "hash": rec["hash"], "status": rec["status"],
-               "error": rec.get("error") or "", "run_dir": rec["run_dir"], "wall_s": rec.get("wall_s")}
+        point = rec.get("point") or rec["label"]
+        row = {"label": rec["label"], "point": point, "seed": rec.get("seed"), "hash": rec["hash"],
+               "status": rec["status"], "error": rec.get("error") or "", "run_dir": rec["run_dir"],
+               "wall_s": rec.get("wall_s")}
         for k in grid_keys:
             v = rec["grid"].get(k)
             row[k] = v if isinstance(v, (int, float, str, bool)) or v is None else json.dumps(v, sort_keys=True)
-        row.update(scalar_metrics(rec["metrics"] or {}))
+        flat = scalar_metrics(rec["metrics"] or {})
+        row.update(flat)
+        groups.setdefault(point, [])
+        if rec["status"] == "ok":
+            groups[point].append(flat)
         rows.append(row)
-    df = pd.DataFrame(rows)
-    return df
+    summary = summary_columns(groups)
+    for row in rows:
+        row.update(summary[row["point"]])
+    return pd.DataFrame(rows)
 
 
 def _write_table(out_dir: Path, tasks, records) -> None:
@@ -177,8 +196,9 @@ def _write_table(out_dir: Path, tasks, records) -> None:
 
 def _manifest(sweep, tasks) -> dict:
     return {"format": "voxbench-sweep/1", "name": sweep.name, "source": str(sweep.source),
-            "base": str(sweep.base), "grid": {k: list(v) for k, v in sweep.grid.items()},
-            "points": [{"hash": t.hash, "label": t.label, "grid": t.grid, "run_dir": t.run_dir} for t in tasks]}
+            "base": str(sweep.base), "grid": {k: list(v) for k, v in sweep.grid.items()}, "seeds": sweep.seeds,
+            "points": [{"hash": t.hash, "label": t.label, "point": t.point, "seed": t.seed, "grid": t.grid,
+                        "run_dir": t.run_dir} for t in tasks]}
 
 
 def _init_local_worker(threads: int) -> None:

@@ -23,10 +23,22 @@ def _angle(name: str) -> int:
     return STATE_NAMES.index(name)
 
 
-def test_scored_mask_starts_at_first_tracking_and_keeps_lost_frames():
-    modes = ["acquiring", "refining", "refining", "tracking", "lost", "acquiring", "tracking"]
-    assert M.scored_mask(modes).tolist() == [False, False, False, True, True, True, True]
-    assert not M.scored_mask(["acquiring", "refining"]).any()
+def test_scored_mask_is_every_frame_from_from_frame_whatever_the_modes():
+    assert M.scored_mask(7).tolist() == [False, True, True, True, True, True, True]
+    assert M.scored_mask(4, from_frame=0).all()
+    assert M.scored_mask(4, from_frame=3).tolist() == [False, False, False, True]
+
+
+def test_hold_last_estimate_fills_gaps_with_the_previous_estimate_and_leaves_the_start_empty():
+    x = np.arange(6.0)[:, None] * np.ones((6, 2))
+    x[[0, 3, 4]] = np.nan                           # nothing at frame 0 (no model yet) and at 3-4
+    p = x[:, :1] * 10.0
+    (xh, ph), held, estimated = M.hold_last_estimate(x, p)
+    assert held.tolist() == [False, False, False, True, True, False]
+    assert estimated.tolist() == [False, True, True, True, True, True]
+    np.testing.assert_array_equal(xh[3:5], [[2.0, 2.0], [2.0, 2.0]])     # frame 2's estimate
+    np.testing.assert_array_equal(ph[:, 0], [np.nan, 10, 20, 20, 20, 50])
+    assert np.isnan(xh[0]).all()
 
 
 def test_lost_frames_and_reacquisitions_counted_by_hand():
@@ -136,14 +148,14 @@ def test_size_errors_and_convergence_frame():
     len_est[3, 4] = 1.07                  # frame 3: out again
     len_est[4, 1] = 0.951                 # frames 4, 5 inside
     np.testing.assert_allclose(M.size_errors_pct(len_true, len_est)[1, 2], 6.0)
-    assert M.size_converged_frame(len_true, len_est) == 4
-    assert M.size_converged_frame(len_true, np.ones((3, 10))) == 0
+    assert M.size_accurate_frame(len_true, len_est) == 4
+    assert M.size_accurate_frame(len_true, np.ones((3, 10))) == 0
     never = np.ones((3, 10))
     never[-1, 0] = 2.0
-    assert M.size_converged_frame(len_true, never) is None
+    assert M.size_accurate_frame(len_true, never) is None
     missing = np.ones((3, 10))
     missing[1] = np.nan                   # no body at frame 1: not converged there
-    assert M.size_converged_frame(len_true, missing) == 2
+    assert M.size_accurate_frame(len_true, missing) == 2
 
 
 def test_head_found_rate_counts_missing_heads_as_misses():
@@ -180,9 +192,12 @@ def test_compute_metrics_on_a_perfect_estimate_is_zero_and_on_a_shifted_one_is_t
                                timings={"render": np.array([1.0, 2, 3, 4, 5])})
     assert m["mpjpe_mm"] == 0.0 and m["joint_angle_mae_deg"] == 0.0
     assert m["joint_rotation_error_deg_mean"] == pytest.approx(0.0, abs=1e-5)
-    assert m["size_error_pct_max"] == 0.0 and m["size_converged_frame"] == 0
+    assert m["size_error_pct_max"] == 0.0 and m["size_accurate_frame"] == 0 and m["size_stable_frame"] == 0
+    assert m["dimension_error_pct_max"] is None            # half-dimensions not given
     assert m["head_found_rate"] == 1.0 and m["lost_frames"] == 1 and m["reacquisitions"] == 1
-    assert m["scored_frames"] == 4 and m["first_scored_frame"] == 1
+    assert m["scored_frames"] == 4 and m["first_scored_frame"] == 1 and m["first_tracking_frame"] == 1
+    assert m["acquisition_frames"] == 1 and m["acquisition_mpjpe_mm"] == 0.0
+    assert m["shoulder_twist_error_deg"]["l"] == pytest.approx(0.0, abs=1e-5)
     assert m["timing_ms"] == {"render": 3.0}
     assert m["label_accuracy"] is None
 
@@ -202,13 +217,24 @@ def test_compute_metrics_on_a_perfect_estimate_is_zero_and_on_a_shifted_one_is_t
     assert flat["size_error_pct.torso"] == 0.0
 
 
-def test_compute_metrics_never_tracking_gives_none():
+def test_compute_metrics_scores_a_tracker_that_never_reports_tracking():
     body = _body()
-    x = np.tile(zero_state((0.0, 0.0, 1.0)), (2, 1))
+    x = np.tile(zero_state((0.0, 0.0, 1.0)), (3, 1))
     p = np.array([points(body, xi) for xi in x])
-    m, _ = M.compute_metrics(body_true=body, x_true=x, p_true=p, x_est=x, p_est=p,
-                             len_est=np.full((2, 10), np.nan), modes=["acquiring", "acquiring"],
-                             head_est=np.full((2, 3), np.nan))
-    assert m["mpjpe_mm"] is None and m["torso_position_error_mm"] is None
-    assert m["size_converged_frame"] is None and m["size_error_pct_max"] is None
+    m, _ = M.compute_metrics(body_true=body, x_true=x, p_true=p, x_est=x, p_est=p + [0.0, 0.0, 0.01],
+                             len_est=np.full((3, 10), np.nan), modes=["acquiring", "refining", "refining"],
+                             head_est=np.full((3, 3), np.nan))
+    assert m["scored_frames"] == 2 and m["first_tracking_frame"] is None
+    assert m["mpjpe_mm"] == pytest.approx(10.0)                # scored although never "tracking"
+    assert m["size_accurate_frame"] is None and m["size_error_pct_max"] is None
     assert m["head_found_rate"] == 0.0
+
+
+def test_compute_metrics_without_any_estimate_scores_nothing_and_counts_it():
+    body = _body()
+    x = np.tile(zero_state((0.0, 0.0, 1.0)), (3, 1))
+    p = np.array([points(body, xi) for xi in x])
+    m, _ = M.compute_metrics(body_true=body, x_true=x, p_true=p, x_est=np.full_like(x, np.nan),
+                             p_est=np.full_like(p, np.nan), len_est=np.full((3, 10), np.nan),
+                             modes=["lost"] * 3, head_est=np.full((3, 3), np.nan))
+    assert m["mpjpe_mm"] is None and m["unestimated_frames"] == 2 and m["held_frames"] == 0

@@ -30,13 +30,15 @@ def make_run(d: Path, seed: int = 0) -> Path:
     import cv2
     import pandas as pd
     from bench.cameras import make_rig
-    from bench.scenario import Scenario, scenario_to_toml
+    from bench.scenario import Scenario, ScoringConfig, scenario_to_toml
     from tracker.cameras import write_rig
     from tracker.grid import VoxelGrid
 
     rng = np.random.default_rng(seed)
     d.mkdir(parents=True, exist_ok=True)
-    scen = dataclasses.replace(Scenario(), name="<script>alert(1)</script>", description="a & b", frames=N)
+    # scored from frame 2 on (the shifted estimate); the acquisition head finder needs real voxels
+    scen = dataclasses.replace(Scenario(), name="<script>alert(1)</script>", description="a & b", frames=N,
+                               scoring=ScoringConfig(from_frame=2, acquisition_head=False))
     from bench.scenario import scenario_from_dict
     import tomllib
     scen = scenario_from_dict(tomllib.loads(scenario_to_toml(scen)))
@@ -83,7 +85,10 @@ def make_run(d: Path, seed: int = 0) -> Path:
         shift = np.array([SHIFT_M, 0.0, 0.0]) if f >= 2 else np.array([0.2, 0.0, 0.0])
         xe = x[f].copy()
         xe[:3] += shift
-        log.append(x=xe, points=p[f] + shift, lengths=lengths * (1.2 if f < 3 else 1.01), mode=MODES[f],
+        scale = 1.2 if f < 3 else 1.01
+        lam = BODY.lam_array
+        lam[:, 2] *= scale
+        log.append(x=xe, points=p[f] + shift, lengths=lengths * scale, lam=lam, mode=MODES[f],
                    head_found=True, head_meas=p[f, 1] + shift, n_voxels=m,
                    ms={"render": 30.0, "carve": 4.0, "ekf": 2.0 + f})
     finish_run(d, log, times)
@@ -116,17 +121,19 @@ def run_dir(tmp_path_factory):
 
 def test_metrics_from_the_files_match_the_synthetic_errors(run_dir):
     m = json.loads((run_dir / "metrics.json").read_text())
-    assert m["frames"] == N and m["scored_frames"] == N - 2     # from the first "tracking" frame
+    assert m["frames"] == N and m["scored_frames"] == N - 2     # from scoring.from_frame = 2
     assert m["mpjpe_mm"] == pytest.approx(1000 * SHIFT_M)
     assert m["torso_position_error_mm"] == pytest.approx(1000 * SHIFT_M)
     assert m["joint_angle_mae_deg"] == 0.0
     assert m["size_error_pct_max"] == pytest.approx(1.0)        # lengths 1% long at the end
-    assert m["size_converged_frame"] == 3
+    assert m["size_accurate_frame"] == 3 and m["size_stable_frame"] == 3
+    assert m["dimension_error_pct_max"] == pytest.approx(1.0)   # only λ2 is off
+    assert m["head_found_rate_acquisition"] is None              # not run: said so, not invented
     assert m["label_accuracy"] == pytest.approx(0.75, abs=0.05)
     assert m["lost_frames"] == 1 and m["reacquisitions"] == 1
     assert m["timing_ms"]["ekf"] == pytest.approx(2.0 + (N - 1) / 2)
-    # the head is 10 mm off from frame 2 on (a hit, < 50 mm) and 200 mm off before (misses)
-    assert m["head_found_rate"] == pytest.approx((N - 2) / N)
+    # the head is 10 mm off on the scored frames (from frame 2 on: hits, < 50 mm)
+    assert m["head_found_rate"] == 1.0
 
 
 def test_report_html_parses_every_image_exists_and_strings_are_escaped(run_dir):
@@ -135,7 +142,7 @@ def test_report_html_parses_every_image_exists_and_strings_are_escaped(run_dir):
     p.feed(html)
     p.close()
     assert not p.open
-    assert len(p.imgs) == 6
+    assert len(p.imgs) == 7
     for src in p.imgs:
         assert not src.startswith(("/", "http")) and (run_dir / src).is_file()
     assert "<script>" not in html and "&lt;script&gt;alert(1)&lt;/script&gt;" in html
@@ -153,7 +160,7 @@ def test_report_command_regenerates_from_files(run_dir, capsys):
     for f in run_dir.glob("fig_*.png"):
         f.unlink()
     assert main(["report", str(run_dir)]) == 0
-    assert (run_dir / "report.html").is_file() and len(list(run_dir.glob("fig_*.png"))) == 6
+    assert (run_dir / "report.html").is_file() and len(list(run_dir.glob("fig_*.png"))) == 7
     assert main(["report", str(run_dir / "nowhere")]) == 2
     assert main(["report", str(run_dir / "cameras")]) == 2
     err = capsys.readouterr().err.strip().splitlines()

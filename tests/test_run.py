@@ -62,8 +62,11 @@ def test_run_writes_every_file(run_dir):
     m = json.loads((run_dir / "metrics.json").read_text())
     for key in ("frames", "mpjpe_mm", "mpjpe_mm_per_point", "joint_angle_mae_deg", "joint_angle_rmse_deg",
                 "joint_angle_mae_deg_per_angle", "joint_rotation_error_deg", "torso_position_error_mm",
-                "torso_orientation_error_deg", "size_error_pct", "size_error_pct_max", "size_converged_frame",
-                "head_found_rate", "label_accuracy", "lost_frames", "reacquisitions", "timing_ms"):
+                "torso_orientation_error_deg", "size_error_pct", "size_error_pct_max", "size_stable_frame",
+                "size_accurate_frame", "size_error_pct_max_at", "dimension_error_pct", "head_found_rate",
+                "head_found_rate_acquisition", "joint_angle_mae_deg_observable", "shoulder_swing_error_deg",
+                "shoulder_twist_error_deg", "acquisition_mpjpe_mm", "label_accuracy", "lost_frames",
+                "reacquisitions", "timing_ms"):
         assert key in m, key
     assert m["frames"] == 10
     assert set(m["timing_ms"]) == {"simulate", "render", "carve", "acquire", "label", "ekf"}
@@ -75,13 +78,15 @@ def test_metrics_agree_with_a_direct_recomputation(run_dir):
     truth = pd.read_parquet(run_dir / "truth.parquet")
     m = json.loads((run_dir / "metrics.json").read_text())
     modes = est["mode"].tolist()
-    if "tracking" not in modes:
-        assert m["mpjpe_mm"] is None
-        return
-    first = modes.index("tracking")
+    # every frame from scoring.from_frame (default 1), whatever the tracker's mode
+    first = 1
     err = np.linalg.norm(_points(est)[first:] - _points(truth)[first:], axis=2) * 1000
+    assert m["scored_frames"] == len(est) - first
     assert m["mpjpe_mm"] == pytest.approx(float(err.mean()), rel=1e-9)
     assert m["lost_frames"] == modes.count("lost")
+    acq = est["mode"].isin(["acquiring", "refining"]).to_numpy()
+    err_all = np.linalg.norm(_points(est) - _points(truth), axis=2) * 1000
+    assert m["acquisition_mpjpe_mm"] == pytest.approx(float(err_all[acq].mean()), rel=1e-9)
 
 
 @pytest.mark.slow

@@ -15,8 +15,11 @@ def _headline(m: dict) -> str:
     def f(key, unit="", scale=1.0, digits=1):
         v = m.get(key)
         return "-" if v is None else f"{v * scale:.{digits}f}{unit}"
-    return (f"MPJPE {f('mpjpe_mm', ' mm')}, angle MAE {f('joint_angle_mae_deg', ' deg')}, "
-            f"max length error {f('size_error_pct_max', '%')}, head found {f('head_found_rate', '%', 100, 0)}, "
+    return (f"MPJPE {f('mpjpe_mm', ' mm')} (acquisition {f('acquisition_mpjpe_mm', ' mm')}), "
+            f"angle MAE {f('joint_angle_mae_deg_observable', ' deg')} observable / {f('joint_angle_mae_deg', ' deg')} all, "
+            f"max length error {f('size_error_pct_max', '%')}, max dimension error {f('dimension_error_pct_max', '%')}, "
+            f"head found {f('head_found_rate_acquisition', '%', 100, 0)} acquisition finder / "
+            f"{f('head_found_rate', '%', 100, 0)} tracking, "
             f"labels {f('label_accuracy', '%', 100, 0)}, lost frames {m.get('lost_frames')}; "
             f"scored frames {m.get('scored_frames')} of {m.get('frames')}")
 

@@ -26,10 +26,16 @@ def run(args) -> int:
         from bench.errors import InputError
         raise InputError("expected a scenario or sweep file (or --reference)")
     if "grid" in read_toml(args.scenario):
+        if getattr(args, "set", None) or getattr(args, "frames", None):
+            from bench.errors import InputError
+            raise InputError(f"--set and --frames apply to a scenario file; {args.scenario} is a sweep (change its "
+                             f"[grid] or its base scenario)")
         sw = load_sweep(args.scenario)
-        print(f"# sweep {sw.name}: base {sw.base}, {len(sw.points())} runs")
-        for values, s in sw.scenarios():
-            print(f"{scenario_hash(s)}  {values}")
+        runs = sw.runs()
+        print(f"# sweep {sw.name}: base {sw.base}, {len(sw.points())} grid points x {sw.seeds} seeds = "
+              f"{len(runs)} runs")
+        for values, seed, s in runs:
+            print(f"{scenario_hash(s)}  {values}" + (f"  seed={seed}" if sw.seeds > 1 else ""))
         return 0
     s = scenario_from_args(args)
     print(f"# {s.name} ({scenario_hash(s)})")

@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-HELP = "run a sweep (the cartesian product of its [grid] over its base scenario) and write its report"
+HELP = ("run a sweep (the cartesian product of its [grid] over its base scenario, each point with its seeds) "
+        "and write its report; exit 1 when a run failed")
 
 
 def add_arguments(p) -> None:
@@ -43,4 +44,4 @@ def run(args) -> int:
     for _, row in df[df["status"] != "ok"].iterrows():
         print(f"  failed {row['label']}: {row['error']}")
     print(f"report: {html}")
-    return 0
+    return 1 if n_ok < len(df) else 0

@@ -11,34 +11,90 @@ import numpy as np
 from bench.errors import InputError
 from tracker.body import ANGLE_NAMES, PART_NAMES, POINT_NAMES, BodyModel
 
-from ._html import esc, figure, fmt, html_table, md_table, page
+from ._html import esc, figure, fmt, html_table, md_escape, md_table, page
 
-__all__ = ["RunData", "load_run", "write_run_report", "HEADLINE", "SCORED_FRAMES_NOTE"]
+__all__ = ["RunData", "load_run", "write_run_report", "HEADLINE", "SCORED_FRAMES_NOTE", "OBSERVABILITY_NOTE",
+           "subject_note", "tracker_note"]
 
 #: (metric key, label, unit) of the headline table, in order
 HEADLINE = (
-    ("mpjpe_mm", "Mean per-joint position error (23 points)", "mm"),
-    ("joint_angle_mae_deg", "Joint angle error, mean absolute", "deg"),
-    ("joint_angle_rmse_deg", "Joint angle error, RMS", "deg"),
+    ("mpjpe_mm", "Mean per-joint position error (23 points), scored frames", "mm"),
+    ("acquisition_mpjpe_mm", "Mean per-joint position error over the frames reported acquiring or refining", "mm"),
+    ("joint_angle_mae_deg_observable", "Joint angle error, mean absolute, observable (see below)", "deg"),
+    ("joint_angle_mae_deg", "Joint angle error, mean absolute, all 16 angles on every frame", "deg"),
+    ("joint_angle_rmse_deg", "Joint angle error, RMS, all 16 angles", "deg"),
     ("joint_rotation_error_deg_mean", "Joint rotation error (geodesic), mean over 9 joints", "deg"),
+    ("shoulder_swing_error_deg.l", "Left shoulder: swing error (where the upper arm points)", "deg"),
+    ("shoulder_twist_error_deg.l", "Left shoulder: twist error (about the upper arm's axis)", "deg"),
+    ("shoulder_swing_error_deg.r", "Right shoulder: swing error", "deg"),
+    ("shoulder_twist_error_deg.r", "Right shoulder: twist error", "deg"),
     ("torso_position_error_mm", "Torso position error", "mm"),
     ("torso_orientation_error_deg", "Torso orientation error", "deg"),
     ("size_error_pct_max", "Largest part length error, last frame", "%"),
-    ("size_converged_frame", "Frame from which all lengths stay within 5%", "frame"),
-    ("head_found_rate", "Frames with the head found within 5 cm", "fraction"),
+    ("size_error_pct_max_at.4", "Largest part length error at frame 4", "%"),
+    ("size_error_pct_max_at.10", "Largest part length error at frame 10", "%"),
+    ("dimension_error_pct_max", "Largest error of any half-dimension (λ0, λ1, λ2 of every part), last frame", "%"),
+    ("size_stable_frame", "Frame after which no length changes by more than 1% a frame (the paper's convergence)", "frame"),
+    ("size_accurate_frame", "Frame from which every length stays within 5% of the truth", "frame"),
+    ("head_found_rate_acquisition", "Acquisition head finder (whole volume, every scored frame) within 5 cm", "fraction"),
+    ("head_found_rate", "Tracking head search within 5 cm (scored frames)", "fraction"),
     ("label_accuracy", "Voxels labeled with their true part (scored frames)", "fraction"),
     ("lost_frames", "Frames reported lost", "frames"),
     ("reacquisitions", "Re-acquisitions", "count"),
     ("frames", "Frames", ""),
     ("scored_frames", "Scored frames", ""),
+    ("held_frames", "Scored frames with no estimate of their own (scored with the last estimate)", ""),
+    ("unestimated_frames", "Scored frames before the tracker's first estimate (nothing to score)", ""),
+    ("first_tracking_frame", "First frame the tracker reported 'tracking'", "frame"),
 )
 
 SCORED_FRAMES_NOTE = (
-    "Scored frames: every frame from the first one in which the tracker reports 'tracking' to the end, "
-    "whatever its mode then (a later lost frame is scored with the tracker's estimate for it). The frames of "
-    "the first model acquisition (modes 'acquiring' and 'refining') are not scored. Lengths, the head rate "
-    "and the convergence frame use every frame."
+    "Scored frames: every frame from scoring.from_frame (default 1: all but the first) to the end, whatever "
+    "mode the tracker reports; the bench decides, not the tracker. A frame the tracker gave no estimate for is "
+    "scored with its last estimate. Model acquisition is reported on its own (the frames reported 'acquiring' or "
+    "'refining'). Length and dimension errors are those of the last frame unless a frame is named."
 )
+
+OBSERVABILITY_NOTE = (
+    "Observable angle error: the shoulder's axial rotation (l/r_shoulder_rot) moves a point of the model only "
+    "through a bent elbow, so with a straight arm no measurement can resolve it. The observable MAE counts "
+    "l/r_shoulder_rot only on frames whose true elbow flexion is at least 30 degrees; the unconditional MAE counts "
+    "every angle on every frame. The shoulder's error is also split into a swing (where the upper arm points, "
+    "well measured) and a twist about the upper arm (what a straight arm cannot show). Both are reported: "
+    "neither hides the other."
+)
+
+
+def subject_note(scen) -> str:
+    """Returns one sentence on where the subject came from (table or clip) and its variation."""
+    p = scen.motion.params
+    if scen.motion.kind == "bvh" and getattr(p, "subject", "") == "clip":
+        return ("Subject: the recorded person of the motion clip (segment lengths from the clip's skeleton, "
+                f"{p.clip or 'the shared CMU walk'}); subject.height_mm and subject.variation do not apply.")
+    over = f"; lengths overridden: {', '.join(sorted(scen.subject.length_mm))}" if scen.subject.length_mm else ""
+    return (f"Subject: from the bench's anthropometric table, stature {scen.subject.height_mm:g} mm, each segment "
+            f"varied by a seeded factor of relative standard deviation subject.variation = "
+            f"{scen.subject.variation:g} (seed {scen.seed}){over}.")
+
+
+def tracker_note(cfg) -> str:
+    """Returns one sentence naming the tracker's profile and the value of every switch that ran."""
+    resolved = getattr(cfg, "resolved", None)
+    if resolved is None:
+        return f"Tracker: labeling {cfg.labeling}."
+    from tracker import config as tc
+    r = resolved()
+    sw = ", ".join(f"{k} = {getattr(r, k)}" for k in getattr(tc, "SWITCHES", ()))
+    return f"Tracker: profile {r.profile}, labeling {r.labeling}; switches: {sw or 'none'}."
+
+
+def _metric(m: dict, key: str):
+    """Returns m[key], a dotted key reading a nested dict (size_error_pct_max_at.4)."""
+    if key in m:
+        return m[key]
+    head, _, tail = key.partition(".")
+    v = m.get(head)
+    return v.get(tail) if isinstance(v, dict) else None
 
 
 @dataclass
@@ -144,12 +200,15 @@ def _breakdowns(m: dict) -> list[tuple[str, list[str], list[list]]]:
     mae, rmse = m.get("joint_angle_mae_deg_per_angle", {}), m.get("joint_angle_rmse_deg_per_angle", {})
     rot = m.get("joint_rotation_error_deg", {})
     size = m.get("size_error_pct", {})
+    dims = m.get("dimension_error_pct", {})
     t = m.get("timing_ms", {})
     return [
         ("Error per point (mm)", ["point", "mean error (mm)"], [[p, pp.get(p)] for p in POINT_NAMES]),
         ("Error per angle (deg)", ["angle", "MAE (deg)", "RMSE (deg)"], [[a, mae.get(a), rmse.get(a)] for a in ANGLE_NAMES]),
         ("Joint rotation error (deg)", ["joint", "geodesic error (deg)"], [[j, v] for j, v in rot.items()]),
         ("Part length error, last frame (%)", ["part", "|est - true| / true (%)"], [[p, size.get(p)] for p in PART_NAMES]),
+        ("Half-dimension error, last frame (%)", ["part", "λ0", "λ1", "λ2"],
+         [[p, *(dims.get(p, {}).get(d) for d in ("lambda0", "lambda1", "lambda2"))] for p in PART_NAMES]),
         ("Time per frame (ms)", ["stage", "mean (ms)"], [[s, v] for s, v in t.items()]),
     ]
 
@@ -163,7 +222,9 @@ def write_run_report(run_dir) -> Path:
     m = run.metrics
     s = run.scenario
     title = f"voxbench run: {s.name}"
-    headline = [[label, m.get(key), unit] for key, label, unit in HEADLINE if key in m]
+    headline = [[label, _metric(m, key), unit] for key, label, unit in HEADLINE if _metric(m, key) is not None
+                or key.partition(".")[0] in m]
+    notes = [SCORED_FRAMES_NOTE, OBSERVABILITY_NOTE, subject_note(s), tracker_note(s.tracker)]
     scen_rows = _scenario_rows(s)
     tables = _breakdowns(m)
 
@@ -174,7 +235,7 @@ def write_run_report(run_dir) -> Path:
                 f'{esc(run.dir.name)}/scenario.toml</code>.</p>')
     body.append("<h2>Headline metrics</h2>")
     body.append(html_table(["metric", "value", "unit"], headline))
-    body.append(f'<p class="note">{esc(SCORED_FRAMES_NOTE)}</p>')
+    body += [f'<p class="note">{esc(n)}</p>' for n in notes]
     body.append("<h2>Figures</h2>")
     body += [figure(name, cap) for name, cap in figs]
     body.append("<h2>Breakdowns</h2><div class=\"grid\">")
@@ -188,8 +249,9 @@ def write_run_report(run_dir) -> Path:
     md = [f"# {title}", ""]
     if s.description:
         md += [s.description, ""]
-    md += ["## Headline metrics", "", md_table(["metric", "value", "unit"], headline), "", f"> {SCORED_FRAMES_NOTE}", "",
-           "## Figures", ""]
+    md += ["## Headline metrics", "", md_table(["metric", "value", "unit"], headline), ""]
+    md += [f"> {md_escape(n)}\n" for n in notes]
+    md += ["## Figures", ""]
     md += [f"![{cap}]({name})\n\n*{cap}*\n" for name, cap in figs]
     md += ["## Breakdowns", ""]
     for t, header, rows in tables:

@@ -110,16 +110,47 @@ def fig_sizes(run, path: Path) -> str:
     for i, part in enumerate(PART_NAMES):
         ratio = run.est[f"len_{part}"].to_numpy(float) / run.body_true.length(part)
         ax.plot(fr, ratio, color=PART_COLOURS[i], label=part, lw=1.3)
-    conv = run.metrics.get("size_converged_frame")
-    if conv is not None:
-        ax.axvline(conv, color="k", ls=":", label=f"converged (frame {conv})")
+    stable, accurate = run.metrics.get("size_stable_frame"), run.metrics.get("size_accurate_frame")
+    if stable is not None:
+        ax.axvline(stable, color="k", ls="--", label=f"stable (frame {stable})")
+    if accurate is not None:
+        ax.axvline(accurate, color="k", ls=":", label=f"within 5% (frame {accurate})")
     ax.set_xlabel("frame")
     ax.set_ylabel("estimated / true length")
     ax.set_title("Body part length estimates (Bayesian-network refinement)")
     ax.legend(fontsize=7, ncol=3)
     fig.tight_layout()
     _save(fig, path)
-    return "Estimated over true length of each part against frame; the band is ±5%, the dotted line the frame from which every part stays inside it."
+    return ("Estimated over true length of each part against frame; the band is ±5%. Dashed: the frame after which "
+            "no length changes by more than 1% a frame (the paper's convergence); dotted: the frame from which every "
+            "part stays within 5% of the truth (absent when it never does).")
+
+
+def fig_dimensions(run, path: Path) -> str:
+    plt = _plt()
+    from bench.metrics import DIMENSIONS
+    fr = run.frames["frame"].to_numpy()
+    fig, axes = plt.subplots(2, 5, figsize=(16, 6), sharex=True, sharey=True)
+    styles = {"lambda0": ("#1f77b4", "-"), "lambda1": ("#ff7f0e", "--"), "lambda2": ("#2ca02c", "-")}
+    for ax, part in zip(axes.ravel(), PART_NAMES):
+        ax.axhspan(0, 5, color="#e8f4e8", zorder=0)
+        names = DIMENSIONS if part == "torso" else ("lambda0", "lambda2")     # λ0 = λ1 elsewhere
+        for d in names:
+            c, ls = styles[d]
+            lab = {"lambda0": "λ0" if part == "torso" else "λ0 = λ1", "lambda1": "λ1", "lambda2": "λ2"}[d]
+            ax.plot(fr, run.frames[f"dim_err_{part}_{d}_pct"], color=c, ls=ls, lw=1.2, label=lab)
+        ax.set_title(part, fontsize=9)
+        ax.tick_params(labelsize=7)
+        ax.legend(fontsize=6)
+    for ax in axes[-1]:
+        ax.set_xlabel("frame", fontsize=8)
+    for ax in axes[:, 0]:
+        ax.set_ylabel("|est - true| / true (%)", fontsize=8)
+    fig.suptitle("Every body dimension: error of each half-dimension against frame (band: 5%)")
+    fig.tight_layout()
+    _save(fig, path)
+    return ("Error of every half-dimension against frame: λ2 (half the length) and the widths λ0, λ1 that place the "
+            "shoulders and hips (the torso's λ1 sets the shoulder width). The band is 5%.")
 
 
 def fig_angle_errors(run, path: Path) -> str:
@@ -226,6 +257,7 @@ FIGURES = {
     "fig_angles.png": fig_angles,
     "fig_point_error.png": fig_point_error,
     "fig_sizes.png": fig_sizes,
+    "fig_dimensions.png": fig_dimensions,
     "fig_angle_errors.png": fig_angle_errors,
 }
 

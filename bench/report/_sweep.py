@@ -16,20 +16,25 @@ __all__ = ["write_sweep_report", "SWEEP_METRICS", "LINE_FACTOR_PREFERENCE"]
 #: (column, label) of the metrics plotted against each factor
 SWEEP_METRICS = (
     ("mpjpe_mm", "MPJPE (mm)"),
-    ("joint_angle_mae_deg", "angle MAE (deg)"),
+    ("acquisition_mpjpe_mm", "MPJPE in acquisition (mm)"),
+    ("joint_angle_mae_deg_observable", "angle MAE, observable (deg)"),
+    ("joint_angle_mae_deg", "angle MAE, all (deg)"),
     ("joint_rotation_error_deg_mean", "joint rotation error (deg)"),
     ("torso_position_error_mm", "torso position error (mm)"),
     ("size_error_pct_max", "max length error (%)"),
-    ("size_converged_frame", "size converged (frame)"),
-    ("head_found_rate", "head found rate"),
+    ("dimension_error_pct_max", "max dimension error (%)"),
+    ("size_stable_frame", "lengths stable (frame)"),
+    ("size_accurate_frame", "lengths within 5% (frame)"),
+    ("head_found_rate_acquisition", "head found, acquisition finder"),
     ("label_accuracy", "label accuracy"),
     ("lost_frames", "lost frames"),
     ("timing_ms.ekf", "EKF time (ms/frame)"),
 )
 #: the factor drawn as one line each when it is swept and not on the x axis
 LINE_FACTOR_PREFERENCE = ("motion.kind", "motion")
-_TABLE_METRICS = ("mpjpe_mm", "joint_angle_mae_deg", "torso_position_error_mm", "size_error_pct_max",
-                  "head_found_rate", "label_accuracy", "lost_frames")
+_TABLE_METRICS = ("mpjpe_mm", "joint_angle_mae_deg_observable", "joint_angle_mae_deg", "torso_position_error_mm",
+                  "size_error_pct_max", "dimension_error_pct_max", "head_found_rate_acquisition", "label_accuracy",
+                  "lost_frames")
 
 
 def _plt():
@@ -64,16 +69,21 @@ def _factor_figure(df, factor, values, line_factor, line_values, metrics, path: 
     ok = df[df["status"] == "ok"]
     groups = [(None, ok)] if line_factor is None else [
         (lv, ok[ok[line_factor].map(_key) == _key(lv)]) for lv in line_values]
+    from bench.stats import bootstrap_ci
     for ax, (col, label) in zip(axes.ravel(), metrics):
         drawn = False
         for lv, g in groups:
-            ys = []
+            ys, lo, hi = [], [], []
             for v in values:
                 sel = g[g[factor].map(_key) == _key(v)][col] if col in g else []
                 sel = np.asarray(sel, float)
                 sel = sel[np.isfinite(sel)]
                 ys.append(sel.mean() if sel.size else np.nan)
-            ax.plot(xs, ys, marker="o", label=None if lv is None else f"{line_factor}={_label(lv)}")
+                ci = bootstrap_ci(sel)
+                lo.append(ys[-1] - ci[0] if ci else 0.0)
+                hi.append(ci[1] - ys[-1] if ci else 0.0)
+            ax.errorbar(xs, ys, yerr=[lo, hi], marker="o", capsize=3,
+                        label=None if lv is None else f"{line_factor}={_label(lv)}")
             drawn |= bool(np.isfinite(ys).any())
         if not drawn:     # e.g. a size that never converged: say so rather than draw empty axes
             ax.text(0.5, 0.5, "no value in any run", ha="center", va="center", transform=ax.transAxes,
@@ -95,7 +105,40 @@ def _factor_figure(df, factor, values, line_factor, line_values, metrics, path: 
         fig.savefig(tmp, dpi=80, bbox_inches="tight")
     plt.close(fig)
     others = "" if line_factor is None else f", one line per {line_factor}"
-    return f"Each metric against {factor}{others}; where more factors are swept, their runs are averaged (ok runs only)."
+    return (f"Each metric against {factor}{others}: the mean over the ok runs (seeds, and the values of any other "
+            f"swept factor) with its 95% bootstrap interval; where more factors are swept, their runs are averaged.")
+
+
+POINT_TABLE_NOTE = ("Each cell: the mean over the point's ok seeds ± their standard deviation, and the 95% "
+                    "bootstrap interval of the mean in brackets (n: the seeds with a value; with few seeds the "
+                    "interval is narrower than it should be, see bench.stats).")
+
+
+def _cell(mean, std, n, lo, hi) -> str:
+    if mean is None or not np.isfinite(mean):
+        return "-"
+    s = f"{mean:.3g}"
+    if std is not None and np.isfinite(std):
+        s += f" ± {std:.2g}"
+    if lo is not None and np.isfinite(lo):
+        s += f" [{lo:.3g}, {hi:.3g}]"
+    return s + f" (n={int(n)})"
+
+
+def _point_table(df) -> tuple[list[str], list[list]]:
+    """Returns (header, rows) of the per-grid-point summary (results.parquet's _mean/_std/... columns)."""
+    import pandas as pd
+    if not len(df) or "point" not in df:
+        return ["point"], []
+    cols = [c for c in _TABLE_METRICS if f"{c}_mean" in df.columns]
+    rows = []
+    for point, g in df.groupby("point", sort=False):
+        r = g.iloc[0]
+        val = lambda k: None if pd.isna(r[k]) else float(r[k])
+        rows.append([point, int((g["status"] == "ok").sum()), len(g),
+                     *(_cell(val(f"{c}_mean"), val(f"{c}_std"), val(f"{c}_n"), val(f"{c}_ci_lo"), val(f"{c}_ci_hi"))
+                       for c in cols)])
+    return ["point", "ok seeds", "seeds", *cols], rows
 
 
 def write_sweep_report(sweep_dir) -> Path:
@@ -122,10 +165,13 @@ def write_sweep_report(sweep_dir) -> Path:
             figs.append((name, cap))
 
     n_ok = int((df["status"] == "ok").sum()) if len(df) else 0
-    n_points = len(man["points"])
+    n_runs = len(man["points"])
+    seeds = int(man.get("seeds", 1))
     title = f"voxbench sweep: {man['name']}"
-    summary = (f"{n_points} grid points, {len(df)} finished ({n_ok} ok, {len(df) - n_ok} failed, "
-               f"{n_points - len(df)} not run). Source: {man['source']}; base scenario: {man['base']}.")
+    summary = (f"{n_runs // max(seeds, 1)} grid points x {seeds} seeds = {n_runs} runs, {len(df)} finished ({n_ok} ok, "
+               f"{len(df) - n_ok} failed, {n_runs - len(df)} not run). Source: {man['source']}; base scenario: "
+               f"{man['base']}.")
+    p_header, p_rows = _point_table(df)
     grid_rows = [[k, ", ".join(_label(x) for x in v)] for k, v in grid.items()]
     cols = [c for c in _TABLE_METRICS if c in df.columns]
     header = ["run", "status", *cols, "error"]
@@ -142,12 +188,15 @@ def write_sweep_report(sweep_dir) -> Path:
     body = [f"<h1>{esc(title)}</h1>", f"<p>{esc(summary)}</p>", "<h2>Grid</h2>",
             html_table(["key", "values"], grid_rows), "<h2>Metrics against each factor</h2>"]
     body += [figure(n, c) for n, c in figs] or ["<p>No swept factor with more than one value, or no finished run.</p>"]
+    body += ["<h2>Per grid point over its seeds</h2>", f"<p>{esc(POINT_TABLE_NOTE)}</p>",
+             html_table(p_header, p_rows)]
     body += ["<h2>All runs</h2>", html_table(header, rows, classes, raw_cols=(0,))]
     atomic_write_text(d / "report.html", page(title, "\n".join(body)))
 
     md = [f"# {title}", "", summary, "", "## Grid", "", md_table(["key", "values"], grid_rows), "",
           "## Metrics against each factor", ""]
     md += [f"![{c}]({n})\n\n*{c}*\n" for n, c in figs]
+    md += ["## Per grid point over its seeds", "", POINT_TABLE_NOTE, "", md_table(p_header, p_rows), ""]
     md += ["## All runs", "", md_table(header, md_rows), ""]
     atomic_write_text(d / "report.md", "\n".join(md))
     return d / "report.html"
