@@ -1,0 +1,50 @@
+"""Benchmark: what the judge adds to a run (target: the new metrics add at most 10 % to a
+run's wall time).
+
+A short walk at 25 mm is run end to end (``bench.runner.run_scenario``, report included)
+with ``scoring.acquisition_head`` on and off, alternately, in the same process; the row is
+the median wall time with it on, its target 1.1 x the median with it off, measured in the
+same call. The second row times the scoring of a finished run from its files
+(``bench.runner.score_run``: every metric, swing-twist and dimensions included) against the
+same run's wall time.
+"""
+
+from __future__ import annotations
+
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["run"]
+
+
+def run(quick: bool) -> list[dict]:
+    from bench.runner import run_scenario, score_run
+    from bench.scenario import load_scenario
+
+    frames, pairs = (15, 1) if quick else (30, 3)
+    here = Path(__file__).resolve().parents[2] / "scenarios" / "walking.toml"
+    walls = {True: [], False: []}
+    with tempfile.TemporaryDirectory() as tmp:
+        for i in range(pairs):
+            for on in (False, True):
+                s = load_scenario(here, [f"frames={frames}", f"scoring.acquisition_head={str(on).lower()}"])
+                t0 = time.perf_counter()
+                run_scenario(s, Path(tmp) / f"r{i}{on}")
+                walls[on].append(1e3 * (time.perf_counter() - t0))
+        score = []
+        for _ in range(3 if quick else 5):
+            t0 = time.perf_counter()
+            score_run(Path(tmp) / "r0True")
+            score.append(1e3 * (time.perf_counter() - t0))
+    on, off = float(np.median(walls[True])), float(np.median(walls[False]))
+    sc = float(np.median(score))
+    return [
+        {"name": f"scoring: run with the acquisition head finder, walk {frames} frames", "median_ms": on,
+         "target_ms": 1.1 * off, "baseline": "same run without it", "baseline_ms": off, "ratio": off / on,
+         "note": f"+{100 * (on / off - 1):.1f}% wall time"},
+        {"name": f"scoring: score_run from files (every metric), {frames} frames", "median_ms": sc,
+         "target_ms": 0.1 * off, "note": f"{100 * sc / off:.1f}% of the run's wall time"},
+    ]
