@@ -80,8 +80,9 @@ def _factor_figure(df, factor, values, line_factor, line_values, metrics, path: 
                 sel = sel[np.isfinite(sel)]
                 ys.append(sel.mean() if sel.size else np.nan)
                 ci = bootstrap_ci(sel)
-                lo.append(ys[-1] - ci[0] if ci else 0.0)
-                hi.append(ci[1] - ys[-1] if ci else 0.0)
+                # a percentile interval of few draws need not hold their mean (float round-off or skew)
+                lo.append(max(ys[-1] - ci[0], 0.0) if ci else 0.0)
+                hi.append(max(ci[1] - ys[-1], 0.0) if ci else 0.0)
             ax.errorbar(xs, ys, yerr=[lo, hi], marker="o", capsize=3,
                         label=None if lv is None else f"{line_factor}={_label(lv)}")
             drawn |= bool(np.isfinite(ys).any())
