@@ -40,4 +40,8 @@ def run(args) -> int:
     s = scenario_from_args(args)
     print(f"# {s.name} ({scenario_hash(s)})")
     print(scenario_to_toml(s), end="")
+    from tracker.config import SWITCHES
+    r = s.tracker.resolved()
+    print(f"# tracker switches as profile {r.profile!r} resolves those left unset: "
+          + ", ".join(f"{k} = {str(getattr(r, k)).lower()}" for k in SWITCHES))
     return 0
