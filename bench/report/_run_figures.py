@@ -73,7 +73,7 @@ def fig_angles(run, path: Path) -> str:
     fig.suptitle("Joint angles, true and estimated, against frame (grey: not scored)")
     fig.tight_layout()
     _save(fig, path)
-    return "Joint angles against frame number, true (black) and estimated (red dashed), as the paper's Fig. 14; grey: frames not scored (model acquisition)."
+    return "Joint angles against frame number, true (black) and estimated (red dashed), as the paper's Fig. 14; grey: frames not scored (before scoring.from_frame)."
 
 
 def fig_point_error(run, path: Path) -> str:
