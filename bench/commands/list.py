@@ -45,8 +45,8 @@ def run(args) -> int:
         else:
             n = len(sw.points())
             grid = " x ".join(f"{k} ({len(v)})" for k, v in sw.grid.items())
-            seeds = f" x {sw.seeds} seeds = {n * sw.seeds} runs" if sw.seeds > 1 else " runs"
-            what = f"{n} grid points{seeds}: {grid}" if sw.seeds > 1 else f"{n} runs: {grid}"
+            what = (f"{n} grid points x {sw.seeds} seeds = {n * sw.seeds} runs: {grid}" if sw.seeds > 1
+                    else f"{n} runs: {grid}")
         lines.append(f"sweep     {p.as_posix():<36} {what}")
     print("\n".join(lines))
     return 0
