@@ -72,6 +72,8 @@ from .voxels import VoxelSet
 __all__ = ["HeadResult", "find_head", "head_profile", "UP"]
 
 REFINE_TOP = 5
+#: most (candidate, offset) pairs the crust score holds at once (``_scores``)
+SCORE_CHUNK_ELEMENTS = 1 << 22
 UP = np.array([0.0, 0.0, 1.0])          # the world's up (voxel grids: z up, floor at z = 0)
 UPRIGHT_MARGIN = 2.0
 NECK_CUT_ITERATIONS = 3      # passes of each centre cut (module docstring)
@@ -228,25 +230,37 @@ def _scores(vs: VoxelSet, surf: np.ndarray, cand: np.ndarray, rin: float,
             rout: float, rcol: float) -> tuple[np.ndarray, np.ndarray]:
     """Returns (score, crust count) of candidate voxels ``cand`` (see the module docstring).
 
-    Dense stencil: every lattice offset within rcol is looked up in the occupancy box at once,
-    with its distance and direction bin precomputed.
+    Dense stencil: every lattice offset within rcol is looked up in the occupancy box, with its
+    distance and direction bin precomputed, for ``SCORE_CHUNK_ELEMENTS`` (candidate, offset)
+    pairs at a time (about 30 bytes each at the peak: ~120 MB).
     """
     off, dist, dbin = _stencil(vs.voxel_size, rcol)
     R = int(np.max(np.abs(off)))
     padded = vs.padded_lookup(R)
     strides = np.array([padded.shape[1] * padded.shape[2], padded.shape[2], 1])
-    base = (vs.local[cand] + R) @ strides
-    nb = padded.ravel()[base[:, None] + (off @ strides)[None, :]]     # (n, K) voxel numbers
-    occ = nb >= 0
+    flat, step = padded.ravel(), off @ strides
     surf_ext = np.concatenate([surf, [False]])
-    in_crust = surf_ext[nb] & occ & (dist > rin) & (dist <= rout)        # (n, K)
-    in_collar = occ & (dist > rout)
+    crust_k = (dist > rin) & (dist <= rout)                             # (K,)
+    collar_k = dist > rout
     n = len(cand)
-    code = np.arange(n)[:, None] * 26 + dbin[None, :]                  # (n, K) row-major bin id
-    s_b = np.bincount(code[in_crust], minlength=26 * n).reshape(n, 26)
-    o_b = np.bincount(code[in_collar], minlength=26 * n).reshape(n, 26)
-    crust = s_b.sum(axis=1)
-    open_bins = ((s_b > 0) & (o_b == 0)).sum(axis=1)
+    # candidates in chunks of at most SCORE_CHUNK_ELEMENTS (candidate, offset) pairs: each
+    # candidate's counts are its own, so chunking changes no result, only the peak memory
+    # (unchunked, 5 mm voxels needed 69 GiB here)
+    rows = max(1, SCORE_CHUNK_ELEMENTS // max(len(off), 1))
+    crust = np.empty(n, np.int64)
+    open_bins = np.empty(n, np.int64)
+    for a in range(0, n, rows):
+        c = cand[a:a + rows]
+        m = len(c)
+        nb = flat[((vs.local[c] + R) @ strides)[:, None] + step[None, :]]  # (m, K) voxel numbers
+        occ = nb >= 0
+        in_crust = surf_ext[nb] & occ & crust_k                          # (m, K)
+        in_collar = occ & collar_k
+        code = np.arange(m)[:, None] * 26 + dbin[None, :]                # (m, K) row-major bin id
+        s_b = np.bincount(code[in_crust], minlength=26 * m).reshape(m, 26)
+        o_b = np.bincount(code[in_collar], minlength=26 * m).reshape(m, 26)
+        crust[a:a + m] = s_b.sum(axis=1)
+        open_bins[a:a + m] = ((s_b > 0) & (o_b == 0)).sum(axis=1)
     tie = crust / (crust.max() + 1.0)
     return open_bins + tie, crust
 
