@@ -2,7 +2,9 @@
 
 Each command module defines ``HELP`` (one line), ``add_arguments(parser)`` and
 ``run(args) -> int``; heavy imports happen inside ``run`` so ``--help`` stays fast.
-Bad input (``bench.errors.InputError``) is printed as one line and exits with status 2.
+Bad input (``bench.errors.InputError``) is printed as one line and exits with status 2, and so
+is an OSError (a missing or unwritable file, a full disk), naming the file; anything else is
+an internal error, one line and status 1 (``VOXBENCH_DEBUG=1`` shows the traceback).
 """
 
 from __future__ import annotations
@@ -81,8 +83,9 @@ def main(argv=None) -> int:
     except InputError as e:
         print(f"voxbench {args.command}: error: {e}", file=sys.stderr)
         return 2
-    except (FileNotFoundError, IsADirectoryError, PermissionError) as e:
-        print(f"voxbench {args.command}: error: {e.strerror}: {e.filename}", file=sys.stderr)
+    except OSError as e:         # a missing or unwritable file, a full disk: name the file
+        where = f": {e.filename}" if e.filename else ""
+        print(f"voxbench {args.command}: error: {e.strerror or e}{where}", file=sys.stderr)
         return 2
     except Exception as e:  # a bug, not bad input: one line unless asked for the traceback
         if os.environ.get("VOXBENCH_DEBUG"):

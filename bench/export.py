@@ -42,17 +42,22 @@ def _points(df) -> np.ndarray:
 
 
 def run_markers(run_dir) -> tuple[np.ndarray, np.ndarray, float]:
-    """Returns (markers (N, 46, 3) world metres, time_s (N,), fps) of a run folder."""
-    import pandas as pd
+    """Returns (markers (N, 46, 3) world metres, time_s (N,), fps) of a finished run folder
+    (``bench.run_folder.require_finished``); a bad file raises InputError naming it."""
+    from bench.fileio import read_parquet
+    from bench.run_folder import require_finished
     from bench.scenario import load_scenario
-    d = Path(run_dir)
+    d = require_finished(run_dir, "a run folder with estimates.parquet, truth.parquet and scenario.toml")
     need = [n for n in ("estimates.parquet", "truth.parquet", "scenario.toml") if not (d / n).is_file()]
-    if not d.is_dir() or need:
-        raise InputError(f"expected a run folder with estimates.parquet, truth.parquet and scenario.toml, got {d}"
-                         + (f" (missing {', '.join(need)})" if d.is_dir() else ""))
-    est, truth = pd.read_parquet(d / "estimates.parquet"), pd.read_parquet(d / "truth.parquet")
+    if need:
+        raise InputError(f"expected a run folder with estimates.parquet, truth.parquet and scenario.toml, got {d} "
+                         f"(missing {', '.join(need)})")
+    cols = [f"{p}_{a}" for p in POINT_NAMES for a in "xyz"]
+    truth = read_parquet(d / "truth.parquet", "truth table", numeric=["frame", "time_s", *cols])
+    est = read_parquet(d / "estimates.parquet", "estimates table", numeric=["frame", *cols])
     if len(est) != len(truth) or not np.array_equal(est["frame"].to_numpy(), truth["frame"].to_numpy()):
-        raise InputError(f"estimates.parquet and truth.parquet of {d} cover different frames")
+        raise InputError(f"estimates.parquet ({len(est)} rows) and truth.parquet ({len(truth)} rows) of {d} cover "
+                         f"different frames")
     fps = load_scenario(d / "scenario.toml").fps
     return np.concatenate([_points(est), _points(truth)], axis=1), truth["time_s"].to_numpy(float), fps
 
@@ -78,8 +83,10 @@ def write_c3d(path, markers: np.ndarray, fps: float) -> None:
     pts = np.ones((4, markers.shape[1], markers.shape[0]))
     pts[:3] = 1000.0 * markers.transpose(2, 1, 0)
     c3d["data"]["points"] = pts
-    with atomic_path(path) as tmp:
+    with atomic_path(path, suffix=".c3d") as tmp:      # ezc3d appends .c3d to any other name
         c3d.write(str(tmp))
+        if tmp.stat().st_size == 0:
+            raise RuntimeError(f"ezc3d wrote nothing to {tmp.name}")
 
 
 def write_trc(path, markers: np.ndarray, fps: float) -> None:
@@ -106,6 +113,9 @@ def export_run(run_dir, fmt: str, out=None) -> Path:
     """Writes the run's markers as fmt (c3d, trc, csv) to out (default RUN/points.<fmt>); returns the path."""
     if fmt not in FORMATS:
         raise InputError(f"--format must be one of {list(FORMATS)}, got {fmt!r}")
+    from bench.fileio import check_out_file
+    if out:
+        check_out_file(out)
     markers, time_s, fps = run_markers(run_dir)
     out = Path(out) if out else Path(run_dir) / f"points.{fmt}"
     if fmt == "csv":
