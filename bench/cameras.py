@@ -16,7 +16,7 @@ from bench.errors import InputError
 from tracker.cameras import Camera, read_rig, write_rig
 from tracker.errors import TrackerInputError
 
-__all__ = ["Camera", "look_at_camera", "make_rig", "perturb_rig", "volume_margin_px",
+__all__ = ["Camera", "look_at_camera", "make_rig", "perturb_rig", "volume_margin_px", "volume_corners", "rig_view", "rig_view_warning",
            "write_rig", "read_rig_files", "volume_center"]
 
 
@@ -92,13 +92,17 @@ def perturb_rig(cameras, rotation_error_deg: float, translation_error_mm: float,
     return out
 
 
+def volume_corners(bounds) -> np.ndarray:
+    """Returns the 8 corners (8, 3) of a capture volume [[xmin, ymin, zmin], [xmax, ymax, zmax]]."""
+    b = np.asarray(bounds, float)
+    return np.array([[b[i][0], b[j][1], b[k][2]] for i in (0, 1) for j in (0, 1) for k in (0, 1)])
+
+
 def volume_margin_px(cam: Camera, bounds) -> float:
     """Returns how far (px) the projected capture volume stays inside cam's image: the
     smallest distance of a projected corner of bounds to the image border (negative: some
     of the volume is out of view or behind the camera)."""
-    b = np.asarray(bounds, float)
-    corners = np.array([[b[i][0], b[j][1], b[k][2]] for i in (0, 1) for j in (0, 1) for k in (0, 1)])
-    uv, z = cam.project(corners)
+    uv, z = cam.project(volume_corners(bounds))
     if np.any(z <= 0):
         return -np.inf
     # pixel centres run from 0 to W - 1; the image edge is half a pixel beyond
@@ -112,3 +116,24 @@ def read_rig_files(folder) -> list[Camera]:
         return read_rig(Path(folder))
     except TrackerInputError as e:
         raise InputError(str(e)) from None
+
+
+def rig_view(cfg, bounds) -> dict:
+    """Returns what the rig of ``[cameras]`` cfg sees of the capture volume, for checks.json:
+    ``min_margin_px`` (``volume_margin_px`` over the cameras), ``partial_cameras`` (those
+    whose image leaves part of the volume out: with every camera needed for a voxel, the hull
+    there is carved away) and ``whole_volume_in_view``."""
+    margins = [volume_margin_px(cam, bounds) for cam in make_rig(cfg, bounds)]
+    partial = [i for i, m in enumerate(margins) if m < 0]
+    return {"whole_volume_in_view": not partial, "partial_cameras": partial,
+            "min_margin_px": float(min(margins)) if np.isfinite(min(margins)) else None}
+
+
+def rig_view_warning(view: dict) -> str | None:
+    """Returns one line warning that cameras see only part of the volume, or None."""
+    if view["whole_volume_in_view"]:
+        return None
+    cams = ", ".join(str(i) for i in view["partial_cameras"])
+    return (f"camera{'s' if len(view['partial_cameras']) > 1 else ''} {cams} see{'' if len(view['partial_cameras']) > 1 else 's'} "
+            f"only part of the capture volume (by {-(view['min_margin_px'] or 0.0):.0f} px at worst): the visual hull is "
+            f"carved away where a camera does not see")

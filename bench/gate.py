@@ -129,25 +129,25 @@ def load_results(path) -> dict[str, dict]:
     """Returns {grid point label: _point_summary} of a sweep folder (its records grouped by
     point over seeds) or a run folder (its metrics.json, one seed); InputError when it is
     neither."""
-    from bench.sweep import SWEEP_MANIFEST, read_records
+    from bench.run_folder import FINISHED, read_metrics, require_finished
+    from bench.sweep import SWEEP_MANIFEST, read_manifest, read_records
     path = Path(path)
     if not path.is_dir():
         raise InputError(f"expected a run or sweep folder, got {'a file' if path.exists() else 'nothing'}: {path}")
     if (path / SWEEP_MANIFEST).is_file():
-        manifest = _read_json(path / SWEEP_MANIFEST, "sweep manifest")
+        manifest = read_manifest(path)
         records = read_records(path)
         groups: dict[str, list] = {}
-        for pt in manifest.get("points", []):
+        for pt in manifest["points"]:
             rec = records.get(pt["hash"])
             if rec is not None:
-                groups.setdefault(pt.get("point") or pt["label"], []).append(rec)
+                groups.setdefault(str(pt.get("point") or pt.get("label") or pt["hash"]), []).append(rec)
         return {k: _point_summary(v) for k, v in groups.items()}
     mpath = path / "metrics.json"
-    if mpath.is_file():
+    if mpath.is_file() or (path / FINISHED).is_file():
         from bench.scenario import load_scenario, scenario_hash
-        metrics = _read_json(mpath, "metrics file")
-        if not isinstance(metrics, dict):
-            raise InputError(f"metrics file {mpath} must hold a JSON object, got {type(metrics).__name__}")
+        require_finished(path)
+        metrics = read_metrics(mpath)
         spath = path / "scenario.toml"
         scen = load_scenario(spath) if spath.is_file() else None
         name = scen.name if scen else path.name

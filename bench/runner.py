@@ -15,17 +15,22 @@
   ``ms_head_acq``), for ``head_found_rate_acquisition`` (``scoring.acquisition_head``);
 * ``tracker_labels/<frame:05d>.npz``: the tracker's label of every occupied voxel;
 * ``frames.parquet``: per frame the errors (see ``bench.metrics``);
-* ``metrics.json``, ``report.html``, ``report.md`` and the report's figures.
+* ``metrics.json``, ``report.html``, ``report.md`` and the report's figures;
+* ``finished.json`` (``bench.run_folder.FINISHED``), written last of all: its presence, and
+  only its presence, means the run finished. Every reader of a run (``score_run``, the
+  report, the gate, the export) refuses a folder without it.
 
-Every file is written to a temporary name and renamed, so a failed run keeps what it
-finished and never leaves a half-written file; ``metrics.json`` is written last but the
-report, so its presence means the run was scored.
+Every file is written to a temporary name and renamed, so a failed run never leaves a
+half-written file. The run owns its folder (``bench.run_folder.prepare``): a folder holding
+anything a run does not write is refused before anything runs, and a previous run's files
+are deleted (the completion marker first) before the new run writes its first file.
 """
 
 from __future__ import annotations
 
 import json
 import time
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Optional
@@ -35,10 +40,11 @@ import numpy as np
 from bench.errors import InputError
 from bench.fileio import atomic_path, atomic_write_text, write_json_atomic
 from bench.progress import Progress, report
+from bench.run_folder import FINISHED, mark_finished, prepare, require_finished, safe_name
 from tracker.body import PART_NAMES, POINT_NAMES, STATE_NAMES, BodyModel
 
 __all__ = ["EstimateLog", "run_scenario", "default_run_dir", "score_run", "finish_run",
-           "estimates_table", "frames_table", "write_labels", "read_labels", "STAGES",
+           "estimates_table", "frames_table", "write_labels", "read_labels", "read_labels_checked", "STAGES",
            "HEAD_FINDER_TABLE", "acquisition_head_centre"]
 
 #: stages timed per frame (ms); simulate is the sequence's generation time divided by its frames
@@ -48,9 +54,10 @@ HEAD_FINDER_TABLE = "head_finder.parquet"
 
 
 def default_run_dir(scenario) -> Path:
-    """Returns ``reports/runs/<name>-<scenario hash>``."""
+    """Returns ``reports/runs/<name made safe>-<scenario hash>`` (``bench.run_folder.safe_name``:
+    a name never reaches outside ``reports/runs``)."""
     from bench.scenario import scenario_hash
-    return Path("reports") / "runs" / f"{scenario.name}-{scenario_hash(scenario)}"
+    return Path("reports") / "runs" / f"{safe_name(scenario.name)}-{scenario_hash(scenario)}"
 
 
 # ----------------------------------------------------------------------------- labels files
@@ -163,24 +170,34 @@ def frames_table(per_frame: dict, times):
 
 # ----------------------------------------------------------------------------- scoring
 
-def score_run(run_dir) -> tuple[dict, object]:
+def score_run(run_dir, finished_only: bool = True) -> tuple[dict, object]:
     """Returns (metrics, frames DataFrame) of a run folder from its files alone
     (scenario.toml, truth.parquet, body.json, estimates.parquet, head_finder.parquet,
-    voxel_truth/, tracker_labels/)."""
-    import pandas as pd
+    voxel_truth/, tracker_labels/). finished_only: refuse a run without its completion
+    marker (``finish_run`` scores before writing it). A missing or bad file raises InputError
+    naming it."""
+    from bench.fileio import read_json, read_parquet
     from bench.metrics import compute_metrics
     from bench.scenario import load_scenario
-    d = Path(run_dir)
+    d = require_finished(run_dir) if finished_only else Path(run_dir)
     scenario = load_scenario(d / "scenario.toml")
-    truth = pd.read_parquet(d / "truth.parquet")
-    est = pd.read_parquet(d / "estimates.parquet")
-    with open(d / "body.json", encoding="utf-8") as f:
-        body = BodyModel.from_dict(json.load(f))
+    points = [f"{p}_{a}" for p in POINT_NAMES for a in "xyz"]
+    truth = read_parquet(d / "truth.parquet", "truth table", ["frame", "time_s", *STATE_NAMES, *points])
+    est = read_parquet(d / "estimates.parquet", "estimates table",
+                       ["frame", *STATE_NAMES, *points, *(f"len_{p}" for p in PART_NAMES), "mode",
+                        "head_meas_x", "head_meas_y", "head_meas_z"])
+    if not np.array_equal(est["frame"].to_numpy(), truth["frame"].to_numpy()):
+        raise InputError(f"estimates.parquet ({len(est)} rows) and truth.parquet ({len(truth)} rows) of {d} cover "
+                         f"different frames")
+    try:
+        body = BodyModel.from_dict(read_json(d / "body.json", "body file"))
+    except (KeyError, TypeError, ValueError) as e:
+        raise InputError(f"body file {d / 'body.json'} is not a body model: {type(e).__name__}: {e}") from None
     frames = est["frame"].to_numpy()
     true_l, est_l, lf = [], [], []
     for fr in frames:
-        t = read_labels(d / "voxel_truth" / f"{fr:05d}.npz")
-        e = read_labels(d / "tracker_labels" / f"{fr:05d}.npz")
+        t = read_labels_checked(d / "voxel_truth" / f"{int(fr):05d}.npz")
+        e = read_labels_checked(d / "tracker_labels" / f"{int(fr):05d}.npz")
         if t is not None and e is not None and len(t) == len(e):
             true_l.append(t)
             est_l.append(e)
@@ -190,36 +207,53 @@ def score_run(run_dir) -> tuple[dict, object]:
     lam_est = est[lam_cols].to_numpy(float).reshape(len(est), 10, 3) if all(c in est for c in lam_cols) else None
     head_acq = None
     if (d / HEAD_FINDER_TABLE).is_file():
-        head_acq = pd.read_parquet(d / HEAD_FINDER_TABLE)[["head_acq_x", "head_acq_y", "head_acq_z"]].to_numpy(float)
-    metrics, per = compute_metrics(
-        body_true=body, x_true=truth[list(STATE_NAMES)].to_numpy(float), p_true=_points_of(truth),
-        x_est=est[list(STATE_NAMES)].to_numpy(float), p_est=_points_of(est),
-        len_est=est[[f"len_{p}" for p in PART_NAMES]].to_numpy(float), lam_est=lam_est, modes=est["mode"].tolist(),
-        head_est=est[["head_meas_x", "head_meas_y", "head_meas_z"]].to_numpy(float), head_acq=head_acq,
-        from_frame=scenario.scoring.from_frame,
-        true_labels=true_l if lf else None, est_labels=est_l if lf else None, label_frames=lf, timings=timings)
+        head_acq = read_parquet(d / HEAD_FINDER_TABLE, "head finder table", ["head_acq_x", "head_acq_y", "head_acq_z"],
+                                rows=len(est))[["head_acq_x", "head_acq_y", "head_acq_z"]].to_numpy(float)
+    try:
+        metrics, per = compute_metrics(
+            body_true=body, x_true=truth[list(STATE_NAMES)].to_numpy(float), p_true=_points_of(truth),
+            x_est=est[list(STATE_NAMES)].to_numpy(float), p_est=_points_of(est),
+            len_est=est[[f"len_{p}" for p in PART_NAMES]].to_numpy(float), lam_est=lam_est,
+            modes=[str(m) for m in est["mode"].tolist()],
+            head_est=est[["head_meas_x", "head_meas_y", "head_meas_z"]].to_numpy(float), head_acq=head_acq,
+            from_frame=scenario.scoring.from_frame,
+            true_labels=true_l if lf else None, est_labels=est_l if lf else None, label_frames=lf, timings=timings)
+    except (TypeError, ValueError) as e:      # a column of strings where numbers belong
+        raise InputError(f"the tables of {d} cannot be scored: {type(e).__name__}: {str(e).splitlines()[0][:200]}") \
+            from None
     return metrics, frames_table(per, truth["time_s"].to_numpy(float))
+
+
+def read_labels_checked(path) -> Optional[np.ndarray]:
+    """Returns read_labels(path); a damaged file raises InputError naming it."""
+    try:
+        return read_labels(path)
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as e:
+        raise InputError(f"labels file {path} cannot be read: {type(e).__name__}: {e}") from None
 
 
 def finish_run(run_dir, log: EstimateLog, times: np.ndarray, *, head_acq=None,
                report_html: bool = True) -> dict:
     """Writes estimates.parquet (and head_finder.parquet when head_acq, a dict of (N,) arrays
     ``head_acq_x/_y/_z``, ``ms_head_acq``, is given), scores the run, writes frames.parquet,
-    metrics.json and the report; returns the metrics."""
+    metrics.json, the report and, last, the completion marker; returns the metrics."""
     import pandas as pd
+    from bench.scenario import load_scenario, scenario_hash
     d = Path(run_dir)
+    (d / FINISHED).unlink(missing_ok=True)
     with atomic_path(d / "estimates.parquet") as tmp:
         estimates_table(log, times).to_parquet(tmp, index=False)
     if head_acq is not None:
         with atomic_path(d / HEAD_FINDER_TABLE) as tmp:
             pd.DataFrame({"frame": np.arange(len(log.mode)), **head_acq}).to_parquet(tmp, index=False)
-    metrics, frames = score_run(d)
+    metrics, frames = score_run(d, finished_only=False)
     with atomic_path(d / "frames.parquet") as tmp:
         frames.to_parquet(tmp, index=False)
     write_json_atomic(d / "metrics.json", metrics)
     if report_html:
         from bench.report import write_run_report
-        write_run_report(d)
+        write_run_report(d, finished_only=False)
+    mark_finished(d, scenario_hash(load_scenario(d / "scenario.toml")), len(log.mode))
     return metrics
 
 
@@ -298,15 +332,18 @@ def run_scenario(scenario, out_dir=None, progress: Optional[Progress] = None, tr
     from tracker import Tracker
 
     out = Path(out_dir) if out_dir is not None else default_run_dir(scenario)
+    prepare(out, clear=False)                             # refuse a folder it may not own, before any work
     report(progress, "simulate", 0, 1)
     t0 = time.perf_counter()
     seq = generate_sequence(scenario)
     n = len(seq.times)
     sim_ms = 1000.0 * (time.perf_counter() - t0) / max(n, 1)
     refuse_outside_volume(seq.checks["capture_volume"], scenario)
+    from bench.cameras import rig_view
+    seq.checks["camera_view"] = rig_view(scenario.cameras, scenario.voxels.bounds)
 
+    prepare(out)                                          # the previous run's files go, its marker first
     out.mkdir(parents=True, exist_ok=True)
-    (out / "metrics.json").unlink(missing_ok=True)        # a rerun is not scored until it is
     atomic_write_text(out / "scenario.toml", scenario_to_toml(scenario))
     write_truth(seq, out)
     report(progress, "simulate", 1, 1)

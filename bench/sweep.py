@@ -34,10 +34,10 @@ from pathlib import Path
 from typing import Any, Callable, Mapping, Optional
 
 from bench.errors import InputError
-from bench.fileio import atomic_path, jsonable, write_json_atomic
+from bench.fileio import atomic_path, jsonable, read_json, read_parquet, write_json_atomic
 from bench.progress import Progress, report
 
-__all__ = ["SweepTask", "plan_sweep", "run_sweep", "execute_task", "read_records",
+__all__ = ["SweepTask", "plan_sweep", "run_sweep", "execute_task", "read_records", "read_manifest",
            "results_table", "point_label", "format_value", "SWEEP_MANIFEST",
            "RESULTS_DIR", "RESULTS_TABLE", "default_sweep_dir"]
 
@@ -70,8 +70,9 @@ def point_label(point: Mapping[str, Any]) -> str:
 
 
 def default_sweep_dir(sweep) -> Path:
-    """Returns ``reports/sweeps/<sweep name>``."""
-    return Path("reports") / "sweeps" / sweep.name
+    """Returns ``reports/sweeps/<sweep name made safe>`` (``bench.run_folder.safe_name``)."""
+    from bench.run_folder import safe_name
+    return Path("reports") / "sweeps" / safe_name(sweep.name)
 
 
 @dataclass(frozen=True)
@@ -152,10 +153,40 @@ def read_records(out_dir) -> dict[str, dict]:
         for p in sorted(rdir.glob("*.json")):
             if p.name.startswith("."):
                 continue
-            with open(p, encoding="utf-8") as f:
-                rec = json.load(f)
+            rec = _check_record(read_json(p, "run record"), p)
             out[rec["hash"]] = rec
     return out
+
+
+#: a record's keys and their types (``execute_task``)
+_RECORD_KEYS = {"hash": str, "label": str, "status": str, "grid": dict, "run_dir": str}
+
+
+def _check_record(rec: dict, path: Path) -> dict:
+    """Returns rec when it has a record's keys (InputError naming the file otherwise)."""
+    for k, tp in _RECORD_KEYS.items():
+        if not isinstance(rec.get(k), tp):
+            raise InputError(f"run record {path}: {k} must be a {tp.__name__}, got {rec.get(k)!r:.40}; "
+                             f"delete the file and resume to run it again")
+    if rec["status"] == "ok" and not isinstance(rec.get("metrics"), dict):
+        raise InputError(f"run record {path}: an ok run must have metrics, got {rec.get('metrics')!r:.40}; "
+                         f"delete the file and resume to run it again")
+    return rec
+
+
+def read_manifest(out_dir) -> dict:
+    """Returns a sweep folder's sweep.json; InputError (naming the file) when it is not a
+    sweep manifest (name, grid, points)."""
+    path = Path(out_dir) / SWEEP_MANIFEST
+    man = read_json(path, "sweep manifest")
+    if not isinstance(man.get("name"), str) or not isinstance(man.get("grid"), dict) \
+            or not isinstance(man.get("points"), list) \
+            or not all(isinstance(p, dict) and isinstance(p.get("hash"), str) for p in man["points"]):
+        raise InputError(f"sweep manifest {path} must hold name, grid and points (each with a hash)")
+    seeds = man.get("seeds", 1)
+    if isinstance(seeds, bool) or not isinstance(seeds, int) or seeds < 1:
+        raise InputError(f"sweep manifest {path}: seeds must be a positive integer, got {seeds!r:.40}")
+    return man
 
 
 def results_table(records, grid_keys):
@@ -231,8 +262,7 @@ def run_sweep(sweep, out_dir, *, executor: str = "local", workers: int | None = 
         raise InputError(f"{out_dir} already holds {len(records)} run results; pass --resume to continue "
                          f"that sweep or choose another --out")
     if manifest_path.exists() and resume:
-        with open(manifest_path, encoding="utf-8") as f:
-            old = json.load(f)
+        old = read_manifest(out_dir)
         if old.get("name") != sweep.name:
             raise InputError(f"{out_dir} holds sweep {old.get('name')!r}, not {sweep.name!r}; choose another --out")
     write_json_atomic(manifest_path, _manifest(sweep, tasks))
@@ -260,9 +290,12 @@ def run_sweep(sweep, out_dir, *, executor: str = "local", workers: int | None = 
     return _read_table(out_dir)
 
 
+#: the columns every results table has (``results_table``)
+RESULTS_COLUMNS = ("label", "point", "hash", "status", "error", "run_dir")
+
+
 def _read_table(out_dir: Path):
-    import pandas as pd
-    return pd.read_parquet(out_dir / RESULTS_TABLE)
+    return read_parquet(Path(out_dir) / RESULTS_TABLE, "results table", RESULTS_COLUMNS)
 
 
 def _run_local(todo, n, run_fn, finished) -> None:
@@ -292,7 +325,7 @@ def _run_dask(todo, n, scheduler, run_fn, finished) -> None:
         if scheduler:
             try:
                 client = Client(scheduler, timeout="20s")
-            except (OSError, TimeoutError) as e:
+            except (OSError, TimeoutError, ValueError, TypeError) as e:
                 raise InputError(f"cannot reach the Dask scheduler at {scheduler!r}: {e}") from None
         else:
             cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,

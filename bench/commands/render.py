@@ -20,7 +20,16 @@ def run(args) -> int:
 
     scenario = scenario_from_args(args)
     out = Path(args.out)
+    from bench.cameras import rig_view, rig_view_warning
+    from bench.run_folder import prepare
+    prepare(out, clear=False)
     seq = generate_sequence(scenario)
+    seq.checks["camera_view"] = rig_view(scenario.cameras, scenario.voxels.bounds)
+    warning = rig_view_warning(seq.checks["camera_view"])
+    if warning:
+        import sys
+        print(f"warning: {warning}", file=sys.stderr)
+    prepare(out)
     write_truth(seq, out)
     summary = write_capture(scenario, seq, out, progress=cli_progress())
     ms = summary["median_ms"]

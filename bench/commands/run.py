@@ -29,8 +29,14 @@ def run(args) -> int:
     from bench.progress import cli_progress
     from bench.runner import default_run_dir, run_scenario
 
+    import sys
+
+    from bench.cameras import rig_view, rig_view_warning
     scenario = scenario_from_args(args)
     out = args.out or default_run_dir(scenario)
+    warning = rig_view_warning(rig_view(scenario.cameras, scenario.voxels.bounds))
+    if warning:
+        print(f"warning: {warning}", file=sys.stderr)
     progress = cli_progress()
     try:
         metrics = run_scenario(scenario, out, progress=progress)

@@ -14,8 +14,11 @@ def run(args) -> int:
     from bench.cli import scenario_from_args
     from bench.sequence import generate_sequence, write_truth
 
+    from bench.run_folder import prepare
     scenario = scenario_from_args(args)
+    prepare(args.out, clear=False)
     seq = generate_sequence(scenario)
+    prepare(args.out)
     paths = write_truth(seq, args.out)
     c = seq.checks
     slip = c.get("stance_slip", {}).get("max_step_slip_m")

@@ -29,8 +29,10 @@ def esc(v) -> str:
 
 
 def md_escape(v) -> str:
-    """Returns str(v) safe inside a Markdown table cell."""
-    return str(v).replace("|", "\\|").replace("\n", " ")
+    """Returns str(v) safe in Markdown text and table cells: HTML's &, < and > escaped as the
+    HTML report escapes them (Markdown passes raw HTML through: a scenario named
+    ``<script>`` must not become a script), ``|`` escaped, newlines as spaces."""
+    return html.escape(str(v), quote=False).replace("|", "\\|").replace("\n", " ")
 
 
 def fmt(v, digits: int = 4) -> str:

@@ -149,34 +149,55 @@ class RunData:
     def voxels(self, frame: int):
         """Returns (occupied voxel centres (M, 3), tracker labels (M,), true labels (M,)) of frame;
         None for what was not written."""
-        from bench.runner import read_labels
+        import zipfile
+
+        from bench.runner import read_labels_checked
         from tracker.grid import VoxelGrid
         vp = self.dir / "voxels" / f"{frame:05d}.npz"
         if not vp.is_file():
             return None, None, None
-        pts = VoxelGrid.load(vp).occupied_points()
-        return pts, read_labels(self.dir / "tracker_labels" / f"{frame:05d}.npz"), \
-            read_labels(self.dir / "voxel_truth" / f"{frame:05d}.npz")
+        try:
+            pts = VoxelGrid.load(vp).occupied_points()
+        except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as e:
+            raise InputError(f"voxel file {vp} cannot be read: {type(e).__name__}: {e}") from None
+        return pts, read_labels_checked(self.dir / "tracker_labels" / f"{frame:05d}.npz"), \
+            read_labels_checked(self.dir / "voxel_truth" / f"{frame:05d}.npz")
 
 
-def load_run(run_dir) -> RunData:
-    """Returns the RunData of a finished run folder; InputError when it is not one."""
-    import pandas as pd
+def load_run(run_dir, finished_only: bool = True) -> RunData:
+    """Returns the RunData of a finished run folder; InputError (one line, naming the file)
+    when it is not one, did not finish (finished_only; ``bench.run_folder``) or holds a bad file."""
+    from bench.fileio import read_json, read_parquet
+    from bench.run_folder import read_metrics, require_finished
     from bench.scenario import load_scenario
     d = Path(run_dir)
     if not d.is_dir():
         raise InputError(f"expected a run folder, got {'a file' if d.exists() else 'nothing'}: {d}")
+    if finished_only:
+        require_finished(d)
     need = ["scenario.toml", "metrics.json", "truth.parquet", "estimates.parquet", "frames.parquet", "body.json"]
     missing = [n for n in need if not (d / n).is_file()]
     if missing:
         raise InputError(f"{d} is not a finished run folder: missing {', '.join(missing)}")
-    with open(d / "metrics.json", encoding="utf-8") as f:
-        metrics = json.load(f)
-    with open(d / "body.json", encoding="utf-8") as f:
-        body = BodyModel.from_dict(json.load(f))
+    metrics = read_metrics(d / "metrics.json")
+    try:
+        body = BodyModel.from_dict(read_json(d / "body.json", "body file"))
+    except (KeyError, TypeError, ValueError) as e:
+        raise InputError(f"body file {d / 'body.json'} is not a body model: {type(e).__name__}: {e}") from None
+    pts = [f"{p}_{a}" for p in POINT_NAMES for a in "xyz"]
+    truth = read_parquet(d / "truth.parquet", "truth table", numeric=["frame", *ANGLE_NAMES, *pts])
+    n = len(truth)
+    est = read_parquet(d / "estimates.parquet", "estimates table", ["mode"],
+                       numeric=["frame", *ANGLE_NAMES, *pts, *(f"len_{p}" for p in PART_NAMES)])
+    dims = [f"dim_err_{p}_{k}_pct" for p in PART_NAMES for k in ("lambda0", "lambda1", "lambda2")]
+    frames = read_parquet(d / "frames.parquet", "frames table", ["mode"],
+                          numeric=["frame", "scored", "mpjpe_mm", "torso_position_error_mm", "label_accuracy",
+                                   *(f"err_{p}_mm" for p in POINT_NAMES), *dims])
+    for name, df in (("estimates.parquet", est), ("frames.parquet", frames)):
+        if not np.array_equal(df["frame"].to_numpy(), truth["frame"].to_numpy()):
+            raise InputError(f"{name} ({len(df)} rows) and truth.parquet ({n} rows) of {d} cover different frames")
     return RunData(dir=d, scenario=load_scenario(d / "scenario.toml"), metrics=metrics,
-                   truth=pd.read_parquet(d / "truth.parquet"), est=pd.read_parquet(d / "estimates.parquet"),
-                   frames=pd.read_parquet(d / "frames.parquet"), body_true=body)
+                   truth=truth, est=est, frames=frames, body_true=body)
 
 
 def _scenario_rows(scen) -> list[tuple[str, str]]:
@@ -213,11 +234,26 @@ def _breakdowns(m: dict) -> list[tuple[str, list[str], list[list]]]:
     ]
 
 
-def write_run_report(run_dir) -> Path:
-    """Writes report.html, report.md and their figures into run_dir; returns the HTML path."""
+def _camera_view_warning(d: Path) -> str | None:
+    """Returns checks.json's warning that cameras see only part of the volume, or None."""
+    from bench.cameras import rig_view_warning
+    from bench.fileio import read_json
+    if not (d / "checks.json").is_file():
+        return None
+    view = read_json(d / "checks.json", "checks file").get("camera_view")
+    if not isinstance(view, dict) or not isinstance(view.get("partial_cameras"), list) \
+            or view.get("whole_volume_in_view", True) or not isinstance(view.get("min_margin_px"), (int, float, type(None))):
+        return None
+    return rig_view_warning(view)
+
+
+def write_run_report(run_dir, finished_only: bool = True) -> Path:
+    """Writes report.html, report.md and their figures into run_dir; returns the HTML path.
+    finished_only: refuse a run without its completion marker (``finish_run`` reports
+    before writing it)."""
     from bench.fileio import atomic_write_text
     from ._run_figures import draw_all
-    run = load_run(run_dir)
+    run = load_run(run_dir, finished_only)
     figs = draw_all(run, run.dir)
     m = run.metrics
     s = run.scenario
@@ -225,6 +261,9 @@ def write_run_report(run_dir) -> Path:
     headline = [[label, _metric(m, key), unit] for key, label, unit in HEADLINE if _metric(m, key) is not None
                 or key.partition(".")[0] in m]
     notes = [SCORED_FRAMES_NOTE, OBSERVABILITY_NOTE, subject_note(s), tracker_note(s.tracker)]
+    view = _camera_view_warning(run.dir)
+    if view:
+        notes.insert(0, f"Warning: {view}.")
     scen_rows = _scenario_rows(s)
     tables = _breakdowns(m)
 
@@ -246,9 +285,9 @@ def write_run_report(run_dir) -> Path:
     body.append(html_table(["key", "value"], scen_rows))
     atomic_write_text(run.dir / "report.html", page(title, "\n".join(body)))
 
-    md = [f"# {title}", ""]
+    md = [f"# {md_escape(title)}", ""]
     if s.description:
-        md += [s.description, ""]
+        md += [md_escape(s.description), ""]
     md += ["## Headline metrics", "", md_table(["metric", "value", "unit"], headline), ""]
     md += [f"> {md_escape(n)}\n" for n in notes]
     md += ["## Figures", ""]

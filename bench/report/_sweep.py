@@ -9,7 +9,7 @@ import numpy as np
 
 from bench.errors import InputError
 
-from ._html import esc, figure, html_table, md_table, page
+from ._html import esc, figure, html_table, md_escape, md_table, page
 
 __all__ = ["write_sweep_report", "SWEEP_METRICS", "LINE_FACTOR_PREFERENCE"]
 
@@ -145,15 +145,20 @@ def _point_table(df) -> tuple[list[str], list[list]]:
 def write_sweep_report(sweep_dir) -> Path:
     """Writes report.html, report.md and the factor figures of a sweep folder; returns the HTML path."""
     import pandas as pd
-    from bench.fileio import atomic_write_text
-    from bench.sweep import RESULTS_TABLE, SWEEP_MANIFEST
+    from bench.fileio import atomic_write_text, read_parquet
+    from bench.sweep import RESULTS_COLUMNS, RESULTS_TABLE, SWEEP_MANIFEST, read_manifest
     d = Path(sweep_dir)
     if not (d / SWEEP_MANIFEST).is_file() or not (d / RESULTS_TABLE).is_file():
         raise InputError(f"{d} is not a sweep folder: missing {SWEEP_MANIFEST} or {RESULTS_TABLE}")
-    with open(d / SWEEP_MANIFEST, encoding="utf-8") as f:
-        man = json.load(f)
-    df = pd.read_parquet(d / RESULTS_TABLE)
+    man = read_manifest(d)
+    df = read_parquet(d / RESULTS_TABLE, "results table", RESULTS_COLUMNS)
     grid = man["grid"]
+    bad = next((k for k, v in grid.items() if not isinstance(v, list) or not v), None)
+    if bad is not None:
+        raise InputError(f"sweep manifest {d / SWEEP_MANIFEST}: grid.{bad} must be a non-empty list")
+    bad = next((k for k in grid if k not in df.columns), None)
+    if bad is not None and len(df):
+        raise InputError(f"results table {d / RESULTS_TABLE} lacks the grid column {bad}")
     swept = [k for k, v in grid.items() if len(v) > 1]
     metrics = [(c, l) for c, l in SWEEP_METRICS if c in df.columns]
     figs = []
@@ -170,8 +175,8 @@ def write_sweep_report(sweep_dir) -> Path:
     seeds = int(man.get("seeds", 1))
     title = f"voxbench sweep: {man['name']}"
     summary = (f"{n_runs // max(seeds, 1)} grid points x {seeds} seeds = {n_runs} runs, {len(df)} finished ({n_ok} ok, "
-               f"{len(df) - n_ok} failed, {n_runs - len(df)} not run). Source: {man['source']}; base scenario: "
-               f"{man['base']}.")
+               f"{len(df) - n_ok} failed, {n_runs - len(df)} not run). Source: {man.get('source')}; base scenario: "
+               f"{man.get('base')}.")
     p_header, p_rows = _point_table(df)
     grid_rows = [[k, ", ".join(_label(x) for x in v)] for k, v in grid.items()]
     cols = [c for c in _TABLE_METRICS if c in df.columns]
@@ -194,7 +199,7 @@ def write_sweep_report(sweep_dir) -> Path:
     body += ["<h2>All runs</h2>", html_table(header, rows, classes, raw_cols=(0,))]
     atomic_write_text(d / "report.html", page(title, "\n".join(body)))
 
-    md = [f"# {title}", "", summary, "", "## Grid", "", md_table(["key", "values"], grid_rows), "",
+    md = [f"# {md_escape(title)}", "", md_escape(summary), "", "## Grid", "", md_table(["key", "values"], grid_rows), "",
           "## Metrics against each factor", ""]
     md += [f"![{c}]({n})\n\n*{c}*\n" for n, c in figs]
     md += ["## Per grid point over its seeds", "", POINT_TABLE_NOTE, "", md_table(p_header, p_rows), ""]
