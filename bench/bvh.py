@@ -90,6 +90,13 @@ def read_bvh(path) -> BvhClip:
     return parse_bvh(text, str(path))
 
 
+#: longest frame time a clip may have (s): a clip sampled once a minute is no motion capture
+MAX_FRAME_TIME_S = 60.0
+#: largest magnitude of a channel value or an offset (degrees, or the clip's length unit: CMU
+#: inches, other clips centimetres); beyond it a clip is damaged, and 1e308 overflows the kinematics
+MAX_VALUE = 1e6
+
+
 def parse_bvh(text: str, source: str = "<text>") -> BvhClip:
     """Returns the clip of BVH text (source names it in errors)."""
     def bad(msg):
@@ -130,6 +137,8 @@ def parse_bvh(text: str, source: str = "<text>") -> BvhClip:
                 offset = np.array([float(v) for v in tok[i + 2:i + 5]])
             except ValueError:
                 raise bad(f"joint {name}: OFFSET needs 3 numbers") from None
+            if not np.all(np.abs(offset) <= MAX_VALUE):
+                raise bad(f"joint {name}: OFFSET must be finite and within +-{MAX_VALUE:g}, got {offset.tolist()}")
             i += 5
             channels: tuple[str, ...] = ()
             if not name.endswith("_end") or (i < len(tok) and tok[i] == "CHANNELS"):
@@ -175,8 +184,12 @@ def parse_bvh(text: str, source: str = "<text>") -> BvhClip:
             motion[k] = [float(v) for v in vals]
         except ValueError:
             raise bad(f"frame {k} has a value that is not a number") from None
-    if frame_time <= 0 or n_frames < 1:
-        raise bad(f"Frames must be >= 1 and Frame Time > 0, got {n_frames}, {frame_time}")
+    if not (0 < frame_time <= MAX_FRAME_TIME_S) or n_frames < 1:
+        raise bad(f"Frames must be >= 1 and Frame Time in (0, {MAX_FRAME_TIME_S:g}] s, got {n_frames}, {frame_time}")
+    big = ~(np.abs(motion) <= MAX_VALUE)          # NaN too
+    if big.any():
+        k, c = np.argwhere(big)[0]
+        raise bad(f"frame {k} channel {c}: values must be finite and within +-{MAX_VALUE:g}, got {motion[k, c]!r}")
     return BvhClip(tuple(joints), motion, frame_time, source)
 
 

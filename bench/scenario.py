@@ -16,6 +16,7 @@ import dataclasses
 import hashlib
 import itertools
 import json
+import math
 import tomllib
 import types
 import typing
@@ -208,6 +209,8 @@ def _convert(value, tp, key: str, where: str):
     if tp is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise bad("a number")
+        if not math.isfinite(value):
+            raise bad("a finite number")
         return float(value)
     if tp is str:
         if not isinstance(value, str):
@@ -286,7 +289,67 @@ def scenario_from_dict(d: Mapping, where: str = "<dict>", base_dir: Path | None 
     return s
 
 
+def _check_name(s: Scenario, where: str) -> None:
+    from bench.run_folder import MAX_NAME
+    if len(s.name) > MAX_NAME or not s.name.strip():
+        raise ScenarioError(f"name must be 1 to {MAX_NAME} characters, got {len(s.name)} ({where})")
+    ctrl = next((c for c in s.name if ord(c) < 32 or ord(c) == 127), None)
+    if ctrl is not None:
+        raise ScenarioError(f"name must not hold control characters, got {ctrl!r} in {_describe(s.name)} ({where})")
+
+
+def _check_subject(s: Scenario, where: str) -> None:
+    from bench.subject import LENGTH_KEYS
+    for k, mm in s.subject.length_mm.items():
+        if k not in LENGTH_KEYS:
+            raise ScenarioError(f"subject.length_mm.{k} is not a segment; expected one of {sorted(LENGTH_KEYS)} "
+                                f"({where})")
+        if not 10.0 <= mm <= 1500.0:
+            raise ScenarioError(f"subject.length_mm.{k} must be in [10, 1500] mm, got {_describe(mm)} ({where})")
+
+
+def _check_silhouettes(s: Scenario, where: str) -> None:
+    from tracker.body import PART_NAMES
+    sc = s.silhouettes
+    if sc.drop_part and sc.drop_part not in PART_NAMES:
+        raise ScenarioError(f"silhouettes.drop_part must be one of {list(PART_NAMES)} or \"\", got "
+                            f"{sc.drop_part!r} ({where})")
+    if sc.drop_part and sc.drop_camera >= s.cameras.count:
+        raise ScenarioError(f"silhouettes.drop_camera must be below cameras.count = {s.cameras.count}, got "
+                            f"{sc.drop_camera} ({where})")
+
+
+def _check_rig(s: Scenario, where: str) -> None:
+    """Refuses a rig with a camera inside the capture volume or with part of the volume behind
+    a camera: it cannot see the volume, and the hull (every camera must see a voxel) would
+    be carved from what it happens to see. (A volume that is only partly inside an image is
+    allowed, and said in checks.json, the report and on the console: ``bench.cameras.rig_view``.)"""
+    import numpy as np
+    from bench.cameras import volume_corners
+    c = s.cameras
+    if c.layout == "list":
+        for i, (p, t) in enumerate(zip(c.positions, c.targets)):
+            if np.linalg.norm(np.subtract(p, t)) < 1e-9:
+                raise ScenarioError(f"cameras.targets[{i}] must differ from cameras.positions[{i}], got both "
+                                    f"{list(p)} ({where})")
+    key = "cameras.radius_m / cameras.height_m" if c.layout == "ring" else "cameras.positions"
+    lo, hi = np.asarray(s.voxels.bounds[0], float), np.asarray(s.voxels.bounds[1], float)
+    from bench.cameras import make_rig
+    corners = volume_corners(s.voxels.bounds)
+    for i, cam in enumerate(make_rig(c, s.voxels.bounds)):
+        centre = cam.center
+        if np.all(centre > lo) and np.all(centre < hi):
+            raise ScenarioError(f"camera {i} stands inside the capture volume (at {np.round(centre, 3).tolist()} m, "
+                                f"voxels.bounds {list(map(list, s.voxels.bounds))}): it cannot see the volume; "
+                                f"move it out ({key}) ({where})")
+        _, z = cam.project(corners)
+        if np.any(z <= 0):
+            raise ScenarioError(f"camera {i} (at {np.round(centre, 3).tolist()} m) has part of the capture volume "
+                                f"behind it: it cannot see the volume; move or aim it ({key}) ({where})")
+
+
 def _check_cross(s: Scenario, where: str) -> None:
+    _check_name(s, where)
     b = s.voxels.bounds
     if len(b) != 2 or any(len(r) != 3 for r in b) or any(b[0][i] >= b[1][i] for i in range(3)):
         raise ScenarioError(f"voxels.bounds must be [[xmin, ymin, zmin], [xmax, ymax, zmax]] with min < max, "
@@ -309,6 +372,9 @@ def _check_cross(s: Scenario, where: str) -> None:
     if t.head_min_diameter_m >= t.head_max_diameter_m:
         raise ScenarioError(f"tracker.head_min_diameter_m must be below tracker.head_max_diameter_m, got "
                             f"{t.head_min_diameter_m} >= {t.head_max_diameter_m} ({where})")
+    _check_subject(s, where)
+    _check_silhouettes(s, where)
+    _check_rig(s, where)
 
 
 def read_toml(path: Path) -> dict:

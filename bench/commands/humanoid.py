@@ -35,6 +35,11 @@ def run(args) -> int:
     from bench.scenario import SubjectConfig, validate_dataclass
     from bench.subject import make_subject
 
+    from bench.errors import InputError
+    from bench.fileio import check_out_dir
+    if args.seed < 0:
+        raise InputError(f"--seed must be a non-negative integer, got {args.seed}")
+    check_out_dir(args.out)
     d = {"height_mm": args.height_mm}
     if args.variation is not None:
         d["variation"] = args.variation

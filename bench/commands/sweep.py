@@ -27,8 +27,16 @@ def run(args) -> int:
     from bench.scenario import load_sweep
     from bench.sweep import default_sweep_dir, run_sweep
 
+    import re
+
+    from bench.fileio import check_out_dir
     if args.scheduler and args.executor != "dask":
         raise InputError("--scheduler needs --executor dask")
+    if args.scheduler and not re.fullmatch(r"([a-z]+://)?[^\s/:]+:\d+/?", args.scheduler):
+        raise InputError(f"--scheduler must be a Dask scheduler address with its port, such as tcp://host:8786, got "
+                         f"{args.scheduler!r}")
+    if args.out:
+        check_out_dir(args.out)
     sweep = load_sweep(args.sweep)
     out = Path(args.out) if args.out else default_sweep_dir(sweep)
     progress = cli_progress()

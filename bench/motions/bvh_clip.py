@@ -57,6 +57,12 @@ def bvh(p: BvhParams, ctx: MotionContext) -> MotionSample:
     from tracker.kinematics import quat_to_matrix
     path = resolve_clip(p.clip, ctx.base_dir)
     clip = read_bvh(path)
+    duration = (len(clip.motion) - 1) * clip.frame_time
+    if p.start_s >= duration and len(clip.motion) > 1:
+        from bench.errors import InputError
+        raise InputError(f"motion.start_s must be before the clip's end ({duration:g} s: {len(clip.motion)} frames of "
+                         f"{clip.frame_time:g} s), got {p.start_s:g} ({path}): the clip's last pose would be held "
+                         f"for the whole run")
     subject = subject_from_clip(clip) if p.subject == "clip" else ctx.subject
     feet = foot_points(subject) if subject is not ctx.subject else ctx.foot_points
     t_clip = p.start_s + np.asarray(ctx.times, float)
@@ -70,7 +76,6 @@ def bvh(p: BvhParams, ctx: MotionContext) -> MotionSample:
         x[:, 3:7] = matrix_to_quat(R)
     low = (foot_offsets(subject, feet, x[:, 7:], R)[:, :, 2] + x[:, 2:3]).min()
     x[:, 2] -= low
-    duration = (len(clip.motion) - 1) * clip.frame_time
     info = {"clip": str(path), "clip_frames": int(len(clip.motion)), "clip_fps": 1.0 / clip.frame_time,
             "clip_held_s": float(max(0.0, t_clip[-1] - duration)), "subject": p.subject,
             "subject_height_m": float(subject.height_m), **fit.summary()}
