@@ -2,7 +2,8 @@
 run's wall time).
 
 A short walk at 25 mm is run end to end (``bench.runner.run_scenario``, report included)
-with ``scoring.acquisition_head`` on and off, alternately, in the same process; the row is
+with ``scoring.acquisition_head`` on and off, alternately, in the same process after an
+untimed warm-up run (the renderer's JIT); the row is
 the median wall time with it on, its target 1.1 x the median with it off, measured in the
 same call. The second row times the scoring of a finished run from its files
 (``bench.runner.score_run``: every metric, swing-twist and dimensions included) against the
@@ -28,8 +29,10 @@ def run(quick: bool) -> list[dict]:
     here = Path(__file__).resolve().parents[2] / "scenarios" / "walking.toml"
     walls = {True: [], False: []}
     with tempfile.TemporaryDirectory() as tmp:
+        # a first run pays the renderer's JIT compilation: not timed
+        run_scenario(load_scenario(here, [f"frames={frames}"]), Path(tmp) / "warmup")
         for i in range(pairs):
-            for on in (False, True):
+            for on in ((False, True) if i % 2 == 0 else (True, False)):
                 s = load_scenario(here, [f"frames={frames}", f"scoring.acquisition_head={str(on).lower()}"])
                 t0 = time.perf_counter()
                 run_scenario(s, Path(tmp) / f"r{i}{on}")
