@@ -331,6 +331,11 @@ def run_scenario(scenario, out_dir=None, progress: Optional[Progress] = None, tr
     from bench.sequence import generate_sequence, write_truth
     from tracker import Tracker
 
+    if scenario.scoring.from_frame >= scenario.frames:
+        # only a scored run needs a frame to score: render and simulate take any frame count
+        where = f" ({scenario.source})" if scenario.source else ""
+        raise InputError(f"scoring.from_frame must be below frames = {scenario.frames} (a run must score a "
+                         f"frame), got {scenario.scoring.from_frame}{where}")
     out = Path(out_dir) if out_dir is not None else default_run_dir(scenario)
     prepare(out, clear=False)                             # refuse a folder it may not own, before any work
     report(progress, "simulate", 0, 1)

@@ -365,9 +365,6 @@ def _check_cross(s: Scenario, where: str) -> None:
     if s.voxels.min_views > c.count:
         raise ScenarioError(f"voxels.min_views must be at most cameras.count = {c.count}, "
                             f"got {s.voxels.min_views} ({where})")
-    if s.scoring.from_frame >= s.frames:
-        raise ScenarioError(f"scoring.from_frame must be below frames = {s.frames} (a run must score a frame), "
-                            f"got {s.scoring.from_frame} ({where})")
     t = s.tracker
     if t.head_min_diameter_m >= t.head_max_diameter_m:
         raise ScenarioError(f"tracker.head_min_diameter_m must be below tracker.head_max_diameter_m, got "
