@@ -30,7 +30,7 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from bench.errors import InputError
-from tracker.body import N_STATE, POINT_NAMES, angle_limits
+from tracker.body import N_STATE, POINT_NAMES, Q, angle_index, angle_limits
 from tracker.kinematics import points_and_jacobian
 
 __all__ = ["CMU_UNIT_M", "BvhJoint", "BvhClip", "read_bvh", "parse_bvh", "joint_positions",
@@ -310,7 +310,7 @@ _ROWS = (3 * _IDX[:, None] + np.arange(3)).ravel()
 
 def _initial_state(target: np.ndarray) -> np.ndarray:
     """Returns a state whose torso is placed and oriented from the hips and shoulders."""
-    from bench.motions.base import matrix_to_quat
+    from tracker.rotations import matrix_to_quat
     T = dict(zip(SHARED_POINTS, target))
     hips = 0.5 * (T["l_hip"] + T["r_hip"])
     shoulders = 0.5 * (T["l_shoulder"] + T["r_shoulder"])
@@ -322,8 +322,8 @@ def _initial_state(target: np.ndarray) -> np.ndarray:
     R = np.stack([np.cross(y, z), y, z], 1)
     x = np.zeros(N_STATE)
     x[:3] = 0.5 * (hips + T["neck"])
-    x[3:7] = matrix_to_quat(R)
-    x[7 + 3] = x[7 + 6] = np.radians(-70.0)        # shoulders abducted down (arms at the sides)
+    x[Q] = matrix_to_quat(R)
+    x[angle_index("l_shoulder_abd")] = x[angle_index("r_shoulder_abd")] = np.radians(-70.0)        # shoulders abducted down (arms at the sides)
     return x
 
 
@@ -443,7 +443,7 @@ def retarget(body, targets: np.ndarray, subject=None) -> Retarget:
         def f(x):
             p, J = points_and_jacobian(body, x)
             cache["x"], cache["P"], cache["J"] = x.copy(), p, J
-            r = [p.ravel()[_ROWS] - flat, [W_Q * (x[3:7] @ x[3:7] - 1.0)]]
+            r = [p.ravel()[_ROWS] - flat, [W_Q * (x[Q] @ x[Q] - 1.0)]]
             if fl is not None:
                 r.append(_flesh_rows(fl, p))
             return np.concatenate(r)
@@ -453,7 +453,7 @@ def retarget(body, targets: np.ndarray, subject=None) -> Retarget:
                 f(x)
             J = cache["J"]
             Jq = np.zeros((1, N_STATE))
-            Jq[0, 3:7] = 2.0 * W_Q * x[3:7]
+            Jq[0, Q] = 2.0 * W_Q * x[Q]
             rows = [J[_ROWS], Jq]
             if fl is not None:
                 rows.append(_flesh_rows(fl, cache["P"], J)[1])
@@ -464,9 +464,9 @@ def retarget(body, targets: np.ndarray, subject=None) -> Retarget:
         sol = least_squares(f, x0, jac=jac, bounds=(lo, hi), method="trf", x_scale="jac",
                             max_nfev=200 if x is None else 40, xtol=1e-10, ftol=1e-10)
         x = sol.x.copy()
-        x[3:7] /= np.linalg.norm(x[3:7])
-        if x[3] < 0:
-            x[3:7] *= -1
+        x[Q] /= np.linalg.norm(x[Q])
+        if x[Q.start] < 0:
+            x[Q] *= -1
         states[k] = x
         p = points(body, x)[_IDX]
         res[k] = np.linalg.norm(p - tgt, axis=1)

@@ -36,7 +36,7 @@ import mujoco
 import numpy as np
 
 from bench.errors import InputError
-from tracker.body import angle_limits
+from tracker.body import ANGLES, angle_limits
 
 __all__ = ["PhysicsCheckError", "FLOOR_TOL_M", "DEEP_PENETRATION_M", "SEAT_TOL_M", "SLIP_MAX_M",
            "CONTACT_TOL_M", "FLIGHT_CLEARANCE_M", "VOLUME_TOL_M", "ADJACENT_PARTS", "geom_half_extents", "geom_lowest_z", "box_corners",
@@ -189,7 +189,7 @@ def run_checks(humanoid, kind: str, times: np.ndarray, states: np.ndarray, xpos:
         land elsewhere, which the frames alone would count as slip
     """
     lo, hi = angle_limits()
-    th = states[:, 7:]
+    th = states[:, ANGLES]
     margin = float(min((th - lo).min(), (hi - th).min()))
     geoms = humanoid.geoms
     person = [i for i, g in enumerate(geoms) if g.part != "seat"]

@@ -27,7 +27,7 @@ import mujoco
 import numpy as np
 
 from bench.subject import Subject
-from tracker.body import ANGLE_NAMES, AXES, PART_NAMES, POINT_NAMES
+from tracker.body import ANGLE_NAMES, ANGLES, AXES, PART_NAMES, POINT_NAMES, Q, T
 
 __all__ = ["GeomInfo", "Seat", "Humanoid", "build_humanoid"]
 
@@ -83,9 +83,9 @@ class Humanoid:
         """Returns MuJoCo's qpos for state x (23,) (quaternion normalised)."""
         qpos = np.zeros(self.model.nq)
         a = self._root_adr
-        qpos[a:a + 3] = x[:3]
-        qpos[a + 3:a + 7] = np.asarray(x[3:7]) / np.linalg.norm(x[3:7])
-        qpos[self._qpos_adr] = x[7:]
+        qpos[a:a + 3] = x[T]
+        qpos[a + 3:a + 7] = np.asarray(x[Q]) / np.linalg.norm(x[Q])
+        qpos[self._qpos_adr] = x[ANGLES]
         return qpos
 
     def set_state(self, x: np.ndarray) -> None:

@@ -30,8 +30,9 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-from tracker.body import ANGLE_NAMES, PART_NAMES, POINT_NAMES
-from tracker.kinematics import part_poses, quat_to_matrix
+from tracker.body import ANGLES, ANGLE_NAMES, AXIS_INDEX, PART_INDEX, PART_NAMES, POINT_NAMES, Q
+from tracker.kinematics import part_poses
+from tracker.rotations import quat_to_matrix
 
 __all__ = [
     "SIZE_TOL", "SIZE_STABLE_TOL", "HEAD_FOUND_TOL_M", "OBSERVABLE_ELBOW_DEG", "SIZE_AT_FRAMES",
@@ -163,7 +164,7 @@ def wrap_angle(a: np.ndarray) -> np.ndarray:
 
 def angle_errors_deg(x_true: np.ndarray, x_est: np.ndarray) -> np.ndarray:
     """Returns the (N, 16) signed wrapped error estimate - truth of every angle in degrees."""
-    return np.degrees(wrap_angle(np.asarray(x_est, float)[:, 7:] - np.asarray(x_true, float)[:, 7:]))
+    return np.degrees(wrap_angle(np.asarray(x_est, float)[:, ANGLES] - np.asarray(x_true, float)[:, ANGLES]))
 
 
 def joint_angle_mae_deg(err_deg: np.ndarray, scored: np.ndarray) -> tuple[float | None, dict[str, float | None]]:
@@ -190,10 +191,10 @@ def observable_angle_mask(x_true: np.ndarray, min_elbow_deg: float = OBSERVABLE_
     """Returns the (N, 16) bool mask of the angle cells the data can resolve: every angle on
     every frame, except ``l/r_shoulder_rot`` on frames whose true elbow flexion on that side is
     below min_elbow_deg (a straight arm's axial rotation moves no point of the model)."""
-    th = np.asarray(x_true, float)[:, 7:]
+    th = np.asarray(x_true, float)[:, ANGLES]
     mask = np.ones(th.shape, bool)
     for side in "lr":
-        rot, elbow = ANGLE_NAMES.index(f"{side}_shoulder_rot"), ANGLE_NAMES.index(f"{side}_elbow_flex")
+        rot, elbow = AXIS_INDEX[f"{side}_shoulder_rot"], AXIS_INDEX[f"{side}_elbow_flex"]
         mask[:, rot] = th[:, elbow] >= math.radians(min_elbow_deg)
     return mask
 
@@ -224,8 +225,7 @@ def joint_rotations(body, x: np.ndarray) -> np.ndarray:
     torso pose, so truth and estimate can be compared whatever their bodies.
     """
     R, _ = part_poses(body, x)
-    idx = {p: i for i, p in enumerate(PART_NAMES)}
-    return np.array([R[idx[a]].T @ R[idx[b]] for a, b in ROTATION_JOINTS.values()])
+    return np.array([R[PART_INDEX[a]].T @ R[PART_INDEX[b]] for a, b in ROTATION_JOINTS.values()])
 
 
 def joint_rotation_errors_deg(body_true, x_true: np.ndarray, body_est, x_est: np.ndarray) -> np.ndarray:
@@ -285,8 +285,8 @@ def torso_orientation_errors_deg(x_true: np.ndarray, x_est: np.ndarray) -> np.nd
     x_true, x_est = np.asarray(x_true, float), np.asarray(x_est, float)
     out = np.full(len(x_true), np.nan)
     for f in range(len(x_true)):
-        if np.all(np.isfinite(x_est[f, 3:7])) and np.linalg.norm(x_est[f, 3:7]) > 0:
-            out[f] = rotation_angle_deg(quat_to_matrix(x_true[f, 3:7]), quat_to_matrix(x_est[f, 3:7]))
+        if np.all(np.isfinite(x_est[f, Q])) and np.linalg.norm(x_est[f, Q]) > 0:
+            out[f] = rotation_angle_deg(quat_to_matrix(x_true[f, Q]), quat_to_matrix(x_est[f, Q]))
     return out
 
 

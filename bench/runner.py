@@ -39,6 +39,7 @@ import numpy as np
 
 from bench.errors import InputError
 from bench.fileio import atomic_path, atomic_write_text, write_json_atomic
+from bench.metrics import TIMING_STAGES
 from bench.progress import Progress, report
 from bench.run_folder import FINISHED, mark_finished, prepare, require_finished, safe_name
 from tracker.body import PART_NAMES, POINT_NAMES, STATE_NAMES, BodyModel
@@ -48,7 +49,7 @@ __all__ = ["EstimateLog", "run_scenario", "default_run_dir", "score_run", "finis
            "HEAD_FINDER_TABLE", "acquisition_head_centre"]
 
 #: stages timed per frame (ms); simulate is the sequence's generation time divided by its frames
-STAGES = ("simulate", "render", "carve", "acquire", "label", "ekf")
+STAGES = TIMING_STAGES
 #: the acquisition head finder's centre per frame (see the module docstring)
 HEAD_FINDER_TABLE = "head_finder.parquet"
 

@@ -13,6 +13,7 @@ import pytest
 
 from bench.scenario import SubjectConfig
 from bench.subject import FIG11_STATURES_MM, make_subject
+from tracker.config import TrackerConfig
 from tracker.bayes_net import HIDDEN, LEAF_OF, LengthNetwork, LinearGaussianNetwork, Node
 
 
@@ -48,7 +49,7 @@ def _height(subject):
 
 def test_posterior_equals_brute_force_on_the_length_network():
     rng = np.random.default_rng(10)
-    net = LengthNetwork()
+    net = LengthNetwork.from_config(TrackerConfig())
     nodes = net.net.nodes
     leaves = [n.name for n in nodes if n.name not in HIDDEN]
     for _ in range(20):
@@ -95,7 +96,7 @@ def test_biased_lengths_within_five_percent_in_four_frames(stature_mm):
     measured_names = list(LEAF_OF)
     worst = 0.0
     for signs in itertools.product((-1, 1), repeat=len(measured_names)):
-        net = LengthNetwork()
+        net = LengthNetwork.from_config(TrackerConfig())
         meas = {h: true[h] * (1 + 0.2 * sg) for h, sg in zip(measured_names, signs)}
         for _ in range(4):
             est = net.update(meas, _height(subject))
@@ -112,7 +113,7 @@ def test_network_beats_noisy_measurements_on_varied_subjects():
     for seed, stature in enumerate(FIG11_STATURES_MM):
         subject = make_subject(SubjectConfig(height_mm=stature), seed=seed)
         true = _true_lengths(subject)
-        net = LengthNetwork()
+        net = LengthNetwork.from_config(TrackerConfig())
         for _ in range(4):
             meas = {h: true[h] * (1 + rng.uniform(-0.2, 0.2)) for h in LEAF_OF}
             est = net.update(meas, _height(subject))
@@ -126,7 +127,7 @@ def test_height_replaced_when_measured_lengths_clearly_exceed_it():
     # network must take the sum, not shrink every length toward the low height.
     subject = make_subject(SubjectConfig(height_mm=1750, variation=0.0), seed=0)
     true = _true_lengths(subject)
-    net = LengthNetwork()
+    net = LengthNetwork.from_config(TrackerConfig())
     est = net.update(dict(true), 0.6 * _height(subject))
     assert all(abs(est[h] / true[h] - 1) < 0.05 for h in HIDDEN)
 
@@ -134,5 +135,5 @@ def test_height_replaced_when_measured_lengths_clearly_exceed_it():
 def test_missing_measurements_fall_back_to_height_and_proportions():
     subject = make_subject(SubjectConfig(height_mm=1651, variation=0.0), seed=0)
     true = _true_lengths(subject)
-    est = LengthNetwork().update({h: None for h in LEAF_OF}, _height(subject))
+    est = LengthNetwork.from_config(TrackerConfig()).update({h: None for h in LEAF_OF}, _height(subject))
     assert all(abs(est[h] / true[h] - 1) < 0.05 for h in HIDDEN)

@@ -124,7 +124,7 @@ def test_cmu_scenarios_generate_and_pass_checks():
 
 @needs_clips
 def test_clip_heading_turns_the_whole_clip_about_the_vertical():
-    from tracker.kinematics import quat_to_matrix
+    from tracker.rotations import quat_to_matrix
     base = {"frames": 12, "fps": 5.0, "motion": {"kind": "bvh", "clip": str(WALK), "start_s": 2.0}}
     a = generate_sequence(scenario_from_dict(base))
     b = generate_sequence(scenario_from_dict({**base, "motion": {**base["motion"], "heading_deg": 90.0}}))

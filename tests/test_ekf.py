@@ -7,21 +7,27 @@ import numpy as np
 from scipy import stats
 
 from tracker.anthropometry import average_body
-from tracker.body import N_POINTS, N_STATE, angle_limits, zero_state
-from tracker.ekf import EKF
+from tracker.body import ANGLES, N_POINTS, N_STATE, Q, angle_limits, zero_state
+from tracker.config import TrackerConfig
+from tracker.ekf import EKF as _EKF, ekf_params
 from tracker.kinematics import points
 
 BODY = average_body(1.75)
 
 
+def EKF(x0, P0, **over):
+    """The filter with the config's defaults (tracker.config), some of them overridden."""
+    return _EKF(x0, P0, **{**ekf_params(TrackerConfig()), **over})
+
+
 def _walk_pose() -> np.ndarray:
     x = zero_state((0.3, -0.2, 1.1))
-    x[7:] = np.radians([5, 0, 20, -80, 0, -20, -80, 0, 30, 30, 20, 5, -10, 5, 40, 10])
+    x[ANGLES] = np.radians([5, 0, 20, -80, 0, -20, -80, 0, 30, 30, 20, 5, -10, 5, 40, 10])
     return x
 
 
 def test_ekf_equals_linear_kalman_filter_for_torso_translation():
-    # Only the translation is uncertain (P and Q zero elsewhere): z = H t + c with H the
+    # Only the translation is uncertain (P and the process noise zero elsewhere): z = H t + c with H the
     # stacked identity, which a linear KF on t alone filters exactly.
     rng = np.random.default_rng(1)
     x0 = _walk_pose()
@@ -63,7 +69,7 @@ def test_constant_velocity_filter_equals_linear_kalman_filter_for_translation():
     offsets = points(BODY, x0) - x0[:3]
     # linear KF on [t, v] (6,)
     F = np.block([[np.eye(3), np.eye(3)], [np.zeros((3, 3)), np.eye(3)]])
-    Q = q * q * np.block([[0.25 * np.eye(3), 0.5 * np.eye(3)], [0.5 * np.eye(3), np.eye(3)]])
+    Q_kf = q * q * np.block([[0.25 * np.eye(3), 0.5 * np.eye(3)], [0.5 * np.eye(3), np.eye(3)]])
     s = np.concatenate([x0[:3], np.zeros(3)])
     P = np.zeros((6, 6))
     P[:3, :3] = P0[:3, :3]
@@ -76,7 +82,7 @@ def test_constant_velocity_filter_equals_linear_kalman_filter_for_translation():
         mask = np.ones(N_POINTS, bool)
         ekf.predict()
         ekf.update(BODY, z, mask)
-        s, P = F @ s, F @ P @ F.T + Q
+        s, P = F @ s, F @ P @ F.T + Q_kf
         H = np.hstack([np.tile(np.eye(3), (N_POINTS, 1)), np.zeros((3 * N_POINTS, 3))])
         y = (z - offsets).ravel()
         S = H @ P @ H.T + r * r * np.eye(len(y))
@@ -105,7 +111,7 @@ def test_nees_inside_chi_square_band():
         ekf = EKF(x_est, P0, q_pos_m=q_pos, q_quat=0.0, q_angle_rad=q_ang, r_point_m=r)
         for _ in range(steps):
             truth[:3] += rng.normal(0, q_pos, 3)
-            truth[7:] += rng.normal(0, q_ang, 16)
+            truth[ANGLES] += rng.normal(0, q_ang, 16)
             z = points(BODY, truth) + rng.normal(0, r, (N_POINTS, 3))
             ekf.predict()
             ekf.update(BODY, z, np.ones(N_POINTS, bool), iterations=2)
@@ -129,11 +135,11 @@ def test_update_keeps_state_valid_and_unmeasured_means_unchanged():
     z = points(BODY, x0) + rng.normal(0, 0.5, (N_POINTS, 3))
     x = ekf.update(BODY, z, np.ones(N_POINTS, bool))
     lo, hi = angle_limits()
-    assert np.all(x[7:] >= lo - 1e-12) and np.all(x[7:] <= hi + 1e-12)
-    assert abs(np.linalg.norm(x[3:7]) - 1.0) < 1e-12 and x[3] >= 0
+    assert np.all(x[ANGLES] >= lo - 1e-12) and np.all(x[ANGLES] <= hi + 1e-12)
+    assert abs(np.linalg.norm(x[Q]) - 1.0) < 1e-12 and x[3] >= 0
     # the normalised quaternion's radial direction carries no variance
-    qh = x[3:7]
-    assert abs(qh @ ekf.P[3:7, 3:7] @ qh) < 1e-10
+    qh = x[Q]
+    assert abs(qh @ ekf.P[Q, Q] @ qh) < 1e-10
 
 
 def test_iterated_update_fits_exact_points():
@@ -141,7 +147,7 @@ def test_iterated_update_fits_exact_points():
     rng = np.random.default_rng(5)
     truth = _walk_pose()
     x0 = truth.copy()
-    x0[7:] += rng.normal(0, np.radians(10), 16)
+    x0[ANGLES] += rng.normal(0, np.radians(10), 16)
     x0[:3] += 0.03
     P0 = np.diag(np.concatenate([np.full(3, 0.1 ** 2), np.full(4, 0.1 ** 2), np.full(16, 1.0)]))
     ekf = EKF(x0, P0, r_point_m=0.001)

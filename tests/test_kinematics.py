@@ -10,8 +10,8 @@ import pytest
 from bench.humanoid import build_humanoid
 from tests.conftest import random_states
 from tracker import kinematics as K
-from tracker.body import (ANGLE_NAMES, AXES, POINT_NAMES, BodyModel, angle_limits, clamp_state,
-                          zero_state)
+from tracker.body import (ANGLES, AXES, POINT_NAMES, Q, BodyModel, angle_index, angle_limits, clamp_state,
+                         zero_state)
 
 
 def test_points_equal_mujoco_sites(fig11_subjects):
@@ -42,7 +42,7 @@ def test_jacobian_equals_finite_differences(fig11_subjects):
     # near the limits: every angle within 1e-3 rad of its lower or upper limit
     for _ in range(20):
         x = random_states(rng, 1)[0]
-        x[7:] = np.where(rng.random(16) < 0.5, lo + 1e-3, hi - 1e-3)
+        x[ANGLES] = np.where(rng.random(16) < 0.5, lo + 1e-3, hi - 1e-3)
         xs.append(x)
     for subject in fig11_subjects:
         for x in xs:
@@ -66,7 +66,7 @@ def test_quaternion_scale_changes_nothing(fig11_subjects):
     body = fig11_subjects[1].body
     for x in random_states(rng, 20):
         y = x.copy()
-        y[3:7] *= rng.uniform(0.1, 10.0)
+        y[Q] *= rng.uniform(0.1, 10.0)
         np.testing.assert_allclose(K.points(body, y), K.points(body, x), atol=1e-12)
 
 
@@ -108,7 +108,7 @@ def test_zero_pose_is_t_pose(fig11_subjects):
 
 def _moved(body, name, deg):
     x = zero_state()
-    x[7 + ANGLE_NAMES.index(name)] = np.radians(deg)
+    x[angle_index(name)] = np.radians(deg)
     return dict(zip(POINT_NAMES, K.points(body, x)))
 
 
@@ -119,7 +119,7 @@ def test_anatomical_signs(fig11_subjects):
         assert _moved(body, f"{s}_hip_flex", 30)[f"{s}_knee"][0] > 0.1        # thigh forward
         assert sign * _moved(body, f"{s}_hip_abd", 30)[f"{s}_knee"][1] > sign * z[f"{s}_knee"][1]
         x = zero_state()
-        x[7 + ANGLE_NAMES.index(f"{s}_knee_flex")] = np.radians(90)
+        x[angle_index(f"{s}_knee_flex")] = np.radians(90)
         foot = dict(zip(POINT_NAMES, K.points(body, x)))[f"{s}_foot"]
         assert foot[0] < -0.2                                                    # heel backward
         assert _moved(body, f"{s}_shoulder_abd", 90)[f"{s}_hand"][2] > 0.4      # arm up
@@ -134,13 +134,13 @@ def test_clamp_state_limits_and_normalises():
     rng = np.random.default_rng(16)
     lo, hi = angle_limits()
     x = random_states(rng, 1)[0]
-    x[7:] = rng.uniform(lo - 2, hi + 2)
+    x[ANGLES] = rng.uniform(lo - 2, hi + 2)
     y = clamp_state(x)
-    assert np.all(y[7:] >= lo) and np.all(y[7:] <= hi)
-    inside = (x[7:] >= lo) & (x[7:] <= hi)
-    np.testing.assert_array_equal(y[7:][inside], x[7:][inside])
-    np.testing.assert_array_equal(y[7:][x[7:] < lo], lo[x[7:] < lo])
-    assert abs(np.linalg.norm(y[3:7]) - 1) < 1e-12
+    assert np.all(y[ANGLES] >= lo) and np.all(y[ANGLES] <= hi)
+    inside = (x[ANGLES] >= lo) & (x[ANGLES] <= hi)
+    np.testing.assert_array_equal(y[ANGLES][inside], x[ANGLES][inside])
+    np.testing.assert_array_equal(y[ANGLES][x[ANGLES] < lo], lo[x[ANGLES] < lo])
+    assert abs(np.linalg.norm(y[Q]) - 1) < 1e-12
 
 
 def test_body_model_round_trips_json(fig11_subjects):

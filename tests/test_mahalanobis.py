@@ -9,10 +9,11 @@ import numpy as np
 import pytest
 
 from tracker import Tracker, TrackerConfig
-from tracker.body import ANGLE_NAMES, POINT_NAMES, BodyModel, zero_state
+from tracker.body import POINT_INDEX, POINT_NAMES, Q, BodyModel, angle_index, zero_state
 from tracker.geometry import normalised_distances
 from tracker.grid import VoxelGrid
-from tracker.kinematics import points, quat_to_matrix
+from tracker.kinematics import points
+from tracker.rotations import quat_to_matrix
 from tracker.labeling import LIMBS, label_mahalanobis
 from tracker.voxels import VoxelSet
 
@@ -21,7 +22,6 @@ BODY = BodyModel(lam=((0.114, 0.161, 0.295), (0.087, 0.087, 0.111), (0.0425, 0.0
                       (0.0425, 0.0425, 0.167), (0.0333, 0.0333, 0.126), (0.0333, 0.0333, 0.126),
                       (0.0686, 0.0686, 0.207), (0.0686, 0.0686, 0.207), (0.0494, 0.0494, 0.228),
                       (0.0494, 0.0494, 0.228)))
-Q = {p: i for i, p in enumerate(POINT_NAMES)}
 #: a walking pose: arms down and swinging, elbows and knees bent, the head a little forward (rad)
 WALK = dict(neck_flex=0.1, l_shoulder_abd=-1.3, r_shoulder_abd=-1.3, l_shoulder_flex=0.3,
             r_shoulder_flex=-0.3, l_elbow_flex=0.6, r_elbow_flex=0.3, l_hip_flex=0.35,
@@ -31,9 +31,9 @@ WALK = dict(neck_flex=0.1, l_shoulder_abd=-1.3, r_shoulder_abd=-1.3, l_shoulder_
 def _walk_state(rng: np.random.Generator) -> np.ndarray:
     x = zero_state((0.0, 0.0, 1.05))
     for k, v in WALK.items():
-        x[7 + ANGLE_NAMES.index(k)] = v
+        x[angle_index(k)] = v
     yaw = rng.uniform(-np.pi, np.pi)
-    x[3:7] = [np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)]
+    x[Q] = [np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)]
     x[:3] += rng.uniform(0.0, 0.03, 3)                  # a random sub-voxel offset
     return x
 
@@ -49,13 +49,13 @@ def _grid(x: np.ndarray, s: float, hands_and_feet: bool = False) -> VoxelGrid:
     occ = normalised_distances(P, BODY, x, 0.0).min(axis=1) <= 1.0
     if hands_and_feet:
         p = points(BODY, x)
-        fwd = quat_to_matrix(x[3:7])[:, 0]
+        fwd = quat_to_matrix(x[Q])[:, 0]
         for side in "lr":
-            d = P - p[Q[f"{side}_foot"]]
+            d = P - p[POINT_INDEX[f"{side}_foot"]]
             along = d @ fwd
             off = np.linalg.norm(d - np.outer(along, fwd), axis=1)
             occ |= (along > -0.04) & (along < 0.18) & (off < 0.05)
-            wrist, elbow = p[Q[f"{side}_hand"]], p[Q[f"{side}_elbow"]]
+            wrist, elbow = p[POINT_INDEX[f"{side}_hand"]], p[POINT_INDEX[f"{side}_elbow"]]
             occ |= np.linalg.norm(P - wrist - 0.06 * (wrist - elbow) / np.linalg.norm(wrist - elbow), axis=1) <= 0.05
     return VoxelGrid(occ.reshape(tuple(n)), lo, s)
 
@@ -90,12 +90,12 @@ def test_a_hand_or_foot_does_not_move_the_lower_parts(voxel_size):
     p = points(BODY, x)
     for side in "lr":
         for part, end in (("lower_arm", "hand"), ("calf", "foot")):
-            i = Q[f"{side}_{part}_c"]                   # a part's index is its centroid's
+            i = POINT_INDEX[f"{side}_{part}_c"]                   # a part's index is its centroid's
             blob = np.linalg.norm(vs.pts[fl.labels == i].mean(axis=0) - p[i])
             err = np.linalg.norm(fl.points[i] - p[i])
             assert blob > 2 * voxel_size                                # the extra flesh matters
             assert err <= min(1.5 * voxel_size, blob / 2), (part, err / voxel_size, blob / voxel_size)
-            assert np.linalg.norm(fl.points[Q[f"{side}_{end}"]] - p[Q[f"{side}_{end}"]]) <= 3 * voxel_size
+            assert np.linalg.norm(fl.points[POINT_INDEX[f"{side}_{end}"]] - p[POINT_INDEX[f"{side}_{end}"]]) <= 3 * voxel_size
 
 
 def test_limb_fits_for_the_refinement_are_the_model_s_joints_and_axes():
@@ -110,8 +110,8 @@ def test_limb_fits_for_the_refinement_are_the_model_s_joints_and_axes():
     assert set(fl.limb_fit) == set(LIMBS)
     for limb, (up, low, j0, j1, j2) in LIMBS.items():
         anchor, a_up, elbow, a_low = fl.limb_fit[limb]
-        assert np.linalg.norm(anchor - p[Q[j0]]) <= s and np.linalg.norm(elbow - p[Q[j1]]) <= s
+        assert np.linalg.norm(anchor - p[POINT_INDEX[j0]]) <= s and np.linalg.norm(elbow - p[POINT_INDEX[j1]]) <= s
         for a, (u, v) in ((a_up, (j0, j1)), (a_low, (j1, j2))):
-            d = (p[Q[v]] - p[Q[u]]) / np.linalg.norm(p[Q[v]] - p[Q[u]])
+            d = (p[POINT_INDEX[v]] - p[POINT_INDEX[u]]) / np.linalg.norm(p[POINT_INDEX[v]] - p[POINT_INDEX[u]])
             assert float(a @ d) >= np.cos(np.radians(10.0)), (limb, np.degrees(np.arccos(a @ d)))
         assert fl.limb_masks[limb].sum() > 0

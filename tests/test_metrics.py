@@ -7,7 +7,8 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from bench import metrics as M
-from tracker.body import ANGLE_NAMES, PART_NAMES, POINT_NAMES, STATE_NAMES, BodyModel, zero_state
+from tracker.body import (ANGLES, ANGLE_NAMES, PART_NAMES, POINT_NAMES, Q, STATE_NAMES, BodyModel,
+                         angle_index, zero_state)
 from tracker.kinematics import points
 
 
@@ -107,7 +108,7 @@ def test_joint_rotation_error_is_relative_to_the_parent_part():
     # 10 degrees more elbow flexion: only the elbow's relative rotation changes
     x_est[_angle("l_elbow_flex")] += math.radians(10)
     # and a torso turned 25 degrees about z: no joint's relative rotation changes
-    x_est[3:7] = Rotation.from_euler("z", 25, degrees=True).as_quat(scalar_first=True)
+    x_est[Q] = Rotation.from_euler("z", 25, degrees=True).as_quat(scalar_first=True)
     err = M.joint_rotation_errors_deg(body, x_true[None], body, x_est[None])[0]
     joints = list(M.ROTATION_JOINTS)
     expect = np.zeros(len(joints))
@@ -178,11 +179,11 @@ def test_compute_metrics_on_a_perfect_estimate_is_zero_and_on_a_shifted_one_is_t
     body = _body()
     n = 5
     x = np.tile(zero_state((0.0, 0.0, 1.0)), (n, 1))
-    x[:, 7:] = rng.uniform(-0.3, 0.3, size=(n, 16))
-    x[:, 7 + ANGLE_NAMES.index("l_knee_flex")] = 0.5
-    x[:, 7 + ANGLE_NAMES.index("r_knee_flex")] = 0.5
-    x[:, 7 + ANGLE_NAMES.index("l_elbow_flex")] = 0.5
-    x[:, 7 + ANGLE_NAMES.index("r_elbow_flex")] = 0.5
+    x[:, ANGLES] = rng.uniform(-0.3, 0.3, size=(n, 16))
+    x[:, angle_index("l_knee_flex")] = 0.5
+    x[:, angle_index("r_knee_flex")] = 0.5
+    x[:, angle_index("l_elbow_flex")] = 0.5
+    x[:, angle_index("r_elbow_flex")] = 0.5
     p = np.array([points(body, xi) for xi in x])
     lengths = np.tile([body.length(q) for q in PART_NAMES], (n, 1))
     modes = ["acquiring", "tracking", "tracking", "lost", "tracking"]

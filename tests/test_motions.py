@@ -16,7 +16,7 @@ from bench.errors import InputError
 from bench.motions import motion_kinds
 from bench.scenario import ScenarioError, load_scenario, scenario_from_dict
 from bench.sequence import generate_sequence, truth_frame, write_truth
-from tracker.body import ANGLE_NAMES, POINT_NAMES, STATE_NAMES, angle_limits
+from tracker.body import ANGLES, ANGLE_NAMES, POINT_NAMES, STATE_NAMES, angle_limits
 from tracker.kinematics import points
 
 PROCEDURAL = ("static", "walk", "run", "jump", "sit", "dance")
@@ -43,7 +43,7 @@ def test_every_kind_is_registered_and_unknown_kind_lists_them():
 def test_physical_checks_hold_on_every_kind(seqs, kind):
     seq = seqs[kind]
     lo, hi = angle_limits()
-    assert np.all(seq.states[:, 7:] >= lo - 1e-12) and np.all(seq.states[:, 7:] <= hi + 1e-12)
+    assert np.all(seq.states[:, ANGLES] >= lo - 1e-12) and np.all(seq.states[:, ANGLES] <= hi + 1e-12)
     # MuJoCo's floor contacts, independent of the checks' support functions: depth < 1 cm
     h = seq.humanoid
     floor = h.model.geom("floor").id

@@ -18,18 +18,17 @@ from tracker import Tracker, TrackerConfig
 from tracker import acquisition as acq_mod
 from tracker import labeling as lab_mod
 from tracker import tracker as trk_mod
-from tracker.body import ANGLE_NAMES, PART_NAMES, POINT_NAMES
+from tracker.body import PART_NAMES, POINT_INDEX, Q, angle_index
 from tracker.config import PROFILES, SWITCHES
 from tracker.grid import VoxelGrid
 from tracker.head import find_head
 from tracker.kinematics import points as model_points
-from tracker.kinematics import quat_to_matrix
-from tracker.geometry import matrix_to_quat
+from tracker.rotations import matrix_to_quat, quat_to_matrix
+from tracker.ekf import ekf_params
 from tracker.voxels import VoxelSet
 
 VOXEL = 0.03
 PAPER, FULL = TrackerConfig(profile="paper").resolved(), TrackerConfig(profile="full").resolved()
-Q = {p: i for i, p in enumerate(POINT_NAMES)}
 
 
 # ----------------------------------------------------------------------------- the contract
@@ -154,13 +153,13 @@ def test_limb_repair_repose_a_limb_the_ekf_left_on_the_wrong_side(frames, acquir
         tr.body = acquired.body
         tr.ekf = trk_mod.EKF(acquired.ekf.x, acquired.ekf.P, **tr._ekf_kwargs)
         tr.refining, tr.lost = False, False
-        i = 7 + ANGLE_NAMES.index("l_shoulder_abd")
+        i = angle_index("l_shoulder_abd")
         tr.ekf.xa[i] = np.radians(80.0)
         tr.ekf.Pa[i, :] = tr.ekf.Pa[:, i] = 0.0
         tr.ekf.Pa[i, i] = np.radians(2.0) ** 2
         tr.ekf.q_diag[i] = np.radians(2.0) ** 2
         est = tr.step(grid)
-        hands.append(np.linalg.norm(model_points(est.body, est.x)[Q["l_hand"]] - truth[Q["l_hand"]]))
+        hands.append(np.linalg.norm(model_points(est.body, est.x)[POINT_INDEX["l_hand"]] - truth[POINT_INDEX["l_hand"]]))
     with_repair, without = hands
     assert with_repair < 0.10 and without > 0.3, hands
 
@@ -172,7 +171,7 @@ def test_limb_attachment_finds_a_limb_far_from_its_prediction(frames, acquired):
     grid, truth_lab, _, _ = frames[2]
     vs = VoxelSet(grid)
     x = acquired.ekf.x
-    x[7 + ANGLE_NAMES.index("l_shoulder_abd")] = np.radians(80.0)
+    x[angle_index("l_shoulder_abd")] = np.radians(80.0)
     arm = np.isin(truth_lab, [PART_NAMES.index("l_upper_arm"), PART_NAMES.index("l_lower_arm")])
     got = {}
     for name, cfg in (("on", FULL), ("off", _off("limb_attachment"))):
@@ -189,8 +188,8 @@ def test_head_fallback_searches_the_whole_volume(frames, acquired):
     x[1] += 0.6
     on = _label(vs, acquired.body, x, FULL)
     off = _label(vs, acquired.body, x, _off("head_fallback"))
-    assert on.measured[Q["head_c"]] and np.linalg.norm(on.points[Q["head_c"]] - truth[Q["head_c"]]) < 0.03
-    assert not off.measured[Q["head_c"]] or np.linalg.norm(off.points[Q["head_c"]] - truth[Q["head_c"]]) > 0.1
+    assert on.measured[POINT_INDEX["head_c"]] and np.linalg.norm(on.points[POINT_INDEX["head_c"]] - truth[POINT_INDEX["head_c"]]) < 0.03
+    assert not off.measured[POINT_INDEX["head_c"]] or np.linalg.norm(off.points[POINT_INDEX["head_c"]] - truth[POINT_INDEX["head_c"]]) > 0.1
 
 
 def test_lost_track_off_tracks_through_a_frame_it_cannot_explain(frames):
@@ -234,11 +233,11 @@ def test_torso_start_from_prediction_or_from_the_non_head_centroid(frames, acqui
     monkeypatch.setattr(lab_mod.tp, "fit", lambda pts, t, *a, **k: starts.append((pts, t)) or real(pts, t, *a, **k))
     fl_on = _label(vs, acquired.body, x, FULL)
     pts_on, t_on = starts[0]
-    np.testing.assert_allclose(t_on.axis, -quat_to_matrix(x[3:7])[:, 2], atol=1e-12)
+    np.testing.assert_allclose(t_on.axis, -quat_to_matrix(x[Q])[:, 2], atol=1e-12)
     starts.clear()
     _label(vs, acquired.body, x, _off("torso_from_prediction"))
     pts_off, t_off = starts[0]
-    a = pts_off.mean(axis=0) - fl_on.points[Q["neck"]]
+    a = pts_off.mean(axis=0) - fl_on.points[POINT_INDEX["neck"]]
     np.testing.assert_allclose(t_off.axis, a / np.linalg.norm(a), atol=1e-9)
 
 
@@ -248,10 +247,10 @@ def test_torso_elliptic_measures_the_twist_the_prediction_lacks(frames, acquired
     grid, _, _, x_true = frames[2]
     vs = VoxelSet(grid)
     x = acquired.ekf.x
-    R = quat_to_matrix(x[3:7])
+    R = quat_to_matrix(x[Q])
     c, s = np.cos(np.radians(30)), np.sin(np.radians(30))
-    x[3:7] = matrix_to_quat(R @ np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]]))
-    left_true = quat_to_matrix(x_true[3:7])[:, 1]
+    x[Q] = matrix_to_quat(R @ np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]]))
+    left_true = quat_to_matrix(x_true[Q])[:, 1]
     err = {}
     for name, cfg in (("on", FULL), ("off", _off("torso_elliptic"))):
         fl = _label(vs, acquired.body, x, cfg)
@@ -299,7 +298,7 @@ def test_head_centre_cuts_off_is_the_head_spheres_mean(frames):
     off = find_head(vs, 0.07, 0.125, up=np.array([0.0, 0.0, 1.0]), label_radius=0.125 + VOXEL,
                     centre_cuts=False)
     np.testing.assert_allclose(off.centre, vs.pts[off.mask].mean(axis=0), atol=1e-12)
-    t = truth[Q["head_c"]]
+    t = truth[POINT_INDEX["head_c"]]
     assert np.linalg.norm(on.centre - t) < np.linalg.norm(off.centre - t)
 
 
@@ -314,7 +313,7 @@ def test_acquisition_switches_gate_their_step(frames, monkeypatch, switch, helpe
     monkeypatch.setattr(acq_mod, helper, lambda *a, **k: calls.append(1) or real(*a, **k))
     vs = VoxelSet(frames[0][0])
     kw = dict(head_min_diameter=FULL.head_min_diameter_m, head_max_diameter=FULL.head_max_diameter_m,
-              ekf_kwargs={})
+              ekf_kwargs=ekf_params(TrackerConfig()))
     on = acq_mod.acquire(vs, switches=FULL, **kw)
     n_on = len(calls)
     off = acq_mod.acquire(vs, switches=_off(switch), **kw)
@@ -329,10 +328,10 @@ def test_joint_on_limb_axis_moves_only_the_joints_onto_the_limbs(frames):
     grid, _, truth, _ = frames[0]
     vs = VoxelSet(grid)
     kw = dict(head_min_diameter=FULL.head_min_diameter_m, head_max_diameter=FULL.head_max_diameter_m,
-              ekf_kwargs={})
+              ekf_kwargs=ekf_params(TrackerConfig()))
     on = acq_mod.acquire(vs, switches=FULL, **kw)
     off = acq_mod.acquire(vs, switches=_off("joint_on_limb_axis"), **kw)
-    joints = [Q[j] for j in ("l_shoulder", "r_shoulder", "l_hip", "r_hip")]
+    joints = [POINT_INDEX[j] for j in ("l_shoulder", "r_shoulder", "l_hip", "r_hip")]
     move = np.linalg.norm(on.points[joints] - off.points[joints], axis=1)
     assert np.all(move > 0) and np.all(move < 0.08), move
     e_on = np.linalg.norm(on.points[joints] - truth[joints], axis=1).mean()

@@ -12,7 +12,7 @@ from bench.humanoid import Seat, build_humanoid
 from bench.render import Renderer, choose_variant
 from bench.scenario import CamerasConfig, SubjectConfig, VoxelsConfig
 from bench.subject import make_subject
-from tracker.body import ANGLE_NAMES, PART_NAMES, zero_state
+from tracker.body import ANGLES, ANGLE_NAMES, PART_NAMES, zero_state
 from tracker.cameras import read_rig, write_rig
 
 BOUNDS = VoxelsConfig().bounds
@@ -50,7 +50,7 @@ def humanoid_pose():
     angles = dict.fromkeys(ANGLE_NAMES, 0.0)
     angles.update(l_shoulder_abd=-1.2, r_shoulder_abd=-0.6, r_shoulder_flex=0.8, l_elbow_flex=1.0,
                   l_hip_flex=0.5, l_knee_flex=0.8, neck_flex=0.3)
-    x[7:] = [angles[a] for a in ANGLE_NAMES]
+    x[ANGLES] = [angles[a] for a in ANGLE_NAMES]
     hum.set_state(x)
     return hum, *hum.geom_poses()
 

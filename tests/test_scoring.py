@@ -10,7 +10,7 @@ from scipy.spatial.transform import Rotation
 from bench import metrics as M
 from bench import stats
 from bench.gate import Tolerance, compare, spread_allowance
-from tracker.body import ANGLE_NAMES, PART_NAMES, BodyModel, zero_state
+from tracker.body import ANGLES, AXIS_INDEX, PART_NAMES, BodyModel, angle_index, zero_state
 
 
 def _body(scale: float = 1.0) -> BodyModel:
@@ -47,8 +47,8 @@ def test_shoulder_rotation_error_is_all_twist_and_abduction_error_all_swing():
     body = _body()
     x_true = zero_state((0.0, 0.0, 1.0))[None].repeat(2, axis=0)
     x_est = x_true.copy()
-    x_est[0, 7 + ANGLE_NAMES.index("l_shoulder_rot")] = 0.5     # axial rotation of the straight arm
-    x_est[1, 7 + ANGLE_NAMES.index("l_shoulder_abd")] = 0.3     # the arm raised
+    x_est[0, angle_index("l_shoulder_rot")] = 0.5     # axial rotation of the straight arm
+    x_est[1, angle_index("l_shoulder_abd")] = 0.3     # the arm raised
     e = M.shoulder_swing_twist_errors_deg(body, x_true, body, x_est)
     assert e["l_twist"][0] == pytest.approx(math.degrees(0.5)) and e["l_swing"][0] == pytest.approx(0.0, abs=1e-6)
     assert e["l_swing"][1] == pytest.approx(math.degrees(0.3)) and e["l_twist"][1] == pytest.approx(0.0, abs=1e-6)
@@ -60,11 +60,11 @@ def test_shoulder_rotation_error_is_all_twist_and_abduction_error_all_swing():
 def test_observable_mae_counts_the_shoulder_rotation_only_with_a_bent_elbow():
     n = 4
     x_true = np.tile(zero_state(), (n, 1))
-    el, rot = 7 + ANGLE_NAMES.index("l_elbow_flex"), 7 + ANGLE_NAMES.index("l_shoulder_rot")
+    el, rot = angle_index("l_elbow_flex"), angle_index("l_shoulder_rot")
     x_true[:, el] = np.radians([10.0, 29.0, 30.0, 90.0])
     mask = M.observable_angle_mask(x_true)
-    assert mask[:, rot - 7].tolist() == [False, False, True, True]
-    assert mask[:, [i for i in range(16) if i != rot - 7 and i != ANGLE_NAMES.index("r_shoulder_rot")]].all()
+    assert mask[:, rot - ANGLES.start].tolist() == [False, False, True, True]
+    assert mask[:, [i for i in range(16) if i != rot - ANGLES.start and i != AXIS_INDEX["r_shoulder_rot"]]].all()
     err = np.zeros((n, 16))
     err[:, rot - 7] = 60.0                              # 60 deg off on every frame
     scored = np.ones(n, bool)

@@ -15,7 +15,7 @@ from bench.scenario import MotionConfig, Scenario, SubjectConfig
 from bench.sequence import generate_sequence
 from bench.subject import make_subject
 from tracker import Estimate, Tracker, TrackerConfig
-from tracker.body import ANGLE_NAMES, POINT_NAMES, angle_limits, zero_state
+from tracker.body import ANGLES, POINT_NAMES, Q, angle_index, angle_limits, zero_state
 from tracker.grid import VoxelGrid
 from tracker.kinematics import points
 
@@ -65,8 +65,8 @@ def test_walk_tracked_for_100_frames(walk_seq):
         est = tr.step(grid)
         modes.append(est.mode)
         errors.append(_model_error(est, truth))
-        assert np.all(est.x[7:] >= lo - 1e-9) and np.all(est.x[7:] <= hi + 1e-9)
-        assert abs(np.linalg.norm(est.x[3:7]) - 1) < 1e-9
+        assert np.all(est.x[ANGLES] >= lo - 1e-9) and np.all(est.x[ANGLES] <= hi + 1e-9)
+        assert abs(np.linalg.norm(est.x[Q]) - 1) < 1e-9
     assert "lost" not in modes
     assert modes[0] == "acquiring" and modes[-1] == "tracking"
     # measured 27.5 mm at the first commit, 31.2 mm after the visual-hull changes, 24.8 mm with
@@ -124,7 +124,7 @@ def test_limbs_touching_the_body_are_reported_honestly():
     hum = build_humanoid(subject)
     x = zero_state((0.0, 0.0, subject.standing_tz()))
     for name, deg in (("l_shoulder_abd", -88), ("r_shoulder_abd", -88)):
-        x[7 + ANGLE_NAMES.index(name)] = np.radians(deg)
+        x[angle_index(name)] = np.radians(deg)
     hum.set_state(x)
     xpos, xmat = hum.geom_poses()
     grid, _ = voxelize_geoms(hum.geoms, xpos, xmat, _bounds(x[:3]), 0.025)

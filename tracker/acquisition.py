@@ -89,20 +89,19 @@ import numpy as np
 
 from . import anthropometry as anth
 from . import templates as tp
-from .body import N_STATE, PART_NAMES, POINT_NAMES, BodyModel
+from .body import N_STATE, PART_INDEX, PART_NAMES, POINT_INDEX, POINT_NAMES, Q, T, BodyModel
 from .config import TrackerConfig
 from .ekf import EKF
-from .geometry import frame_from_axes, matrix_to_quat
 from .head import UP, find_head, head_profile
+from .rotations import frame_from_axes, matrix_to_quat
 from .voxels import VoxelSet
 
-__all__ = ["Acquired", "acquire", "FIT_ROUNDS"]
+__all__ = ["Acquired", "acquire", "FIT_ROUNDS", "BENT_DEG"]
 
 FIT_ROUNDS = 6
 BENT_DEG = 20.0
 MIN_LIMB_VOXELS = 5
 MIN_LIMB_FRACTION = 0.025
-_Q = {p: i for i, p in enumerate(POINT_NAMES)}
 
 
 @dataclass(frozen=True)
@@ -216,11 +215,13 @@ def acquire(vs: VoxelSet, *, head_min_diameter: float, head_max_diameter: float,
     ext = pts @ up_guess
     stature = float(ext.max() - ext.min() + s)
     avg = anth.average_body(stature)
-    T = avg.half("torso")
-    t_fit, _ = tp.fit(rp, tp.Template(neck, a0, tp.perpendicular(a0), 2 * T[2], T[1], T[1]))
-    small = tp.Template(neck, t_fit.axis, t_fit.u, 0.5 * T[2], 0.25 * T[1] + s, 0.25 * T[1] + s)
-    t_g, in_torso = tp.grow(rp, small, s, elliptic=True, max_length=2.5 * T[2],
-                            max_r_u=anth.WIDTH_CAP * T[1], max_r_v=anth.WIDTH_CAP * T[0])
+    lam_torso = avg.half("torso")
+    t_fit, _ = tp.fit(rp, tp.Template(neck, a0, tp.perpendicular(a0), 2 * lam_torso[2], lam_torso[1],
+                                      lam_torso[1]))
+    small = tp.Template(neck, t_fit.axis, t_fit.u, 0.5 * lam_torso[2], 0.25 * lam_torso[1] + s,
+                        0.25 * lam_torso[1] + s)
+    t_g, in_torso = tp.grow(rp, small, s, elliptic=True, max_length=2.5 * lam_torso[2],
+                            max_r_u=anth.WIDTH_CAP * lam_torso[1], max_r_v=anth.WIDTH_CAP * lam_torso[0])
     axis = t_g.axis
     up = -axis
     ext = pts @ up
@@ -230,7 +231,7 @@ def acquire(vs: VoxelSet, *, head_min_diameter: float, head_max_diameter: float,
     t_centre = neck + 0.5 * t_g.length * axis
     r_u = t_g.r_u
     w = _half_width(vs, t_centre, axis, t_g.u) if sw.torso_width_run else 0.0
-    if r_u < w <= anth.WIDTH_CAP * T[1]:
+    if r_u < w <= anth.WIDTH_CAP * lam_torso[1]:
         r_u = w
     lamT = tuple(sorted((t_g.r_v, r_u)) + [max(t_g.length / 2, r_u)])
 
@@ -266,7 +267,7 @@ def acquire(vs: VoxelSet, *, head_min_diameter: float, head_max_diameter: float,
 
     found = find_limbs(torso_mask, t_g.length)
     extra = 0.0
-    while len(found["leg"]) < 2 and t_g.length + extra < 1.4 * 2 * T[2]:
+    while len(found["leg"]) < 2 and t_g.length + extra < 1.4 * 2 * lam_torso[2]:
         extra += s
         t_ext = tp.Template(t_g.anchor, t_g.axis, t_g.u, t_g.length + extra, t_g.r_u, t_g.r_v)
         m_ext = np.zeros(vs.M, bool)
@@ -429,12 +430,12 @@ def acquire(vs: VoxelSet, *, head_min_diameter: float, head_max_diameter: float,
     meas = np.zeros(len(POINT_NAMES), bool)
 
     def put(name, p):
-        z[_Q[name]] = p
-        meas[_Q[name]] = True
+        z[POINT_INDEX[name]] = p
+        meas[POINT_INDEX[name]] = True
 
     put("head_c", head.centre)
     put("neck", neck)
-    put("torso_c", neck + body.lam[0][2] * axis)
+    put("torso_c", neck + body.lam[PART_INDEX["torso"]][2] * axis)
     for L in limbs:
         sd = L["side"]
         names = (("shoulder", "upper_arm", "elbow", "lower_arm", "hand") if L["kind"] == "arm"
@@ -449,8 +450,8 @@ def acquire(vs: VoxelSet, *, head_min_diameter: float, head_max_diameter: float,
 
     # EKF fit to a valid posture
     x0 = np.zeros(N_STATE)
-    x0[:3] = z[_Q["torso_c"]]
-    x0[3:7] = matrix_to_quat(R_torso)
+    x0[T] = z[POINT_INDEX["torso_c"]]
+    x0[Q] = matrix_to_quat(R_torso)
     P0 = np.diag(np.concatenate([np.full(3, 0.05 ** 2), np.full(4, 0.1 ** 2), np.full(16, 1.0)]))
     ekf = EKF(x0, P0, **ekf_kwargs)
     for _ in range(FIT_ROUNDS):

@@ -25,16 +25,19 @@ first: it adds the two ratios' spreads for the lower arm, and a +20 % bias on bo
 measurements then leaked 5.5 % into the lower arm.) Parameters, all from
 ``tracker.anthropometry`` (fractions f of stature, Winter):
 
-* Torso ~ N(f_torso·H_ref, (0.2·f_torso·H_ref)²): a broad prior (H_ref = 1.70 m; ±3 sd covers
+* Torso ~ N(f_torso·H_ref, (cv_T·f_torso·H_ref)²), cv_T = ``prior_cv`` (0.2): a broad prior (H_ref = 1.70 m; ±3 sd covers
   statures of 0.7-2.7 m), so the scale comes from Height, not from the prior.
 * limb | Torso ~ N(β·Torso, σ²), β = f_limb / f_torso, σ = √2·CV·f_limb·H_ref: the
   between-person spread (CV = 4.5 %) of both segments enters the ratio.
 * Height | Torso, Thigh, Calf ~ N(k·(Torso + Thigh + Calf), σ_H²), k = 1 / (1 - a / (1 - h)),
   a = ankle height 0.039, h = head 0.130 (the model's legs end at the ankle; the stature
-  reaches the floor), σ_H = ``height_sigma_m`` (measurement from voxels; default 3 cm).
-* measured leaf | length ~ N(length, (cv_m·f·H_ref)²), cv_m = ``measurement_cv`` (default 0.2:
+  reaches the floor), σ_H = ``height_sigma_m`` (measurement from voxels; 3 cm).
+* measured leaf | length ~ N(length, (cv_m·f·H_ref)²), cv_m = ``measurement_cv`` (0.2:
   the paper calls the measured lengths "very inaccurate"; ±20 % is the error the issue sets).
-* past leaf | length ~ N(length, (cv_0·f·H_ref)²), cv_0 = ``past_cv`` (default = cv_m).
+* past leaf | length ~ N(length, (cv_0·f·H_ref)²), cv_0 = ``past_cv`` (0.2, = cv_m).
+
+The values in parentheses are ``tracker.config.TrackerConfig``'s defaults (``bn_*``), the only
+place they are set; ``LengthNetwork.from_config`` builds the network from a config.
 
 With a constant bias b on a measurement the refined length settles at a fraction
 w_m / (w_m + w_prior) of b (the past leaf changes the speed, not the fixed point); with the
@@ -50,6 +53,7 @@ from typing import Mapping
 import numpy as np
 
 from . import anthropometry as anth
+from .config import TrackerConfig
 
 __all__ = ["Node", "LinearGaussianNetwork", "LengthNetwork", "HIDDEN", "LEAF_OF"]
 
@@ -121,12 +125,17 @@ class LengthNetwork:
     ``update(measured, height)`` returns the posterior mean of the five lengths (m) as a dict.
     """
 
-    def __init__(self, measurement_cv: float = 0.2, past_cv: float | None = None,
-                 height_sigma_m: float = 0.03, prior_cv: float = 0.2):
+    @classmethod
+    def from_config(cls, config: TrackerConfig) -> "LengthNetwork":
+        """Returns the network with the config's ``bn_*`` parameters."""
+        return cls(measurement_cv=config.bn_measurement_cv, past_cv=config.bn_past_cv,
+                   height_sigma_m=config.bn_height_sigma_m, prior_cv=config.bn_prior_cv)
+
+    def __init__(self, *, measurement_cv: float, past_cv: float, height_sigma_m: float,
+                 prior_cv: float):
         f = {h: anth.LENGTH_FRACTION[_FRACTION_KEY[h]] for h in HIDDEN}
         H = anth.REFERENCE_STATURE_M
         cv_p = math.sqrt(2.0) * anth.LENGTH_CV
-        past_cv = measurement_cv if past_cv is None else past_cv
         nodes = [Node("Torso", alpha=f["Torso"] * H, sigma=prior_cv * f["Torso"] * H)]
         for child in ("Thigh", "Calf", "UpperArm", "LowerArm"):
             par = _PARENT[child]

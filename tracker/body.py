@@ -91,6 +91,13 @@ __all__ = [
     "N_STATE",
     "N_ANGLES",
     "N_POINTS",
+    "T",
+    "Q",
+    "ANGLES",
+    "angle_index",
+    "PART_INDEX",
+    "POINT_INDEX",
+    "AXIS_INDEX",
 ]
 
 PART_NAMES: tuple[str, ...] = (
@@ -123,6 +130,22 @@ JOINT_NAMES: tuple[str, ...] = ("neck", "l_shoulder", "r_shoulder", "l_elbow", "
                                 "l_hip", "r_hip", "l_knee", "r_knee")
 
 N_STATE, N_ANGLES, N_POINTS = len(STATE_NAMES), len(ANGLE_NAMES), len(POINT_NAMES)
+
+#: The state's named slices: x[T] the torso centroid (3, m, world), x[Q] the torso
+#: orientation quaternion (w, x, y, z), x[ANGLES] the 16 angles (rad) in ANGLE_NAMES order.
+T, Q, ANGLES = slice(0, 3), slice(3, 7), slice(7, N_STATE)
+#: name -> row: parts in lam and part arrays, points in (23, 3) point arrays.
+PART_INDEX: dict[str, int] = {p: i for i, p in enumerate(PART_NAMES)}
+POINT_INDEX: dict[str, int] = {p: i for i, p in enumerate(POINT_NAMES)}
+_ANGLE_STATE_INDEX = {n: ANGLES.start + i for i, n in enumerate(ANGLE_NAMES)}
+
+
+def angle_index(name: str) -> int:
+    """Returns the state index of the angle ``name`` (one of ANGLE_NAMES): x[angle_index(n)]."""
+    try:
+        return _ANGLE_STATE_INDEX[name]
+    except KeyError:
+        raise KeyError(f"unknown angle {name!r}; expected one of {', '.join(ANGLE_NAMES)}") from None
 
 
 @dataclass(frozen=True)
@@ -170,14 +193,15 @@ AXES: tuple[Axis, ...] = (
 )
 assert tuple(a.name for a in AXES) == ANGLE_NAMES
 
-_AXIS_INDEX = {a.name: i for i, a in enumerate(AXES)}
+#: axis name -> its index among the 16 angles (ANGLE_NAMES order).
+AXIS_INDEX: dict[str, int] = {a.name: i for i, a in enumerate(AXES)}
 
 
 def _chain(axis: str | None) -> tuple[str, ...]:
     out: list[str] = []
     while axis is not None:
         out.append(axis)
-        axis = AXES[_AXIS_INDEX[axis]].parent
+        axis = AXES[AXIS_INDEX[axis]].parent
     return tuple(reversed(out))
 
 
@@ -363,19 +387,19 @@ def clamp_state(x: np.ndarray) -> np.ndarray:
     As in the paper, an angle that exceeds its interval is set to the interval limit.
     """
     x = np.array(x, dtype=float)
-    q = x[3:7]
+    q = x[Q]
     n = np.linalg.norm(q)
     q = q / n if n > 0 else np.array([1.0, 0.0, 0.0, 0.0])
-    x[3:7] = q if q[0] >= 0 else -q
-    x[7:] = np.clip(x[7:], _LO, _HI)
+    x[Q] = q if q[0] >= 0 else -q
+    x[ANGLES] = np.clip(x[ANGLES], _LO, _HI)
     return x
 
 
 def zero_state(t: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> np.ndarray:
     """Returns the (23,) state of the T pose with the torso centroid at t, torso frame = world."""
     x = np.zeros(N_STATE)
-    x[:3] = t
-    x[3] = 1.0
+    x[T] = t
+    x[Q.start] = 1.0
     return x
 
 

@@ -52,6 +52,11 @@ class TrackerConfig:
     #: length network: relative std of a measured length, std of the Height measurement (m)
     bn_measurement_cv: float = field(default=0.2, metadata={"range": (0.01, 2.0)})
     bn_height_sigma_m: float = field(default=0.03, metadata={"range": (0.001, 1.0)})
+    #: length network: relative std of the past leaves (the previous frame's posterior), the
+    #: same as bn_measurement_cv by default
+    bn_past_cv: float = field(default=0.2, metadata={"range": (0.01, 2.0)})
+    #: length network: relative std of the broad Torso prior (tracker.bayes_net)
+    bn_prior_cv: float = field(default=0.2, metadata={"range": (0.01, 2.0)})
     #: Bayesian-network refinement stops when every length changes less than this (m)
     refine_tol_m: float = field(default=0.005, metadata={"range": (1e-5, 0.1)})
     #: longest refinement (frames) before it is turned off anyway

@@ -29,18 +29,30 @@ from __future__ import annotations
 
 import numpy as np
 
-from .body import N_POINTS, N_STATE, BodyModel, clamp_state
+from .body import N_POINTS, N_STATE, Q, BodyModel, clamp_state
+from .config import TrackerConfig
 from .kinematics import points_and_jacobian
 
-__all__ = ["EKF"]
+
+def ekf_params(config: TrackerConfig) -> dict:
+    """Returns the EKF's keyword arguments (process model, noise stds) from a tracker config,
+    where their defaults live."""
+    return dict(process_model=config.process_model, q_pos_m=config.q_pos_m, q_quat=config.q_quat,
+                q_angle_rad=config.q_angle_rad, r_point_m=config.r_point_m)
+
+__all__ = ["EKF", "ekf_params"]
 
 
 class EKF:
     """The tracker's Kalman filter: predict with the process model, update with measured points."""
 
-    def __init__(self, x0: np.ndarray, P0: np.ndarray, *, process_model: str = "random_walk",
-                 q_pos_m: float = 0.05, q_quat: float = 0.05, q_angle_rad: float = 0.3,
-                 r_point_m: float = 0.03):
+    @classmethod
+    def from_config(cls, x0: np.ndarray, P0: np.ndarray, config: TrackerConfig) -> "EKF":
+        """Returns the filter at (x0, P0) with the config's process model and noise stds."""
+        return cls(x0, P0, **ekf_params(config))
+
+    def __init__(self, x0: np.ndarray, P0: np.ndarray, *, process_model: str, q_pos_m: float,
+                 q_quat: float, q_angle_rad: float, r_point_m: float):
         if process_model not in ("random_walk", "constant_velocity"):
             raise ValueError(f"process_model must be random_walk or constant_velocity, got {process_model!r}")
         self.process_model = process_model
@@ -133,11 +145,11 @@ class EKF:
         IKH = np.eye(n) - K @ H
         Pn = IKH @ P_prior @ IKH.T + (K * Rdiag) @ K.T          # Joseph form
         # renormalise the quaternion and carry the covariance through the normalisation
-        q = xi[3:7]
+        q = xi[Q]
         nq = np.linalg.norm(q)
         qh = q / nq
         G = np.eye(n)
-        G[3:7, 3:7] = (np.eye(4) - np.outer(qh, qh)) / nq
+        G[Q, Q] = (np.eye(4) - np.outer(qh, qh)) / nq
         Pn = G @ Pn @ G.T
         self.xa = xi
         self.Pa = 0.5 * (Pn + Pn.T)
@@ -149,8 +161,8 @@ class EKF:
         flip = self.xa[3] < 0
         self.xa[:N_STATE] = clamp_state(self.xa[:N_STATE])
         if flip:
-            self.Pa[3:7, :] *= -1
-            self.Pa[:, 3:7] *= -1
+            self.Pa[Q, :] *= -1
+            self.Pa[:, Q] *= -1
             if len(self.xa) > N_STATE:
                 self.xa[N_STATE + 3:N_STATE + 7] *= -1
                 self.Pa[N_STATE + 3:N_STATE + 7, :] *= -1

@@ -12,8 +12,7 @@ import numpy as np
 from .body import PART_NAMES, BodyModel
 from .kinematics import part_poses
 
-__all__ = ["matrix_to_quat", "frame_from_axes", "long_axis_local", "part_frames",
-           "normalised_distances"]
+__all__ = ["long_axis_local", "part_frames", "normalised_distances"]
 
 #: the long axis of each part in the zero configuration (torso frame), proximal -> distal
 _LONG = {"torso": (0, 0, 1), "head": (0, 0, 1),
@@ -25,43 +24,6 @@ _LONG = {"torso": (0, 0, 1), "head": (0, 0, 1),
 def long_axis_local(part: str) -> np.ndarray:
     """Returns the (3,) zero-configuration direction of part's long axis (proximal to distal)."""
     return np.array(_LONG[part], dtype=float)
-
-
-def matrix_to_quat(R: np.ndarray) -> np.ndarray:
-    """Returns unit quaternions (..., 4) (w, x, y, z), w >= 0, of rotation matrices (..., 3, 3)."""
-    R = np.asarray(R, dtype=float)
-    m = R.reshape(-1, 3, 3)
-    q = np.empty((m.shape[0], 4))
-    tr = m[:, 0, 0] + m[:, 1, 1] + m[:, 2, 2]
-    # Shepperd's method: pick the largest of 4 candidates for numerical stability.
-    cand = np.stack([tr, m[:, 0, 0], m[:, 1, 1], m[:, 2, 2]], 1)
-    k = np.argmax(cand, 1)
-    for i in range(m.shape[0]):
-        r = m[i]
-        if k[i] == 0:
-            s = 2.0 * np.sqrt(1.0 + tr[i])
-            q[i] = (0.25 * s, (r[2, 1] - r[1, 2]) / s, (r[0, 2] - r[2, 0]) / s, (r[1, 0] - r[0, 1]) / s)
-        elif k[i] == 1:
-            s = 2.0 * np.sqrt(1.0 + r[0, 0] - r[1, 1] - r[2, 2])
-            q[i] = ((r[2, 1] - r[1, 2]) / s, 0.25 * s, (r[0, 1] + r[1, 0]) / s, (r[0, 2] + r[2, 0]) / s)
-        elif k[i] == 2:
-            s = 2.0 * np.sqrt(1.0 + r[1, 1] - r[0, 0] - r[2, 2])
-            q[i] = ((r[0, 2] - r[2, 0]) / s, (r[0, 1] + r[1, 0]) / s, 0.25 * s, (r[1, 2] + r[2, 1]) / s)
-        else:
-            s = 2.0 * np.sqrt(1.0 + r[2, 2] - r[0, 0] - r[1, 1])
-            q[i] = ((r[1, 0] - r[0, 1]) / s, (r[0, 2] + r[2, 0]) / s, (r[1, 2] + r[2, 1]) / s, 0.25 * s)
-    q /= np.linalg.norm(q, axis=1, keepdims=True)
-    q[q[:, 0] < 0] *= -1
-    return q.reshape(R.shape[:-2] + (4,))
-
-
-def frame_from_axes(up: np.ndarray, left_hint: np.ndarray) -> np.ndarray:
-    """Returns R_world_torso (columns forward x, left y, up z) from up and a rough left vector."""
-    z = up / np.linalg.norm(up)
-    y = left_hint - (left_hint @ z) * z
-    y /= np.linalg.norm(y)
-    x = np.cross(y, z)
-    return np.stack([x, y, z], axis=1)
 
 
 def part_frames(body: BodyModel, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -18,55 +18,17 @@ from functools import lru_cache
 
 import numpy as np
 
-from .body import AXES, N_STATE, POINT_CHAIN, POINT_NAMES, BodyModel
+from .body import (ANGLES, AXES, AXIS_INDEX, CHAINS, N_STATE, PART_NAMES, POINT_CHAIN, POINT_INDEX, POINT_NAMES, Q,
+                   T, BodyModel)
+from .rotations import QUAT_TENSOR, hat, quat_to_matrix
 
-__all__ = ["points", "jacobian", "points_and_jacobian", "part_poses", "quat_to_matrix",
-           "joint_transforms"]
+__all__ = ["points", "jacobian", "points_and_jacobian", "part_poses", "joint_transforms"]
 
 _OMEGA = np.array([a.omega for a in AXES], dtype=float)                  # (16, 3)
 
 
-def _hat(w: np.ndarray) -> np.ndarray:
-    """Returns the skew matrices (..., 3, 3) of vectors w (..., 3): hat(w) @ v = w × v."""
-    z = np.zeros(w.shape[:-1])
-    return np.stack([np.stack([z, -w[..., 2], w[..., 1]], -1),
-                     np.stack([w[..., 2], z, -w[..., 0]], -1),
-                     np.stack([-w[..., 1], w[..., 0], z], -1)], -2)
-
-
-_K = _hat(_OMEGA)                    # (16, 3, 3)
+_K = hat(_OMEGA)                     # (16, 3, 3)
 _K2 = _K @ _K
-
-
-def _quadratic_rotation(q: np.ndarray) -> np.ndarray:
-    """Returns the homogeneous quadratic form R(q) (3, 3); a rotation when |q| = 1."""
-    w, x, y, z = q
-    return np.array([
-        [w * w + x * x - y * y - z * z, 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), w * w - x * x + y * y - z * z, 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), w * w - x * x - y * y + z * z],
-    ])
-
-
-def _quadratic_tensor() -> np.ndarray:
-    """Returns M (3, 3, 4, 4), symmetric in its last two axes, with R(q)_ab = qᵀ M_ab q."""
-    E = np.eye(4)
-    M = np.empty((3, 3, 4, 4))
-    for i in range(4):
-        for j in range(4):
-            M[:, :, i, j] = 0.5 * (_quadratic_rotation(E[i] + E[j]) - _quadratic_rotation(E[i])
-                                   - _quadratic_rotation(E[j]))
-    return M
-
-
-_M = _quadratic_tensor()
-
-
-def quat_to_matrix(q: np.ndarray) -> np.ndarray:
-    """Returns the 3x3 rotation matrix of quaternion q = (w, x, y, z), normalised first."""
-    q = np.asarray(q, dtype=float)
-    qn = q / np.sqrt(q @ q)
-    return (_M @ qn) @ qn
 
 
 _CROSS_A = np.array([1, 2, 0])
@@ -97,27 +59,26 @@ def _topology() -> _Topology:
     # Slot 16 is the identity (the torso); slot k < 16 is the cumulative transform up to
     # and including axis k.
     ident = len(AXES)
-    idx = {a.name: i for i, a in enumerate(AXES)}
-    parent = np.array([idx[a.parent] if a.parent else ident for a in AXES])
+    parent = np.array([AXIS_INDEX[a.parent] if a.parent else ident for a in AXES])
     chains = []
     for a in AXES:
         c, p = [], a.name
         while p is not None:
-            c.append(idx[p])
-            p = AXES[idx[p]].parent
+            c.append(AXIS_INDEX[p])
+            p = AXES[AXIS_INDEX[p]].parent
         chains.append(c[::-1])
     depth = max(map(len, chains))
     chains = np.array([c + [ident] * (depth - len(c)) for c in chains] + [[ident] * depth])
-    point_last = np.array([idx[POINT_CHAIN[p][-1]] if POINT_CHAIN[p] else ident for p in POINT_NAMES])
+    point_last = np.array([AXIS_INDEX[POINT_CHAIN[p][-1]] if POINT_CHAIN[p] else ident for p in POINT_NAMES])
     pp, pa = [], []
     for i, p in enumerate(POINT_NAMES):
         for name in POINT_CHAIN[p]:
             pp.append(i)
-            pa.append(idx[name])
+            pa.append(AXIS_INDEX[name])
     pa = np.array(pa)
     # Every axis passes through a joint that is itself one of the points, moved by the
     # axis' proximal chain only: its current position is that point's.
-    joint = np.array([POINT_NAMES.index(AXES[k].joint) for k in pa])
+    joint = np.array([POINT_INDEX[AXES[k].joint] for k in pa])
     omega = _OMEGA[pa]
     col = np.abs(omega).argmax(1)
     if not np.allclose(np.abs(omega).max(1), 1.0):
@@ -175,14 +136,14 @@ def _forward(body: BodyModel, x: np.ndarray):
     x = np.asarray(x, dtype=float)
     topo = _topology()
     _, p0, _ = _body_constants(body)
-    R, t = joint_transforms(body, x[7:])
+    R, t = joint_transforms(body, x[ANGLES])
     last = topo.point_last
     p_torso = (R[last] @ p0[..., None])[..., 0] + t[last]                    # (23, 3)
-    qn_norm = np.sqrt(x[3:7] @ x[3:7])
-    qn = x[3:7] / qn_norm
-    Mq = _M @ qn                                                             # (3, 3, 4)
+    qn_norm = np.sqrt(x[Q] @ x[Q])
+    qn = x[Q] / qn_norm
+    Mq = QUAT_TENSOR @ qn                                                             # (3, 3, 4)
     R0 = Mq @ qn
-    return p_torso @ R0.T + x[:3], (R, t, p_torso, R0, Mq, qn, qn_norm)
+    return p_torso @ R0.T + x[T], (R, t, p_torso, R0, Mq, qn, qn_norm)
 
 
 def points(body: BodyModel, x: np.ndarray) -> np.ndarray:
@@ -199,7 +160,7 @@ def points_and_jacobian(body: BodyModel, x: np.ndarray) -> tuple[np.ndarray, np.
     # Quaternion columns: d(R(qn) p)/dqn = 2 (M qn) p, times the normalisation
     # d qn / d q = (I - qn qnᵀ) / |q|; (M qn) qn = R0, so the product is 2 (M qn - R0 qnᵀ) / |q|.
     dR = (2.0 / qn_norm) * (Mq - R0[:, :, None] * qn)                         # (3, 3, 4): a, b, j
-    J[:, :, 3:7] = (p_torso @ dR.transpose(1, 0, 2).reshape(3, 12)).reshape(-1, 3, 4)
+    J[:, :, Q] = (p_torso @ dR.transpose(1, 0, 2).reshape(3, 12)).reshape(-1, 3, 4)
     # Angle columns: the axis moved by its proximal chain, ω' = R_par ω (a signed column of
     # R_par), through its joint's current position q'; dp_torso/dθ = ω' × (p_torso - q'),
     # rotated into the world by R0.
@@ -217,17 +178,15 @@ def jacobian(body: BodyModel, x: np.ndarray) -> np.ndarray:
 def part_poses(body: BodyModel, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Returns each part's world pose (R (10, 3, 3), c (10, 3)): R maps the part's zero-
     configuration torso-frame axes to world axes, c is the part's centroid."""
-    from .body import PART_NAMES, CHAINS
     x = np.asarray(x, dtype=float)
-    R, t = joint_transforms(body, x[7:])
-    R0 = quat_to_matrix(x[3:7])
-    idx = {a.name: i for i, a in enumerate(AXES)}
+    R, t = joint_transforms(body, x[ANGLES])
+    R0 = quat_to_matrix(x[Q])
     _, p0, _ = _body_constants(body)
-    centre_point = {p: POINT_NAMES.index("torso_c" if p == "torso" else f"{p}_c") for p in PART_NAMES}
+    centre_point = {p: POINT_INDEX["torso_c" if p == "torso" else f"{p}_c"] for p in PART_NAMES}
     Rs, cs = [], []
     for part in PART_NAMES:
-        k = idx[CHAINS[part][-1]] if CHAINS[part] else 16
+        k = AXIS_INDEX[CHAINS[part][-1]] if CHAINS[part] else 16
         Rs.append(R0 @ R[k])
-        cs.append(R0 @ (R[k] @ p0[centre_point[part]] + t[k]) + x[:3])
+        cs.append(R0 @ (R[k] @ p0[centre_point[part]] + t[k]) + x[T])
     return np.array(Rs), np.array(cs)
 

@@ -76,13 +76,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .body import PART_NAMES, POINT_NAMES, BodyModel
+from .body import PART_INDEX, PART_NAMES, POINT_INDEX, POINT_NAMES, Q, T, BodyModel
 from .config import TrackerConfig
-from .geometry import frame_from_axes, matrix_to_quat, normalised_distances, part_frames
+from .geometry import normalised_distances, part_frames
 from .head import UP, find_head
 from .kinematics import points as model_points
-from .kinematics import quat_to_matrix
 from . import templates as tp
+from .rotations import frame_from_axes, matrix_to_quat, quat_to_matrix
 from .voxels import VoxelSet
 
 __all__ = ["FrameLabels", "label_paper", "label_mahalanobis", "LIMBS", "MIN_VOXELS"]
@@ -91,8 +91,6 @@ MIN_VOXELS = 3
 ATTACH_MIN_FRACTION = 0.25
 HEAD_MIN_OPEN_BINS = 17
 TWIST_MIN_ELONGATION = 1.15
-P = {p: i for i, p in enumerate(PART_NAMES)}
-Q = {p: i for i, p in enumerate(POINT_NAMES)}
 #: limb -> (upper part, lower part, proximal joint, middle joint, distal point)
 LIMBS = {
     "l_arm": ("l_upper_arm", "l_lower_arm", "l_shoulder", "l_elbow", "l_hand"),
@@ -137,13 +135,14 @@ def label_paper(vs: VoxelSet, body: BodyModel, x_pred: np.ndarray, *, head_searc
     pts = vs.pts
     lam = body.lam_array
     p_pred = model_points(body, x_pred)
-    R_pred = quat_to_matrix(x_pred[3:7])
+    R_pred = quat_to_matrix(x_pred[Q])
     labels = out.labels
     z, meas = out.points, out.measured
 
     # 1. head near its prediction
-    r_in, r_out = lam[1][0], max(lam[1][0], lam[1][2])
-    head = find_head(vs, r_in, r_out, near=p_pred[Q["head_c"]], search_radius=head_search_radius,
+    lam_head = lam[PART_INDEX["head"]]
+    r_in, r_out = lam_head[0], max(lam_head[0], lam_head[2])
+    head = find_head(vs, r_in, r_out, near=p_pred[POINT_INDEX["head_c"]], search_radius=head_search_radius,
                      label_radius=r_out + s, centre_cuts=sw.head_centre_cuts)
     if sw.head_fallback and (head is None or head.open_bins < HEAD_MIN_OPEN_BINS):
         wide = find_head(vs, r_in, r_out, label_radius=r_out + s, up=UP, centre_cuts=sw.head_centre_cuts)
@@ -151,15 +150,15 @@ def label_paper(vs: VoxelSet, body: BodyModel, x_pred: np.ndarray, *, head_searc
             head = wide
     if head is not None and head.mask.sum() >= MIN_VOXELS:
         out.head_found = True
-        labels[head.mask] = P["head"]
-        z[Q["head_c"]], meas[Q["head_c"]] = head.centre, True
+        labels[head.mask] = PART_INDEX["head"]
+        z[POINT_INDEX["head_c"]], meas[POINT_INDEX["head_c"]] = head.centre, True
         head_mask = head.mask
-        neck = head.neck if head.neck is not None else p_pred[Q["neck"]]
+        neck = head.neck if head.neck is not None else p_pred[POINT_INDEX["neck"]]
         if head.neck is not None:
-            z[Q["neck"]], meas[Q["neck"]] = head.neck, True
+            z[POINT_INDEX["neck"]], meas[POINT_INDEX["neck"]] = head.neck, True
     else:
         head_mask = np.zeros(vs.M, bool)
-        neck = p_pred[Q["neck"]]
+        neck = p_pred[POINT_INDEX["neck"]]
 
     # 2. torso fitted at the neck, from the predicted axis
     rest = ~head_mask
@@ -188,25 +187,25 @@ def label_paper(vs: VoxelSet, body: BodyModel, x_pred: np.ndarray, *, head_searc
         in_ell = in_round                   # the paper: the voxels inside the round template
     torso_mask = np.zeros(vs.M, bool)
     torso_mask[ri[in_ell]] = True
-    labels[torso_mask] = P["torso"]
+    labels[torso_mask] = PART_INDEX["torso"]
     R_torso = frame_from_axes(-axis, u)
     out.torso_R = R_torso
     t_torso = neck + T2 * axis
     x_mod = np.array(x_pred, dtype=float)
-    x_mod[:3] = t_torso
-    x_mod[3:7] = matrix_to_quat(R_torso)
+    x_mod[T] = t_torso
+    x_mod[Q] = matrix_to_quat(R_torso)
     p_mod = model_points(body, x_mod)
     if torso_mask.sum() >= MIN_VOXELS:
         for name in ("torso_c", "l_shoulder", "r_shoulder", "l_hip", "r_hip"):
-            z[Q[name]], meas[Q[name]] = p_mod[Q[name]], True
-        if not meas[Q["neck"]]:
-            z[Q["neck"]], meas[Q["neck"]] = p_mod[Q["neck"]], True
+            z[POINT_INDEX[name]], meas[POINT_INDEX[name]] = p_mod[POINT_INDEX[name]], True
+        if not meas[POINT_INDEX["neck"]]:
+            z[POINT_INDEX["neck"]], meas[POINT_INDEX["neck"]] = p_mod[POINT_INDEX["neck"]], True
 
     # 3-4. limbs moved with the torso; remaining voxels to the limbs (components, then distance)
     rem = np.flatnonzero(~head_mask & ~torso_mask)
     if rem.size == 0:
         return out
-    limb_parts = tuple(P[p] for limb in LIMBS.values() for p in limb[:2])
+    limb_parts = tuple(PART_INDEX[p] for limb in LIMBS.values() for p in limb[:2])
     d = normalised_distances(pts[rem], body, x_mod, s, limb_parts)
     d_limb = np.minimum(d[:, 0::2], d[:, 1::2])                     # (n, 4) per limb
     limb_of, ok = _assign_limbs(vs, rem, torso_mask, d_limb, p_mod, limb_gate, attach=sw.limb_attachment)
@@ -219,34 +218,34 @@ def label_paper(vs: VoxelSet, body: BodyModel, x_pred: np.ndarray, *, head_searc
         if members.size < MIN_VOXELS:
             continue
         # 5. upper part anchored at the proximal joint, then the lower part at the middle joint
-        anchor = p_mod[Q[j0]]
-        lu = lam[P[up]]
-        t_up, in_up = _fit_part(pts[members], anchor, long_mod[P[up]], 2 * lu[2], lu[0] + s,
+        anchor = p_mod[POINT_INDEX[j0]]
+        lu = lam[PART_INDEX[up]]
+        t_up, in_up = _fit_part(pts[members], anchor, long_mod[PART_INDEX[up]], 2 * lu[2], lu[0] + s,
                                 skip=2 * lu[0], restart=sw.part_fit_restart)
-        labels[members] = P[low]
-        labels[members[in_up]] = P[up]
+        labels[members] = PART_INDEX[low]
+        labels[members[in_up]] = PART_INDEX[up]
         # flesh at the joint's level or behind it, outside the upper template, is the torso's
         # (shoulder girdle, pelvis), which the torso template's round ends do not cover
         behind = ~in_up & (((pts[members] - anchor) @ t_up.axis) < lu[0] + s) & sw.joint_flesh_to_torso
-        labels[members[behind]] = P["torso"]
+        labels[members[behind]] = PART_INDEX["torso"]
         in_up = in_up[~behind]
         members = members[~behind]
         if in_up.sum() < MIN_VOXELS:
             continue
         elbow = t_up.end
-        z[Q[f"{up}_c"]], meas[Q[f"{up}_c"]] = anchor + lu[2] * t_up.axis, True
-        z[Q[j1]], meas[Q[j1]] = elbow, True
+        z[POINT_INDEX[f"{up}_c"]], meas[POINT_INDEX[f"{up}_c"]] = anchor + lu[2] * t_up.axis, True
+        z[POINT_INDEX[j1]], meas[POINT_INDEX[j1]] = elbow, True
         lower = members[~in_up]
-        ll = lam[P[low]]
+        ll = lam[PART_INDEX[low]]
         out.limb_fit[limb] = (anchor, t_up.axis, elbow, None)
         if lower.size < MIN_VOXELS:
             continue
-        t_low, in_low = _fit_part(pts[lower], elbow, long_mod[P[low]], 2 * ll[2], ll[0] + s,
+        t_low, in_low = _fit_part(pts[lower], elbow, long_mod[PART_INDEX[low]], 2 * ll[2], ll[0] + s,
                                   restart=sw.part_fit_restart)
         if in_low.sum() < MIN_VOXELS:
             continue
-        z[Q[f"{low}_c"]], meas[Q[f"{low}_c"]] = elbow + ll[2] * t_low.axis, True
-        z[Q[j2]], meas[Q[j2]] = t_low.end, True
+        z[POINT_INDEX[f"{low}_c"]], meas[POINT_INDEX[f"{low}_c"]] = elbow + ll[2] * t_low.axis, True
+        z[POINT_INDEX[j2]], meas[POINT_INDEX[j2]] = t_low.end, True
         out.limb_fit[limb] = (anchor, t_up.axis, elbow, t_low.axis)
     return out
 
@@ -277,7 +276,7 @@ def _assign_limbs(vs: VoxelSet, rem: np.ndarray, torso_mask: np.ndarray, d_limb:
     comp, nc = vs.components(sub)
     comp_r = comp[rem]
     border = vs.touching(sub, torso_mask)[rem]
-    joints = np.array([p_mod[Q[j[2]]] for j in LIMBS.values()])          # (4, 3)
+    joints = np.array([p_mod[POINT_INDEX[j[2]]] for j in LIMBS.values()])          # (4, 3)
     if not border.any():
         return limb_of, ok
     bi = np.flatnonzero(border)
@@ -350,7 +349,7 @@ def label_mahalanobis(vs: VoxelSet, body: BodyModel, x_pred: np.ndarray, *, limb
             blobs[part] = (c, V, w)
 
     def put(name: str, p: np.ndarray) -> None:
-        z[Q[name]], meas[Q[name]] = p, True
+        z[POINT_INDEX[name]], meas[POINT_INDEX[name]] = p, True
 
     if "head" in blobs:
         out.head_found = True
@@ -367,39 +366,39 @@ def label_mahalanobis(vs: VoxelSet, body: BodyModel, x_pred: np.ndarray, *, limb
             # the neck below the head centre, toward the torso; the torso hangs from it
             h = blobs["head"][0]
             u = (h - c) / max(float(np.linalg.norm(h - c)), 1e-9)
-            put("neck", h - lam[1][2] * u)
-            origin = z[Q["neck"]] - lam[0][2] * up
+            put("neck", h - lam[PART_INDEX["head"]][2] * u)
+            origin = z[POINT_INDEX["neck"]] - lam[PART_INDEX["torso"]][2] * up
         x_mod = np.array(x_pred, dtype=float)
-        x_mod[:3] = origin
-        x_mod[3:7] = matrix_to_quat(frame_from_axes(up, left))
+        x_mod[T] = origin
+        x_mod[Q] = matrix_to_quat(frame_from_axes(up, left))
         p_mod = model_points(body, x_mod)
         for name in ("torso_c", "l_shoulder", "r_shoulder", "l_hip", "r_hip"):
-            put(name, p_mod[Q[name]])
-        if not meas[Q["neck"]]:
-            put("neck", p_mod[Q["neck"]])
+            put(name, p_mod[POINT_INDEX[name]])
+        if not meas[POINT_INDEX["neck"]]:
+            put("neck", p_mod[POINT_INDEX["neck"]])
     for limb, (up_, low, j0, j1, j2) in LIMBS.items():
-        mu, ml = labels == P[up_], labels == P[low]
+        mu, ml = labels == PART_INDEX[up_], labels == PART_INDEX[low]
         out.limb_masks[limb] = mu | ml
         if up_ not in blobs:
             continue
         c, V, _ = blobs[up_]
-        a = _oriented(V[:, 2], long_pred[P[up_]])
-        elbow = c + lam[P[up_]][2] * a
+        a = _oriented(V[:, 2], long_pred[PART_INDEX[up_]])
+        elbow = c + lam[PART_INDEX[up_]][2] * a
         put(f"{up_}_c", c)
         put(j1, elbow)
-        out.limb_fit[limb] = (p_mod[Q[j0]], a, elbow, None)
+        out.limb_fit[limb] = (p_mod[POINT_INDEX[j0]], a, elbow, None)
         if low not in blobs:
             continue
         # the lower blob holds the hand / foot the model does not have: its centroid is not the
         # part's, so the part hangs from the elbow / knee along the blob's axis through it
         dl = pts[ml] - elbow
-        near = np.linalg.norm(dl, axis=1) <= 2 * lam[P[low]][2]
+        near = np.linalg.norm(dl, axis=1) <= 2 * lam[PART_INDEX[low]][2]
         if near.sum() < MIN_VOXELS:
             continue
-        b = _oriented(_second_moments(dl[near])[1][:, 2], long_pred[P[low]])
-        put(f"{low}_c", elbow + lam[P[low]][2] * b)
-        put(j2, elbow + 2 * lam[P[low]][2] * b)
-        out.limb_fit[limb] = (p_mod[Q[j0]], a, elbow, b)
+        b = _oriented(_second_moments(dl[near])[1][:, 2], long_pred[PART_INDEX[low]])
+        put(f"{low}_c", elbow + lam[PART_INDEX[low]][2] * b)
+        put(j2, elbow + 2 * lam[PART_INDEX[low]][2] * b)
+        out.limb_fit[limb] = (p_mod[POINT_INDEX[j0]], a, elbow, b)
     return out
 
 

@@ -65,11 +65,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import anthropometry as anth
-from .acquisition import UP, acquire
+from .acquisition import BENT_DEG, UP, acquire
 from .bayes_net import LengthNetwork
-from .body import ANGLE_NAMES, N_POINTS, N_STATE, PART_NAMES, POINT_NAMES, BodyModel, angle_limits, clamp_state
+from .body import N_POINTS, N_STATE, PART_INDEX, POINT_INDEX, T, BodyModel, angle_index, angle_limits, clamp_state
 from .config import TrackerConfig
-from .ekf import EKF
+from .ekf import EKF, ekf_params
 from .geometry import normalised_distances
 from .grid import VoxelGrid
 from .head import find_head
@@ -81,10 +81,8 @@ __all__ = ["Tracker", "Estimate", "EXPLAIN_GATE", "BENT_DEG", "MIN_MEASURED", "R
 
 EXPLAIN_GATE = 1.5
 EXPLAIN_STRIDE = 4
-BENT_DEG = 20.0
 MIN_MEASURED = 4
 REPAIR_SIGMAS = 2.5
-_HEAD_C = 1
 
 
 @dataclass(frozen=True)
@@ -118,11 +116,10 @@ class Tracker:
     def __init__(self, config: TrackerConfig | None = None):
         self.config = (config or TrackerConfig()).resolved()
         c = self.config
-        self._ekf_kwargs = dict(process_model=c.process_model, q_pos_m=c.q_pos_m, q_quat=c.q_quat,
-                                q_angle_rad=c.q_angle_rad, r_point_m=c.r_point_m)
+        self._ekf_kwargs = ekf_params(c)
         self.body: BodyModel | None = None
         self.ekf: EKF | None = None
-        self.network = LengthNetwork(measurement_cv=c.bn_measurement_cv, height_sigma_m=c.bn_height_sigma_m)
+        self.network = LengthNetwork.from_config(c)
         self.height_m: float | None = None
         self.refining = False
         self.refine_frames = 0
@@ -181,13 +178,13 @@ class Tracker:
         if c.cheap_reacquisition and self.ekf is not None and self.body is not None:
             # cheap re-acquisition: head anywhere, last posture moved there
             t = time.perf_counter()
-            lam = self.body.lam_array
-            head = find_head(vs, lam[1][0], max(lam[1][0], lam[1][2]),
-                             label_radius=max(lam[1][0], lam[1][2]) + vs.voxel_size, up=UP,
+            lam_head = self.body.lam_array[PART_INDEX["head"]]
+            r_out = max(lam_head[0], lam_head[2])
+            head = find_head(vs, lam_head[0], r_out, label_radius=r_out + vs.voxel_size, up=UP,
                              centre_cuts=c.head_centre_cuts)
             if head is not None:
                 x = self.ekf.x
-                x[:3] += head.centre - model_points(self.body, x)[_HEAD_C]
+                x[T] += head.centre - model_points(self.body, x)[POINT_INDEX["head_c"]]
                 self.ekf.reset(x, self._broad_P())
                 timings["acquire"] = 1e3 * (time.perf_counter() - t)
                 est = self._track(vs, timings)
@@ -315,9 +312,9 @@ class Tracker:
             if float(a_up @ a_low) > cos_bent:
                 continue
             pts = vs.pts[fl.limb_masks[limb]]
-            r = lam[PART_NAMES.index(up)][0] + s
+            r = lam[PART_INDEX[up]][0] + s
             L_up = _slab_extent(pts, anchor, a_up, r, s)
-            lower = vs.pts[fl.labels == PART_NAMES.index(low)]
+            lower = vs.pts[fl.labels == PART_INDEX[low]]
             if len(lower) < 3:
                 continue
             ext = float(np.max((lower - elbow) @ a_low)) + 0.5 * s
@@ -373,14 +370,14 @@ def _limb_tables():
     idx, seeds = {}, {}
     for limb, (up, low, j0, j1, j2) in LIMBS.items():
         side = limb[0]
-        pts = np.array([POINT_NAMES.index(n) for n in (f"{up}_c", j1, f"{low}_c", j2)])
+        pts = np.array([POINT_INDEX[n] for n in (f"{up}_c", j1, f"{low}_c", j2)])
         if "arm" in limb:
             names = [f"{side}_shoulder_flex", f"{side}_shoulder_abd", f"{side}_shoulder_rot", f"{side}_elbow_flex"]
             grid = [(f, a, 0.0, e) for f in (-1.0, 0.0, 1.0) for a in (-1.2, -0.4, 0.4, 1.2) for e in (0.2, 1.4)]
         else:
             names = [f"{side}_hip_flex", f"{side}_hip_abd", f"{side}_knee_flex"]
             grid = [(f, a, k) for f in (-0.4, 0.4, 1.4) for a in (-0.2, 0.3) for k in (0.2, 1.4)]
-        a = np.array([7 + ANGLE_NAMES.index(n) for n in names])
+        a = np.array([angle_index(n) for n in names])
         idx[limb] = (pts, a)
         seeds[limb] = [np.clip(np.array(g), lo[a - 7], hi[a - 7]) for g in grid]
     return idx, seeds

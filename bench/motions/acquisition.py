@@ -13,9 +13,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from tracker.kinematics import quat_to_matrix
+from tracker.body import ANGLES, N_STATE, Q
+from tracker.rotations import matrix_to_quat, quat_to_matrix, slerp, yaw_pitch_roll_matrix
 
-from .base import angles_from, foot_offsets, matrix_to_quat, smoothstep, yaw_pitch_roll_matrix
+from .base import angles_from, foot_offsets, smoothstep
 
 __all__ = ["ACQUISITION_ANGLES_DEG", "BLEND_S", "acquisition_states"]
 
@@ -25,38 +26,26 @@ ACQUISITION_ANGLES_DEG = {"l_shoulder_abd": -35.0, "r_shoulder_abd": -35.0,
 BLEND_S = 0.8
 
 
-def _slerp(q0: np.ndarray, q1: np.ndarray, s: np.ndarray) -> np.ndarray:
-    d = float(np.dot(q0, q1))
-    if d < 0:
-        q1, d = -q1, -d
-    if d > 0.9995:
-        q = q0[None] + s[:, None] * (q1 - q0)[None]
-    else:
-        w = np.arccos(d)
-        q = (np.sin((1 - s) * w)[:, None] * q0 + np.sin(s * w)[:, None] * q1) / np.sin(w)
-    return q / np.linalg.norm(q, axis=1, keepdims=True)
-
-
 def acquisition_states(subject, foot_points, first: np.ndarray, times: np.ndarray,
                        hold_s: float) -> np.ndarray:
     """Returns states (N, 23) at times (N,) in [0, hold_s + BLEND_S): the acquisition pose held
     for hold_s, then blended into the motion's first state ``first`` (23,)."""
-    R_first = quat_to_matrix(first[3:7])
+    R_first = quat_to_matrix(first[Q])
     yaw = np.arctan2(R_first[1, 0], R_first[0, 0])
     q_acq = matrix_to_quat(yaw_pitch_roll_matrix(yaw, 0.0, 0.0))
     th_acq = angles_from(ACQUISITION_ANGLES_DEG)
     s = smoothstep((np.asarray(times, float) - hold_s) / BLEND_S)          # 0 while held
-    th = th_acq[None] + s[:, None] * (first[7:] - th_acq)[None]
-    q = _slerp(q_acq, first[3:7] / np.linalg.norm(first[3:7]), s)
+    th = th_acq[None] + s[:, None] * (first[ANGLES] - th_acq)[None]
+    q = slerp(q_acq, first[Q] / np.linalg.norm(first[Q]), s)
     R = np.array([quat_to_matrix(v) for v in q])
     offs = foot_offsets(subject, foot_points, th, R)
     tz_floor = -offs[:, :, 2].min(1)
     # the motion may start in the air or seated: end the blend at its own height
-    first_floor = -foot_offsets(subject, foot_points, first[None, 7:], R_first[None])[0, :, 2].min()
+    first_floor = -foot_offsets(subject, foot_points, first[None, ANGLES], R_first[None])[0, :, 2].min()
     tz = tz_floor + s * (first[2] - first_floor)
-    out = np.empty((len(times), 23))
+    out = np.empty((len(times), N_STATE))
     out[:, :2] = first[:2]
     out[:, 2] = tz
-    out[:, 3:7] = q
-    out[:, 7:] = th
+    out[:, Q] = q
+    out[:, ANGLES] = th
     return out

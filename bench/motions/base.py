@@ -36,12 +36,10 @@ import numpy as np
 from scipy.interpolate import PchipInterpolator
 
 from bench.subject import Subject
-from tracker.body import ANGLE_NAMES, N_ANGLES, N_STATE, angle_limits
+from tracker.body import ANGLE_NAMES, ANGLES, N_ANGLES, N_STATE, Q, T, angle_limits
 from tracker.kinematics import joint_transforms
-from tracker.geometry import matrix_to_quat  # one implementation, shared with the tracker
 
-__all__ = ["G", "SOLVER_HZ", "TOUCH_M", "MotionContext", "MotionSample", "angles_from", "quat_from_euler",
-           "yaw_pitch_roll_matrix", "matrix_to_quat", "Track", "smoothstep", "RootPath",
+__all__ = ["G", "SOLVER_HZ", "TOUCH_M", "MotionContext", "MotionSample", "angles_from", "Track", "smoothstep", "RootPath",
            "solve_root", "solver_grid", "foot_points", "foot_offsets", "states_from", "ANGLE_INDEX"]
 
 #: gravity, m/s²
@@ -99,29 +97,6 @@ def angles_from(values: Mapping[str, float | np.ndarray], n: int | None = None) 
     for k, v in values.items():
         out[..., ANGLE_INDEX[k]] = np.radians(v)
     return out
-
-
-def yaw_pitch_roll_matrix(yaw, pitch, roll) -> np.ndarray:
-    """Returns R (..., 3, 3) = Rz(yaw) Ry(pitch) Rx(roll); pitch > 0 leans the torso forward,
-    roll > 0 leans it toward its right (rotation about its forward axis)."""
-    yaw, pitch, roll = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (yaw, pitch, roll)))
-    cy, sy, cp, sp, cr, sr = np.cos(yaw), np.sin(yaw), np.cos(pitch), np.sin(pitch), np.cos(roll), np.sin(roll)
-    R = np.empty(yaw.shape + (3, 3))
-    R[..., 0, 0] = cy * cp
-    R[..., 0, 1] = cy * sp * sr - sy * cr
-    R[..., 0, 2] = cy * sp * cr + sy * sr
-    R[..., 1, 0] = sy * cp
-    R[..., 1, 1] = sy * sp * sr + cy * cr
-    R[..., 1, 2] = sy * sp * cr - cy * sr
-    R[..., 2, 0] = -sp
-    R[..., 2, 1] = cp * sr
-    R[..., 2, 2] = cp * cr
-    return R
-
-
-def quat_from_euler(yaw, pitch, roll) -> np.ndarray:
-    """Returns quaternions (..., 4) of ``yaw_pitch_roll_matrix(yaw, pitch, roll)``."""
-    return matrix_to_quat(yaw_pitch_roll_matrix(yaw, pitch, roll))
 
 
 def smoothstep(s) -> np.ndarray:
@@ -278,7 +253,7 @@ def states_from(trans: np.ndarray, quat: np.ndarray, theta: np.ndarray) -> np.nd
     """Returns states (N, 23) from translations (N, 3), quaternions (N, 4) and angles (N, 16),
     angles clipped to their limits (the curves stay inside; this removes rounding only)."""
     x = np.empty((len(trans), N_STATE))
-    x[:, :3] = trans
-    x[:, 3:7] = quat
-    x[:, 7:] = np.clip(theta, _LO, _HI)
+    x[:, T] = trans
+    x[:, Q] = quat
+    x[:, ANGLES] = np.clip(theta, _LO, _HI)
     return x

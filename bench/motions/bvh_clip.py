@@ -15,9 +15,11 @@ from pathlib import Path
 
 import numpy as np
 
+from tracker.body import ANGLES, Q, T
+from tracker.rotations import matrix_to_quat, yaw_pitch_roll_matrix
+
 from . import register
-from .base import (MotionContext, MotionSample, foot_offsets, foot_points, matrix_to_quat,
-                   yaw_pitch_roll_matrix)
+from .base import MotionContext, MotionSample, foot_offsets, foot_points
 
 __all__ = ["BvhParams", "DEFAULT_CLIP", "resolve_clip", "bvh"]
 
@@ -54,7 +56,7 @@ def resolve_clip(clip: str, base_dir: Path) -> Path:
 def bvh(p: BvhParams, ctx: MotionContext) -> MotionSample:
     """A real motion-capture clip (BVH), retargeted onto the humanoid within its joint limits."""
     from bench.bvh import clip_targets, read_bvh, retarget, subject_from_clip
-    from tracker.kinematics import quat_to_matrix
+    from tracker.rotations import quat_to_matrix
     path = resolve_clip(p.clip, ctx.base_dir)
     clip = read_bvh(path)
     duration = (len(clip.motion) - 1) * clip.frame_time
@@ -68,13 +70,13 @@ def bvh(p: BvhParams, ctx: MotionContext) -> MotionSample:
     t_clip = p.start_s + np.asarray(ctx.times, float)
     fit = retarget(subject.body, clip_targets(clip, t_clip), subject)
     x = fit.states.copy()
-    R = np.array([quat_to_matrix(q) for q in x[:, 3:7]])
+    R = np.array([quat_to_matrix(q) for q in x[:, Q]])
     if p.heading_deg:
         Rz = yaw_pitch_roll_matrix(np.radians(p.heading_deg), 0.0, 0.0)
-        x[:, :3] = x[:, :3] @ Rz.T
+        x[:, T] = x[:, T] @ Rz.T
         R = Rz[None] @ R
-        x[:, 3:7] = matrix_to_quat(R)
-    low = (foot_offsets(subject, feet, x[:, 7:], R)[:, :, 2] + x[:, 2:3]).min()
+        x[:, Q] = matrix_to_quat(R)
+    low = (foot_offsets(subject, feet, x[:, ANGLES], R)[:, :, 2] + x[:, 2:3]).min()
     x[:, 2] -= low
     info = {"clip": str(path), "clip_frames": int(len(clip.motion)), "clip_fps": 1.0 / clip.frame_time,
             "clip_held_s": float(max(0.0, t_clip[-1] - duration)), "subject": p.subject,

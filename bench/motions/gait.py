@@ -46,9 +46,11 @@ from scipy.interpolate import CubicSpline
 
 from bench.errors import InputError
 
+from tracker.rotations import matrix_to_quat, yaw_pitch_roll_matrix
+
 from . import register
-from .base import (ANGLE_INDEX, MotionContext, MotionSample, foot_offsets, matrix_to_quat,
-                   smoothstep, solve_root, solver_grid, states_from, yaw_pitch_roll_matrix)
+from .base import (ANGLE_INDEX, MotionContext, MotionSample, foot_offsets, smoothstep, solve_root, solver_grid,
+                   states_from)
 
 __all__ = ["WalkParams", "RunParams", "gait_curves", "walk", "run"]
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from tracker.body import ANGLE_NAMES, POINT_NAMES
+from tracker.body import POINT_NAMES, angle_index
 
 __all__ = ["plot_angles", "plot_poses", "SEGMENTS"]
 
@@ -37,7 +37,7 @@ def plot_angles(seq, path) -> None:
     for ax, (title, names) in zip(axes, _GROUPS):
         for n in names:
             ls = "-" if n.startswith(("l_", "neck_flex")) else "--"
-            ax.plot(frames, np.degrees(seq.states[:, 7 + ANGLE_NAMES.index(n)]), ls, label=n, lw=1.3)
+            ax.plot(frames, np.degrees(seq.states[:, angle_index(n)]), ls, label=n, lw=1.3)
         if seq.acquisition_frames:
             ax.axvspan(0, seq.acquisition_frames - 0.5, color="0.9", zorder=0)
         ax.set_ylabel(f"{title} (deg)")

@@ -17,9 +17,11 @@ import numpy as np
 
 from bench.errors import InputError
 
+from tracker.rotations import matrix_to_quat, yaw_pitch_roll_matrix
+
 from . import register
-from .base import (ANGLE_INDEX, MotionContext, MotionSample, Track, foot_offsets, matrix_to_quat,
-                   solve_root, solver_grid, states_from, yaw_pitch_roll_matrix)
+from .base import (ANGLE_INDEX, MotionContext, MotionSample, Track, foot_offsets, solve_root, solver_grid,
+                   states_from)
 
 __all__ = ["SitParams", "sit", "seated_angles_deg"]
 

@@ -6,9 +6,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from tracker.rotations import quat_from_euler, yaw_pitch_roll_matrix
+
 from . import register
 from .acquisition import ACQUISITION_ANGLES_DEG
-from .base import MotionContext, MotionSample, angles_from, foot_offsets, quat_from_euler, states_from
+from .base import MotionContext, MotionSample, angles_from, foot_offsets, states_from
 
 __all__ = ["StaticParams", "POSES_DEG", "static"]
 
@@ -35,7 +37,6 @@ def static(p: StaticParams, ctx: MotionContext) -> MotionSample:
     n = len(ctx.times)
     th = np.repeat(angles_from(POSES_DEG[p.pose])[None], n, 0)
     yaw = np.full(n, np.radians(p.heading_deg))
-    from .base import yaw_pitch_roll_matrix
     R = yaw_pitch_roll_matrix(yaw, 0.0, 0.0)
     tz = -foot_offsets(ctx.subject, ctx.foot_points, th[:1], R[:1])[0, :, 2].min()
     trans = np.zeros((n, 3))
