@@ -9,6 +9,12 @@ stop at the place where legs part"), telling arms from legs and left from right,
 test for the lower part, the straight-limb split and the radii band, and the iterated EKF fit
 of step 6 (the paper's "adjusted to the data using the EKF", from a zero-angle start).
 
+Each step is a function of its own, fed the previous steps' results: ``find_head_part`` (1),
+``fit_torso`` (2, 3), ``find_limbs`` and ``place_joints`` (4), ``fit_limb`` per limb (5; a
+``Limb`` carries what the steps measured of it), ``orient`` (the facing and the sides, 4),
+``dimensions`` and ``measured_points`` (the model and its 23 points), ``initial_pose`` (6);
+``acquire`` runs them in order.
+
 1. **Head**: the spherical crust over the whole volume (``tracker.head``), r_in / r_out half the
    smallest / largest head diameter expected (``TrackerConfig.head_min/max_diameter_m``),
    near-ties between head-like candidates broken by height (world z up, ``tracker.head``).
@@ -83,7 +89,7 @@ of step 6 (the paper's "adjusted to the data using the EKF", from a zero-angle s
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -96,7 +102,9 @@ from .head import UP, find_head, head_profile
 from .rotations import frame_from_axes, matrix_to_quat
 from .voxels import VoxelSet
 
-__all__ = ["Acquired", "acquire", "FIT_ROUNDS", "BENT_DEG"]
+__all__ = ["Acquired", "acquire", "HeadFound", "TorsoFit", "Limb", "find_head_part", "fit_torso", "find_limbs",
+           "place_joints", "fit_limb", "orient", "dimensions", "measured_points", "initial_pose",
+           "FIT_ROUNDS", "BENT_DEG"]
 
 FIT_ROUNDS = 6
 BENT_DEG = 20.0
@@ -169,25 +177,76 @@ def _joined(vs: VoxelSet, found: dict, torso_mask: np.ndarray, directions, r_u: 
     if len(limbs) >= 4:
         return False
     for L in limbs:
-        lat = vs.pts[vs.touching(L["mask"], torso_mask)] @ np.array(directions).T     # (B, D)
+        lat = vs.pts[vs.touching(L.mask, torso_mask)] @ np.array(directions).T     # (B, D)
         if len(lat) and float((lat.max(axis=0) - lat.min(axis=0)).max()) > r_u:
             return True
     return False
 
 
-def acquire(vs: VoxelSet, *, head_min_diameter: float, head_max_diameter: float,
-            ekf_kwargs: dict, switches: TrackerConfig) -> Acquired | None:
-    """Returns the acquired model of one frame, or None when no person can be made out.
+@dataclass(frozen=True, eq=False)
+class HeadFound:
+    """Step 1: the head. centre, neck (3,) world (m); axis (3,) unit, neck -> centre; mask (M,)
+    bool, its voxels; H0, H2 its measured radius and half-length (m)."""
 
-    switches : a resolved ``TrackerConfig``; its ``head_profile``, ``head_centre_cuts``,
-    ``torso_width_run``, ``joined_limbs`` and ``joint_on_limb_axis`` turn the additions beyond
-    the paper on or off (module docstring).
+    centre: np.ndarray
+    neck: np.ndarray
+    axis: np.ndarray
+    mask: np.ndarray
+    H0: float
+    H2: float
+
+
+@dataclass(frozen=True, eq=False)
+class TorsoFit:
+    """Step 2 (stature) and 3 (torso). template: the grown torso (``templates.Template``,
+    anchored at the neck, axis down the body); mask (M,) bool, its voxels; rest (K,) indices of
+    the non-head voxels; centre (3,) the torso centroid; up (3,) = -template.axis; lam (3,) the
+    measured half-dimensions λT0 <= λT1 <= λT2; stature (m, along ``up``); lam_avg (3,) the
+    average torso's half-dimensions for the first stature estimate (it caps the growth)."""
+
+    template: tp.Template
+    mask: np.ndarray
+    rest: np.ndarray
+    centre: np.ndarray
+    up: np.ndarray
+    lam: tuple
+    stature: float
+    lam_avg: np.ndarray
+
+
+@dataclass(eq=False)
+class Limb:
+    """One limb, filled by the steps in turn (module docstring, steps 4 and 5).
+
+    kind : "arm" or "leg"; mask (M,) bool, its voxels; joint (3,) the shoulder / hip (the
+    centroid of its border with the torso, ``place_joints`` may move it onto ``axis``);
+    depth : the border centroid's distance below the neck along the torso axis (m);
+    axis (3,) its voxels' principal axis, pointing away from the joint (``place_joints``);
+    upper_axis, upper_length, elbow : the upper arm / thigh (unit, m, world point);
+    lower_axis, lower_length : the lower arm / calf from the elbow / knee;
+    upper_radius, lower_radius (m); side : "l" or "r" (``orient``).
     """
+
+    kind: str
+    mask: np.ndarray
+    joint: np.ndarray
+    depth: float
+    axis: np.ndarray | None = None
+    upper_axis: np.ndarray | None = None
+    upper_length: float | None = None
+    elbow: np.ndarray | None = None
+    lower_axis: np.ndarray | None = None
+    lower_length: float | None = None
+    upper_radius: float | None = None
+    lower_radius: float | None = None
+    side: str | None = None
+
+
+def find_head_part(vs: VoxelSet, head_min_diameter: float, head_max_diameter: float,
+                   switches: TrackerConfig) -> HeadFound | None:
+    """Returns the head (step 1) found over the whole volume, or None when there is none."""
     sw = switches
-    if vs.M < 50:
-        return None
     s = vs.voxel_size
-    pts = vs.pts
     head = find_head(vs, head_min_diameter / 2, head_max_diameter / 2, up=UP, centre_cuts=sw.head_centre_cuts)
     if head is None or head.neck is None or head.mask.sum() < MIN_LIMB_VOXELS:
         return None
@@ -196,15 +255,22 @@ def acquire(vs: VoxelSet, *, head_min_diameter: float, head_max_diameter: float,
     if np.linalg.norm(h_axis) < 1e-6:
         return None
     h_axis /= np.linalg.norm(h_axis)
-    hp = pts[head.mask]
+    hp = vs.pts[head.mask]
     prof = head_profile(vs, head.centre, neck, head_max_diameter / 2) if sw.head_profile else None
     if prof is not None and 0.25 * head_min_diameter <= prof[1] <= 0.75 * head_max_diameter:
         H0, H2 = min(prof[0], prof[1]), prof[1]
     else:                                                       # the paper's extent
         H2 = 0.5 * (float(np.max((hp - neck) @ h_axis)) + 0.5 * s)
         H0 = min(float(np.sqrt(2.5 * np.mean(np.sum((hp - neck - np.outer((hp - neck) @ h_axis, h_axis)) ** 2, 1)))), H2)
+    return HeadFound(centre=head.centre, neck=neck, axis=h_axis, mask=head.mask, H0=H0, H2=H2)
 
-    # torso: average template fitted at the neck, then shrunk and grown
+
+def fit_torso(vs: VoxelSet, head: HeadFound, switches: TrackerConfig) -> TorsoFit | None:
+    """Returns the torso (steps 2 and 3): the average template fitted at the neck, then shrunk
+    and grown, and the stature; None when too few voxels are left besides the head."""
+    s = vs.voxel_size
+    pts = vs.pts
+    neck = head.neck
     rest = np.flatnonzero(~head.mask)
     if rest.size < MIN_LIMB_VOXELS:
         return None
@@ -230,49 +296,68 @@ def acquire(vs: VoxelSet, *, head_min_diameter: float, head_max_diameter: float,
     torso_mask[rest[in_torso]] = True
     t_centre = neck + 0.5 * t_g.length * axis
     r_u = t_g.r_u
-    w = _half_width(vs, t_centre, axis, t_g.u) if sw.torso_width_run else 0.0
+    w = _half_width(vs, t_centre, axis, t_g.u) if switches.torso_width_run else 0.0
     if r_u < w <= anth.WIDTH_CAP * lam_torso[1]:
         r_u = w
     lamT = tuple(sorted((t_g.r_v, r_u)) + [max(t_g.length / 2, r_u)])
+    return TorsoFit(template=t_g, mask=torso_mask, rest=rest, centre=t_centre, up=up, lam=lamT,
+                    stature=stature, lam_avg=lam_torso)
 
-    # limbs: the largest components of the remaining voxels; a limb is found where a component
-    # borders the torso, an arm on the upper half of the torso, a leg on the lower half, the
-    # two largest of each. Where the grown torso stops just short of the crotch the legs are
-    # still joined below it (one lower component); the torso is then extended slab by slab (its
-    # own cross-section) until the legs part (the paper: "the growing will stop at the place
-    # where legs part"), up to 1.4 times the average torso length.
-    def find_limbs(torso_mask, length):
-        rem = ~head.mask & ~torso_mask
-        comp, n = vs.components(rem)
-        sizes = np.bincount(comp[rem], minlength=n + 1)
-        found = {"arm": [], "leg": []}
-        for k in np.argsort(-sizes):
-            if k == 0 or sizes[k] < max(MIN_LIMB_VOXELS, MIN_LIMB_FRACTION * vs.M):
-                continue
-            m = comp == k
-            border = vs.touching(m, torso_mask)
-            if not border.any():
-                continue
-            joint = pts[border].mean(axis=0)
-            depth = float((joint - neck) @ axis)
-            kind = "arm" if depth < 0.5 * length else "leg"
-            if found[kind]:
-                # the second arm / leg is on the other side of the torso axis
-                d = joint - found[kind][0]["joint"]
-                if np.linalg.norm(d - (d @ axis) * axis) < 0.6 * t_g.r_u:
-                    continue
-            if len(found[kind]) < 2:
-                found[kind].append({"mask": m, "joint": joint, "depth": depth, "kind": kind})
-        return found
 
-    found = find_limbs(torso_mask, t_g.length)
+def _limb_components(vs: VoxelSet, head: HeadFound, torso: TorsoFit, torso_mask: np.ndarray) -> dict:
+    """Returns {"arm": [Limb, ...], "leg": [...]}: the largest components of the voxels outside
+    the head and torso_mask that border the torso, at most two of each kind (module docstring,
+    step 4)."""
+    pts = vs.pts
+    t_g = torso.template
+    axis, length = t_g.axis, t_g.length
+    rem = ~head.mask & ~torso_mask
+    comp, n = vs.components(rem)
+    sizes = np.bincount(comp[rem], minlength=n + 1)
+    found = {"arm": [], "leg": []}
+    for k in np.argsort(-sizes):
+        if k == 0 or sizes[k] < max(MIN_LIMB_VOXELS, MIN_LIMB_FRACTION * vs.M):
+            continue
+        m = comp == k
+        border = vs.touching(m, torso_mask)
+        if not border.any():
+            continue
+        joint = pts[border].mean(axis=0)
+        depth = float((joint - head.neck) @ axis)
+        kind = "arm" if depth < 0.5 * length else "leg"
+        if found[kind]:
+            # the second arm / leg is on the other side of the torso axis
+            d = joint - found[kind][0].joint
+            if np.linalg.norm(d - (d @ axis) * axis) < 0.6 * t_g.r_u:
+                continue
+        if len(found[kind]) < 2:
+            found[kind].append(Limb(kind=kind, mask=m, joint=joint, depth=depth))
+    return found
+
+
+def find_limbs(vs: VoxelSet, head: HeadFound, torso: TorsoFit,
+               switches: TrackerConfig) -> tuple[list[Limb], np.ndarray]:
+    """Returns (limbs, torso mask) of step 4: the arms then the legs (``Limb`` with kind, mask,
+    joint at the border centroid and depth), and the torso's voxels after any extension or
+    join."""
+    s = vs.voxel_size
+    t_g, rest = torso.template, torso.rest
+    rp = vs.pts[rest]
+    torso_mask = torso.mask
+    # a limb is found where a component borders the torso, an arm on the upper half of the
+    # torso, a leg on the lower half, the two largest of each. Where the grown torso stops just
+    # short of the crotch the legs are still joined below it (one lower component); the torso
+    # is then extended slab by slab (its own cross-section) until the legs part (the paper:
+    # "the growing will stop at the place where legs part"), up to 1.4 times the average torso
+    # length.
+    found = _limb_components(vs, head, torso, torso_mask)
     extra = 0.0
-    while len(found["leg"]) < 2 and t_g.length + extra < 1.4 * 2 * lam_torso[2]:
+    while len(found["leg"]) < 2 and t_g.length + extra < 1.4 * 2 * torso.lam_avg[2]:
         extra += s
         t_ext = tp.Template(t_g.anchor, t_g.axis, t_g.u, t_g.length + extra, t_g.r_u, t_g.r_v)
         m_ext = np.zeros(vs.M, bool)
         m_ext[rest[tp.inside(rp, t_ext)]] = True
-        f2 = find_limbs(m_ext, t_g.length)
+        f2 = _limb_components(vs, head, torso, m_ext)
         if len(f2["leg"]) == 2:
             torso_mask, found = m_ext, f2
     # Two limbs can stay joined through torso flesh the grown template left outside: its front
@@ -288,7 +373,7 @@ def acquire(vs: VoxelSet, *, head_min_diameter: float, head_max_diameter: float,
     # swallow the arms, the slab across v parts the limbs. Both are tried; the one that finds
     # more limbs is kept.
     n_found = len(found["arm"]) + len(found["leg"])
-    if sw.joined_limbs and _joined(vs, found, torso_mask, (t_g.u, t_g.v), t_g.r_u):
+    if switches.joined_limbs and _joined(vs, found, torso_mask, (t_g.u, t_g.v), t_g.r_u):
         d = rp - t_g.anchor
         along = d @ t_g.axis
         best = None
@@ -296,90 +381,121 @@ def acquire(vs: VoxelSet, *, head_min_diameter: float, head_max_diameter: float,
             slab = (along >= 0) & (along <= t_g.length + extra) & (np.abs(d @ lateral_dir) <= t_g.r_u)
             m_w = torso_mask.copy()
             m_w[rest[slab]] = True
-            f2 = find_limbs(m_w, t_g.length)
+            f2 = _limb_components(vs, head, torso, m_w)
             n2 = len(f2["arm"]) + len(f2["leg"])
             if n2 > n_found and (best is None or n2 > best[0]):
                 best = (n2, m_w, f2)
         if best is not None:
             _, torso_mask, found = best
-    limbs = found["arm"] + found["leg"]
+    return found["arm"] + found["leg"], torso_mask
 
-    # upper and lower parts of each limb
-    cos_bent = np.cos(np.radians(BENT_DEG))
+
+def place_joints(vs: VoxelSet, limbs: list[Limb], switches: TrackerConfig) -> list[Limb]:
+    """Returns the limbs with their principal axis (pointing away from the joint) and, with
+    the ``joint_on_limb_axis`` switch, the joint moved onto that axis line (step 4)."""
+    out = []
     for L in limbs:
-        kind = L["kind"]
-        up_key, low_key = ("upper_arm", "lower_arm") if kind == "arm" else ("thigh", "calf")
-        lp = pts[L["mask"]]
-        li = np.flatnonzero(L["mask"])
+        lp = vs.pts[L.mask]
         # the limb's principal axis, pointing away from the joint (the centroid of the voxels
         # is pulled toward the shoulder or the pelvis by the flesh the torso left over)
         dl = lp - lp.mean(axis=0)
         a = np.linalg.eigh(dl.T @ dl)[1][:, -1]
-        if a @ (lp.mean(axis=0) - L["joint"]) < 0:
+        if a @ (lp.mean(axis=0) - L.joint) < 0:
             a = -a
         # the border centroid lies at the torso template's edge, off the limb's axis (at the
         # shoulder by up to the shoulder's flesh); the template is anchored at its projection
         # on the limb's principal axis line, which is also the joint measurement
         c_l = lp.mean(axis=0)
-        if sw.joint_on_limb_axis:
-            L["joint"] = c_l + ((L["joint"] - c_l) @ a) * a
-        r_avg = anth.RADIUS_FRACTION[up_key] * stature
-        l_avg = anth.LENGTH_FRACTION[up_key] * stature
-        t0 = tp.Template(L["joint"], a, tp.perpendicular(a), 0.3 * l_avg, s, s)
-        tu, in_up = tp.grow(lp, t0, s, elliptic=False, max_length=1.6 * l_avg,
-                            length_fill=tp.GROW_FILL_LIMB_LENGTH, skip=0.4 * l_avg)
-        f_up, f_low = anth.LENGTH_FRACTION[up_key], anth.LENGTH_FRACTION[low_key]
-        f_extra = anth.HAND_LENGTH_FRACTION if kind == "arm" else anth.ANKLE_HEIGHT_FRACTION
-        up_len, up_axis = tu.length, tu.axis
-        low = None                                     # (axis, length)
-        rest_l = np.zeros(vs.M, bool)
-        rest_l[li[~in_up]] = True
-        if rest_l.sum() >= MIN_LIMB_VOXELS:
-            c2, n2 = vs.components(rest_l)
-            best, best_d = None, np.inf
-            for k2 in range(1, n2 + 1):
-                mm = c2 == k2
-                if mm.sum() < 3:
-                    continue
-                # flesh left around the upper part (a sleeve: its centroid inside the upper
-                # template's cylinder, seen when a straight thigh's template grew past the
-                # knee) is no lower part: its direction from the joint's end points back up
-                cm = pts[mm].mean(axis=0) - L["joint"]
-                a_cm = float(cm @ tu.axis)
-                if 0.0 <= a_cm <= tu.length and np.linalg.norm(cm - a_cm * tu.axis) <= tu.r_u:
-                    continue
-                dmin = float(np.min(np.linalg.norm(pts[mm] - tu.end, axis=1)))
-                if dmin < best_d:
-                    best, best_d = mm, dmin
-            if best is not None and best_d <= 3 * s + tu.r_u:
-                bp = pts[best]
-                al = bp.mean(axis=0) - tu.end
-                al /= max(np.linalg.norm(al), 1e-9)
-                extent = float(np.max((bp - tu.end) @ al)) + 0.5 * s
-                low = (al, extent * f_low / (f_low + f_extra))
-        total = float(np.max(np.linalg.norm(lp - L["joint"], axis=1))) + 0.5 * s
-        if low is None or float(up_axis @ low[0]) > cos_bent:
-            # a straight limb shows no border between its parts (paper 4.2): its total length
-            # (to the fingertips / sole) is split in the table's proportions
-            up_len = total * f_up / (f_up + f_low + f_extra)
-            low = (up_axis, total * f_low / (f_up + f_low + f_extra))
-        elbow = L["joint"] + up_len * up_axis
-        L["upper"] = (L["joint"], up_axis, up_len, elbow)
-        L["lower"] = low
-        L["upper_radius"] = _radius_band(lp, L["joint"], up_axis, up_len, anth.WIDTH_CAP * r_avg)
-        r_low = anth.RADIUS_FRACTION[low_key] * stature
-        L["lower_radius"] = _radius_band(lp, elbow, low[0], low[1], anth.WIDTH_CAP * r_low)
+        joint = c_l + ((L.joint - c_l) @ a) * a if switches.joint_on_limb_axis else L.joint
+        out.append(replace(L, joint=joint, axis=a))
+    return out
 
+
+def _lower_part(vs: VoxelSet, li: np.ndarray, in_up: np.ndarray, joint: np.ndarray, tu: tp.Template,
+                f_low: float, f_extra: float) -> tuple[np.ndarray, float] | None:
+    """Returns (axis, length) of the lower part: the component of the limb's voxels outside
+    the upper template nearest its far end (not a sleeve around it), its extent scaled to
+    exclude the hand / foot; None when there is none near enough."""
+    s = vs.voxel_size
+    pts = vs.pts
+    rest_l = np.zeros(vs.M, bool)
+    rest_l[li[~in_up]] = True
+    if rest_l.sum() < MIN_LIMB_VOXELS:
+        return None
+    c2, n2 = vs.components(rest_l)
+    best, best_d = None, np.inf
+    for k2 in range(1, n2 + 1):
+        mm = c2 == k2
+        if mm.sum() < 3:
+            continue
+        # flesh left around the upper part (a sleeve: its centroid inside the upper
+        # template's cylinder, seen when a straight thigh's template grew past the
+        # knee) is no lower part: its direction from the joint's end points back up
+        cm = pts[mm].mean(axis=0) - joint
+        a_cm = float(cm @ tu.axis)
+        if 0.0 <= a_cm <= tu.length and np.linalg.norm(cm - a_cm * tu.axis) <= tu.r_u:
+            continue
+        dmin = float(np.min(np.linalg.norm(pts[mm] - tu.end, axis=1)))
+        if dmin < best_d:
+            best, best_d = mm, dmin
+    if best is None or best_d > 3 * s + tu.r_u:
+        return None
+    bp = pts[best]
+    al = bp.mean(axis=0) - tu.end
+    al /= max(np.linalg.norm(al), 1e-9)
+    extent = float(np.max((bp - tu.end) @ al)) + 0.5 * s
+    return al, extent * f_low / (f_low + f_extra)
+
+
+def fit_limb(vs: VoxelSet, limb: Limb, stature: float) -> Limb:
+    """Returns the limb with its upper and lower parts fitted and their radii (step 5); limb
+    has its joint and axis (``place_joints``)."""
+    s = vs.voxel_size
+    kind = limb.kind
+    up_key, low_key = ("upper_arm", "lower_arm") if kind == "arm" else ("thigh", "calf")
+    lp = vs.pts[limb.mask]
+    li = np.flatnonzero(limb.mask)
+    joint, a = limb.joint, limb.axis
+    r_avg = anth.RADIUS_FRACTION[up_key] * stature
+    l_avg = anth.LENGTH_FRACTION[up_key] * stature
+    t0 = tp.Template(joint, a, tp.perpendicular(a), 0.3 * l_avg, s, s)
+    tu, in_up = tp.grow(lp, t0, s, elliptic=False, max_length=1.6 * l_avg,
+                        length_fill=tp.GROW_FILL_LIMB_LENGTH, skip=0.4 * l_avg)
+    f_up, f_low = anth.LENGTH_FRACTION[up_key], anth.LENGTH_FRACTION[low_key]
+    f_extra = anth.HAND_LENGTH_FRACTION if kind == "arm" else anth.ANKLE_HEIGHT_FRACTION
+    up_len, up_axis = tu.length, tu.axis
+    low = _lower_part(vs, li, in_up, joint, tu, f_low, f_extra)
+    total = float(np.max(np.linalg.norm(lp - joint, axis=1))) + 0.5 * s
+    if low is None or float(up_axis @ low[0]) > np.cos(np.radians(BENT_DEG)):
+        # a straight limb shows no border between its parts (paper 4.2): its total length
+        # (to the fingertips / sole) is split in the table's proportions
+        up_len = total * f_up / (f_up + f_low + f_extra)
+        low = (up_axis, total * f_low / (f_up + f_low + f_extra))
+    elbow = joint + up_len * up_axis
+    r_low = anth.RADIUS_FRACTION[low_key] * stature
+    return replace(limb, upper_axis=up_axis, upper_length=up_len, elbow=elbow, lower_axis=low[0],
+                   lower_length=low[1],
+                   upper_radius=_radius_band(lp, joint, up_axis, up_len, anth.WIDTH_CAP * r_avg),
+                   lower_radius=_radius_band(lp, elbow, low[0], low[1], anth.WIDTH_CAP * r_low))
+
+
+def orient(vs: VoxelSet, torso: TorsoFit, limbs: list[Limb]) -> tuple[np.ndarray, list[Limb]]:
+    """Returns (R_world_torso (3, 3), the limbs with their side): the facing direction from the
+    feet (else the knees), left-right from the shoulders (else hips, else the torso's wider
+    cross-section axis), module docstring step 4."""
+    s = vs.voxel_size
+    pts = vs.pts
+    up, axis, stature = torso.up, torso.template.axis, torso.stature
     # facing direction: feet forward of the shins, else knees; left = up x forward. A leg's
     # foot is its voxels within an ankle height of its lowest one, the shin the next two ankle
     # heights up; the foot reaches forward of the ankle (Winter: foot 0.152 H long, the ankle
     # over its back third). (Measuring the foot beyond the calf's far end along the calf's
     # axis failed where the thigh template grew to the ankle: the calf found was the foot.)
-    legs = [L for L in limbs if L["kind"] == "leg"]
+    legs = [L for L in limbs if L.kind == "leg"]
     fwd = np.zeros(3)
     h_ankle = anth.ANKLE_HEIGHT_FRACTION * stature
     for L in legs:
-        lp = pts[L["mask"]]
+        lp = pts[L.mask]
         hgt = lp @ up
         hgt = hgt - hgt.min()
         foot, shin = hgt <= h_ankle, (hgt > h_ankle) & (hgt <= 3 * h_ankle)
@@ -388,13 +504,13 @@ def acquire(vs: VoxelSet, *, head_min_diameter: float, head_max_diameter: float,
             fwd += off - (off @ up) * up
     if np.linalg.norm(fwd) < 1e-3:
         for L in legs:                      # a bent knee points forward
-            bend = L["upper"][1] - L["lower"][0]
+            bend = L.upper_axis - L.lower_axis
             fwd += bend - (bend @ up) * up
     # left-right is the line through the two shoulders (else hips, else the torso's wider
     # cross-section axis); the feet / knees only pick the sign of forward
-    lateral = t_g.u
+    lateral = torso.template.u
     for kind in ("arm", "leg"):
-        pair = [L["joint"] for L in limbs if L["kind"] == kind]
+        pair = [L.joint for L in limbs if L.kind == kind]
         if len(pair) == 2:
             d = pair[0] - pair[1]
             d = d - (d @ axis) * axis
@@ -405,50 +521,62 @@ def acquire(vs: VoxelSet, *, head_min_diameter: float, head_max_diameter: float,
     fwd = depth_axis if fwd @ depth_axis >= 0 else -depth_axis
     left = np.cross(up, fwd)
     R_torso = frame_from_axes(up, left)
-    for L in limbs:
-        L["side"] = "l" if (L["joint"] - t_centre) @ R_torso[:, 1] > 0 else "r"
+    sided = [replace(L, side="l" if (L.joint - torso.centre) @ R_torso[:, 1] > 0 else "r") for L in limbs]
+    return R_torso, sided
 
-    # dimensions: symmetric mean of what was measured, average values where nothing was
+
+def dimensions(head: HeadFound, torso: TorsoFit, limbs: list[Limb]) -> tuple[BodyModel, dict]:
+    """Returns (body, lengths): the symmetric mean of what was measured, average values where
+    nothing was; lengths by the network's hidden-node names (m, None where unmeasured)."""
+    stature = torso.stature
+    lamT = torso.lam
+    H0, H2 = head.H0, head.H2
     lam = {"torso": lamT, "head": (H0, H0, max(H2, H0))}
     lengths_m: dict[str, float | None] = {"Torso": float(2 * lamT[2])}
     for kind, up_key, low_key, nu, nl in (("arm", "upper_arm", "lower_arm", "UpperArm", "LowerArm"),
                                           ("leg", "thigh", "calf", "Thigh", "Calf")):
-        Ls = [L for L in limbs if L["kind"] == kind]
-        lengths_m[nu] = float(np.mean([L["upper"][2] for L in Ls])) if Ls else None
-        lengths_m[nl] = float(np.mean([L["lower"][1] for L in Ls])) if Ls else None
-        U = (np.mean([L["upper_radius"] for L in Ls]) if Ls else anth.RADIUS_FRACTION[up_key] * stature,
+        Ls = [L for L in limbs if L.kind == kind]
+        lengths_m[nu] = float(np.mean([L.upper_length for L in Ls])) if Ls else None
+        lengths_m[nl] = float(np.mean([L.lower_length for L in Ls])) if Ls else None
+        U = (np.mean([L.upper_radius for L in Ls]) if Ls else anth.RADIUS_FRACTION[up_key] * stature,
              lengths_m[nu] or anth.LENGTH_FRACTION[up_key] * stature)
-        W = (np.mean([L["lower_radius"] for L in Ls]) if Ls else anth.RADIUS_FRACTION[low_key] * stature,
+        W = (np.mean([L.lower_radius for L in Ls]) if Ls else anth.RADIUS_FRACTION[low_key] * stature,
              lengths_m[nl] or anth.LENGTH_FRACTION[low_key] * stature)
         for side in "lr":
             lam[f"{side}_{up_key}"] = (min(U[0], U[1] / 2),) * 2 + (U[1] / 2,)
             lam[f"{side}_{low_key}"] = (min(W[0], W[1] / 2),) * 2 + (W[1] / 2,)
-    body = BodyModel(lam=tuple(tuple(float(v) for v in lam[p]) for p in PART_NAMES))
+    return BodyModel(lam=tuple(tuple(float(v) for v in lam[p]) for p in PART_NAMES)), lengths_m
 
-    # the 23 points
+
+#: each limb kind's point names: proximal joint, upper centroid, middle joint, lower centroid, end
+_LIMB_POINTS = {"arm": ("shoulder", "upper_arm", "elbow", "lower_arm", "hand"),
+                "leg": ("hip", "thigh", "knee", "calf", "foot")}
+
+
+def measured_points(head: HeadFound, torso: TorsoFit, limbs: list[Limb],
+                    body: BodyModel) -> tuple[np.ndarray, np.ndarray]:
+    """Returns (z (23, 3), measured (23,) bool): the points the acquisition measured."""
     z = np.zeros((len(POINT_NAMES), 3))
     meas = np.zeros(len(POINT_NAMES), bool)
-
-    def put(name, p):
+    put = {"head_c": head.centre, "neck": head.neck,
+           "torso_c": head.neck + body.lam[PART_INDEX["torso"]][2] * torso.template.axis}
+    for L in limbs:
+        sd, names = L.side, _LIMB_POINTS[L.kind]
+        put[f"{sd}_{names[0]}"] = L.joint
+        put[f"{sd}_{names[1]}_c"] = L.joint + 0.5 * L.upper_length * L.upper_axis
+        put[f"{sd}_{names[2]}"] = L.elbow
+        put[f"{sd}_{names[3]}_c"] = L.elbow + 0.5 * L.lower_length * L.lower_axis
+        put[f"{sd}_{names[4]}"] = L.elbow + L.lower_length * L.lower_axis
+    for name, p in put.items():
         z[POINT_INDEX[name]] = p
         meas[POINT_INDEX[name]] = True
+    return z, meas
 
-    put("head_c", head.centre)
-    put("neck", neck)
-    put("torso_c", neck + body.lam[PART_INDEX["torso"]][2] * axis)
-    for L in limbs:
-        sd = L["side"]
-        names = (("shoulder", "upper_arm", "elbow", "lower_arm", "hand") if L["kind"] == "arm"
-                 else ("hip", "thigh", "knee", "calf", "foot"))
-        joint, ua, ul, elbow = L["upper"]
-        al, ll = L["lower"]
-        put(f"{sd}_{names[0]}", joint)
-        put(f"{sd}_{names[1]}_c", joint + 0.5 * ul * ua)
-        put(f"{sd}_{names[2]}", elbow)
-        put(f"{sd}_{names[3]}_c", elbow + 0.5 * ll * al)
-        put(f"{sd}_{names[4]}", elbow + ll * al)
 
-    # EKF fit to a valid posture
+def initial_pose(body: BodyModel, z: np.ndarray, meas: np.ndarray, R_torso: np.ndarray,
+                 ekf_kwargs: dict) -> EKF:
+    """Returns the EKF fitted to the measured points from the torso frame with zero angles
+    (step 6): its x is the valid initial posture, its P the covariance after one last update."""
     x0 = np.zeros(N_STATE)
     x0[T] = z[POINT_INDEX["torso_c"]]
     x0[Q] = matrix_to_quat(R_torso)
@@ -457,8 +585,37 @@ def acquire(vs: VoxelSet, *, head_min_diameter: float, head_max_diameter: float,
     for _ in range(FIT_ROUNDS):
         ekf.update(body, z, meas, iterations=3)
         ekf.reset(ekf.x, P0)
+    return ekf
+
+
+def acquire(vs: VoxelSet, *, head_min_diameter: float, head_max_diameter: float,
+            ekf_kwargs: dict, switches: TrackerConfig) -> Acquired | None:
+    """Returns the acquired model of one frame, or None when no person can be made out.
+
+    The steps of the module docstring in order: ``find_head_part``, ``fit_torso``,
+    ``find_limbs``, ``place_joints``, ``fit_limb`` for each, ``orient``, ``dimensions``,
+    ``measured_points`` and ``initial_pose``.
+
+    switches : a resolved ``TrackerConfig``; its ``head_profile``, ``head_centre_cuts``,
+    ``torso_width_run``, ``joined_limbs`` and ``joint_on_limb_axis`` turn the additions beyond
+    the paper on or off (module docstring).
+    ekf_kwargs : the EKF's parameters (``tracker.ekf.ekf_params``).
+    """
+    if vs.M < 50:
+        return None
+    head = find_head_part(vs, head_min_diameter, head_max_diameter, switches)
+    if head is None:
+        return None
+    torso = fit_torso(vs, head, switches)
+    if torso is None:
+        return None
+    limbs, _ = find_limbs(vs, head, torso, switches)
+    limbs = [fit_limb(vs, L, torso.stature) for L in place_joints(vs, limbs, switches)]
+    R_torso, limbs = orient(vs, torso, limbs)
+    body, lengths_m = dimensions(head, torso, limbs)
+    z, meas = measured_points(head, torso, limbs, body)
+    ekf = initial_pose(body, z, meas, R_torso, ekf_kwargs)
     x = ekf.x
     ekf.update(body, z, meas, iterations=1)
-    head_len = 2 * lam["head"][2]
     return Acquired(body=body, x=x, P=ekf.P, points=z, measured=meas, lengths=lengths_m,
-                    height_m=stature - head_len, stature_m=stature)
+                    height_m=torso.stature - 2 * body.lam[PART_INDEX["head"]][2], stature_m=torso.stature)
