@@ -25,6 +25,7 @@ from typing import Iterable, Iterator, Sequence
 import numpy as np
 
 from bench.render import SEAT, Renderer
+from bench.run_folder import frame_file, silhouette_file, write_voxel_truth
 from tracker.body import PART_NAMES
 from tracker.cameras import Camera
 
@@ -188,20 +189,16 @@ def write_capture_frame(out_dir, f: CaptureFrame) -> None:
     import cv2
 
     from bench.fileio import atomic_path
-    from bench.voxel_truth import save_voxel_truth
 
     out = Path(out_dir)
-    stem = f"{f.frame:05d}"
     for c in range(len(f.silhouettes)):
-        with atomic_path(out / "silhouettes" / f"cam{c}" / f"{stem}.png") as tmp:
+        with atomic_path(silhouette_file(out, c, f.frame)) as tmp:
             if not cv2.imwrite(str(tmp), f.silhouettes[c].astype(np.uint8) * 255):
                 raise OSError(f"could not write {tmp}")
-    with atomic_path(out / "voxels" / f"{stem}.npz") as tmp:
+    with atomic_path(frame_file(out, "voxels", f.frame)) as tmp:
         with open(tmp, "wb") as fh:
             f.hull.grid.save(fh)
-    with atomic_path(out / "voxel_truth" / f"{stem}.npz") as tmp:
-        with open(tmp, "wb") as fh:
-            save_voxel_truth(fh, f.hull.grid, f.truth)
+    write_voxel_truth(frame_file(out, "voxel_truth", f.frame), f.hull.grid, f.truth)
 
 
 def write_capture(scenario, seq, out_dir, progress=None, views_frame: int | None = None) -> dict:

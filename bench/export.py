@@ -22,6 +22,7 @@ import numpy as np
 
 from bench.errors import InputError
 from bench.fileio import atomic_path, atomic_write_text
+from bench.run_folder import point_columns, points_of, require_finished
 from tracker.body import POINT_NAMES
 
 __all__ = ["FORMATS", "marker_names", "run_markers", "export_run", "write_csv", "write_c3d", "write_trc",
@@ -37,29 +38,24 @@ def marker_names() -> list[str]:
     return [f"est_{p}" for p in POINT_NAMES] + [f"true_{p}" for p in POINT_NAMES]
 
 
-def _points(df) -> np.ndarray:
-    return np.stack([df[[f"{p}_x", f"{p}_y", f"{p}_z"]].to_numpy(float) for p in POINT_NAMES], axis=1)
-
-
 def run_markers(run_dir) -> tuple[np.ndarray, np.ndarray, float]:
     """Returns (markers (N, 46, 3) world metres, time_s (N,), fps) of a finished run folder
     (``bench.run_folder.require_finished``); a bad file raises InputError naming it."""
     from bench.fileio import read_parquet
-    from bench.run_folder import require_finished
     from bench.scenario import load_scenario
     d = require_finished(run_dir, "a run folder with estimates.parquet, truth.parquet and scenario.toml")
     need = [n for n in ("estimates.parquet", "truth.parquet", "scenario.toml") if not (d / n).is_file()]
     if need:
         raise InputError(f"expected a run folder with estimates.parquet, truth.parquet and scenario.toml, got {d} "
                          f"(missing {', '.join(need)})")
-    cols = [f"{p}_{a}" for p in POINT_NAMES for a in "xyz"]
+    cols = point_columns()
     truth = read_parquet(d / "truth.parquet", "truth table", numeric=["frame", "time_s", *cols])
     est = read_parquet(d / "estimates.parquet", "estimates table", numeric=["frame", *cols])
     if len(est) != len(truth) or not np.array_equal(est["frame"].to_numpy(), truth["frame"].to_numpy()):
         raise InputError(f"estimates.parquet ({len(est)} rows) and truth.parquet ({len(truth)} rows) of {d} cover "
                          f"different frames")
     fps = load_scenario(d / "scenario.toml").fps
-    return np.concatenate([_points(est), _points(truth)], axis=1), truth["time_s"].to_numpy(float), fps
+    return np.concatenate([points_of(est), points_of(truth)], axis=1), truth["time_s"].to_numpy(float), fps
 
 
 def write_csv(path, markers: np.ndarray, time_s: np.ndarray) -> None:

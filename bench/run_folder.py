@@ -14,6 +14,12 @@
   write). Anything else in it is refused with one line, and before the new run writes, the
   previous one's files are deleted, the completion marker first, so nothing of a longer
   earlier run (frames past the new count, a camera the new rig has not) stays behind.
+* **Laid out in one place.** Every file name and the readers and writers of the per-frame
+  files live here: ``frame_file`` (``<folder>/<frame:05d>.npz``, ``silhouettes/cam<i>/<frame:05d>.png``),
+  ``write_labels`` / ``read_labels`` (``voxel_truth/``, ``tracker_labels/``), ``points_of`` /
+  ``point_columns`` (the ``<point>_x/_y/_z`` columns of ``truth.parquet`` and
+  ``estimates.parquet``), ``write_body_files`` (``humanoid.xml``, ``body.json``), and the sweep
+  folder's names (``SWEEP_MANIFEST``, ``RESULTS_DIR``, ``RESULTS_TABLE``) with ``read_manifest``.
 * **Named safely.** ``safe_name`` turns a scenario name into one folder name (no separator,
   no leading dot, no control character, at most ``MAX_NAME`` characters).
 """
@@ -21,15 +27,25 @@
 from __future__ import annotations
 
 import fnmatch
+import json
+import math
 import re
 import shutil
+import zipfile
 from pathlib import Path
+from typing import Any, Mapping, Optional
+
+import numpy as np
 
 from bench.errors import InputError
-from bench.fileio import check_out_dir, read_json, write_json_atomic
+from bench.fileio import atomic_path, atomic_write_text, check_out_dir, read_json, write_json_atomic
+from tracker.body import PART_NAMES, POINT_NAMES
 
 __all__ = ["read_metrics", "METRIC_TABLES", "FINISHED", "RUN_FILES", "RUN_FOLDERS", "RUN_PATTERNS", "MAX_NAME", "is_finished",
-           "require_finished", "mark_finished", "prepare", "safe_name", "foreign_entries"]
+           "require_finished", "mark_finished", "prepare", "safe_name", "foreign_entries", "frame_file",
+           "silhouette_file", "write_labels", "read_labels", "read_labels_checked", "write_voxel_truth", "read_voxel_truth", "point_columns", "points_of",
+           "point_table", "write_body_files", "SWEEP_MANIFEST", "RESULTS_DIR", "RESULTS_TABLE", "RESULTS_COLUMNS",
+           "read_manifest", "format_value"]
 
 #: the completion marker, written last
 FINISHED = "finished.json"
@@ -127,7 +143,6 @@ METRIC_TABLES = ("joint_angle_mae_deg_per_angle", "joint_angle_rmse_deg_per_angl
 
 
 def _number_or_null(v) -> bool:
-    import math
     return v is None or (isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v))
 
 
@@ -158,3 +173,125 @@ def read_metrics(path) -> dict:
         elif not _number_or_null(v):
             raise InputError(f"metrics file {path}: {k} must be a finite number or null, got {v!r:.40}")
     return m
+
+
+# ----------------------------------------------------------------------------- per-frame files
+
+def frame_file(run_dir, folder: str, frame: int) -> Path:
+    """Returns ``run_dir/<folder>/<frame:05d>.npz`` (folder: voxels, voxel_truth, tracker_labels)."""
+    return Path(run_dir) / folder / f"{int(frame):05d}.npz"
+
+
+def silhouette_file(run_dir, cam: int, frame: int) -> Path:
+    """Returns ``run_dir/silhouettes/cam<cam>/<frame:05d>.png``."""
+    return Path(run_dir) / "silhouettes" / f"cam{int(cam)}" / f"{int(frame):05d}.png"
+
+
+def write_labels(path, labels: np.ndarray) -> None:
+    """Writes per-occupied-voxel labels (part index, -1 none) as .npz key ``labels`` (int8)."""
+    with atomic_path(path) as tmp:
+        with open(tmp, "wb") as f:
+            np.savez_compressed(f, labels=np.asarray(labels, np.int8))
+
+
+def read_labels(path) -> Optional[np.ndarray]:
+    """Returns the labels array of a labels .npz (key ``labels``), or None when absent."""
+    path = Path(path)
+    if not path.is_file():
+        return None
+    with np.load(path) as f:
+        return f["labels"].astype(np.int64)
+
+
+def write_voxel_truth(path, grid, labels: np.ndarray) -> None:
+    """Writes a ``voxel_truth/`` .npz atomically: indices (M, 3) int16 of the occupied voxels of
+    grid (C order), labels (M,) int8 (``read_labels`` reads them), part_names (10,) str."""
+    with atomic_path(path) as tmp:
+        with open(tmp, "wb") as fh:
+            np.savez_compressed(fh, indices=grid.occupied_indices().astype(np.int16),
+                                labels=np.asarray(labels, np.int8), part_names=np.array(PART_NAMES))
+
+
+def read_voxel_truth(path) -> tuple[np.ndarray, np.ndarray]:
+    """Returns (indices (M, 3) int, labels (M,) int8) of a ``voxel_truth/`` .npz."""
+    with np.load(path) as f:
+        return f["indices"].astype(np.int64), f["labels"].astype(np.int8)
+
+
+def read_labels_checked(path) -> Optional[np.ndarray]:
+    """Returns read_labels(path); a damaged file raises InputError naming it."""
+    try:
+        return read_labels(path)
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as e:
+        raise InputError(f"labels file {path} cannot be read: {type(e).__name__}: {e}") from None
+
+
+# ----------------------------------------------------------------------------- point columns
+
+def point_columns(names=POINT_NAMES) -> list[str]:
+    """Returns the columns ``<point>_x, <point>_y, <point>_z`` of the points, in order."""
+    return [f"{p}_{a}" for p in names for a in "xyz"]
+
+
+def points_of(df, names=POINT_NAMES) -> np.ndarray:
+    """Returns the (N, P, 3) points of a table's ``<point>_x/_y/_z`` columns (m, world)."""
+    return np.stack([df[[f"{p}_x", f"{p}_y", f"{p}_z"]].to_numpy(float) for p in names], axis=1)
+
+
+def point_table(points: np.ndarray, names=POINT_NAMES) -> dict[str, np.ndarray]:
+    """Returns the ``<point>_x/_y/_z`` columns {name: (N,)} of points (N, P, 3)."""
+    points = np.asarray(points)
+    return {f"{p}_{a}": points[:, j, c] for j, p in enumerate(names) for c, a in enumerate("xyz")}
+
+
+# ----------------------------------------------------------------------------- the subject
+
+def write_body_files(humanoid, out) -> None:
+    """Writes out/humanoid.xml and out/body.json for a built humanoid (atomically)."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(out / "humanoid.xml", humanoid.to_xml())
+    body = humanoid.subject.body.to_dict()
+    body["subject"] = {"height_m": humanoid.subject.height_m, "stature_m": humanoid.subject.stature_m,
+                       "ankle_height_m": humanoid.subject.ankle_height_m}
+    atomic_write_text(out / "body.json", json.dumps(body, indent=2))
+
+
+# ----------------------------------------------------------------------------- sweep folders
+
+#: a sweep folder's manifest, its per-run records folder and its results table
+SWEEP_MANIFEST = "sweep.json"
+RESULTS_DIR = "results"
+RESULTS_TABLE = "results.parquet"
+#: the columns every results table has (``bench.sweep.results_table``)
+RESULTS_COLUMNS = ("label", "point", "hash", "status", "error", "run_dir")
+
+
+def read_manifest(out_dir) -> dict:
+    """Returns a sweep folder's sweep.json; InputError (naming the file) when it is not a
+    sweep manifest (name, grid, points)."""
+    path = Path(out_dir) / SWEEP_MANIFEST
+    man = read_json(path, "sweep manifest")
+    if not isinstance(man.get("name"), str) or not isinstance(man.get("grid"), dict) \
+            or not isinstance(man.get("points"), list) \
+            or not all(isinstance(p, dict) and isinstance(p.get("hash"), str) for p in man["points"]):
+        raise InputError(f"sweep manifest {path} must hold name, grid and points (each with a hash)")
+    seeds = man.get("seeds", 1)
+    if isinstance(seeds, bool) or not isinstance(seeds, int) or seeds < 1:
+        raise InputError(f"sweep manifest {path}: seeds must be a positive integer, got {seeds!r:.40}")
+    return man
+
+
+def format_value(v: Any) -> str:
+    """Returns a grid value as written in a sweep's labels: numbers with %g, a table holding
+    only a ``kind`` as that kind (``"motion" = [{kind = "run"}]`` reads motion=run), other
+    tables as {key=value,...}."""
+    if isinstance(v, float):
+        return f"{v:g}"
+    if isinstance(v, (list, tuple)):
+        return "[" + ",".join(format_value(x) for x in v) + "]"
+    if isinstance(v, Mapping):
+        if set(v) == {"kind"}:
+            return format_value(v["kind"])
+        return "{" + ",".join(f"{k}={format_value(x)}" for k, x in v.items()) + "}"
+    return str(v)

@@ -30,7 +30,6 @@ from __future__ import annotations
 
 import json
 import time
-import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Optional
@@ -41,11 +40,12 @@ from bench.errors import InputError
 from bench.fileio import atomic_path, atomic_write_text, write_json_atomic
 from bench.metrics import TIMING_STAGES
 from bench.progress import Progress, report
-from bench.run_folder import FINISHED, mark_finished, prepare, require_finished, safe_name
+from bench.run_folder import (FINISHED, frame_file, mark_finished, point_columns, point_table, points_of, prepare,
+                              read_labels_checked, require_finished, safe_name, write_labels)
 from tracker.body import PART_NAMES, POINT_NAMES, STATE_NAMES, BodyModel
 
 __all__ = ["EstimateLog", "run_scenario", "default_run_dir", "score_run", "finish_run",
-           "estimates_table", "frames_table", "write_labels", "read_labels", "read_labels_checked", "STAGES",
+           "estimates_table", "frames_table", "STAGES",
            "HEAD_FINDER_TABLE", "acquisition_head_centre"]
 
 #: stages timed per frame (ms); simulate is the sequence's generation time divided by its frames
@@ -59,24 +59,6 @@ def default_run_dir(scenario) -> Path:
     a name never reaches outside ``reports/runs``)."""
     from bench.scenario import scenario_hash
     return Path("reports") / "runs" / f"{safe_name(scenario.name)}-{scenario_hash(scenario)}"
-
-
-# ----------------------------------------------------------------------------- labels files
-
-def write_labels(path, labels: np.ndarray) -> None:
-    """Writes per-occupied-voxel labels (part index, -1 none) as .npz key ``labels`` (int8)."""
-    with atomic_path(path) as tmp:
-        with open(tmp, "wb") as f:
-            np.savez_compressed(f, labels=np.asarray(labels, np.int8))
-
-
-def read_labels(path) -> Optional[np.ndarray]:
-    """Returns the labels array of a labels .npz (key ``labels``), or None when absent."""
-    path = Path(path)
-    if not path.is_file():
-        return None
-    with np.load(path) as f:
-        return f["labels"].astype(np.int64)
 
 
 # ----------------------------------------------------------------------------- the log
@@ -117,9 +99,7 @@ def estimates_table(log: EstimateLog, times: np.ndarray):
     cols = {"frame": np.arange(n), "time_s": np.asarray(times, float)[:n]}
     for j, name in enumerate(STATE_NAMES):
         cols[name] = X[:, j]
-    for j, name in enumerate(POINT_NAMES):
-        for c, ax in enumerate("xyz"):
-            cols[f"{name}_{ax}"] = P[:, j, c]
+    cols.update(point_table(P))
     lam = np.array(log.lam).reshape(n, 10, 3)
     for j, part in enumerate(PART_NAMES):
         cols[f"len_{part}"] = L[:, j]
@@ -134,10 +114,6 @@ def estimates_table(log: EstimateLog, times: np.ndarray):
     for s in STAGES:
         cols[f"ms_{s}"] = log.ms[s]
     return pd.DataFrame(cols)
-
-
-def _points_of(df) -> np.ndarray:
-    return np.stack([df[[f"{p}_x", f"{p}_y", f"{p}_z"]].to_numpy(float) for p in POINT_NAMES], axis=1)
 
 
 def frames_table(per_frame: dict, times):
@@ -182,7 +158,7 @@ def score_run(run_dir, finished_only: bool = True) -> tuple[dict, object]:
     from bench.scenario import load_scenario
     d = require_finished(run_dir) if finished_only else Path(run_dir)
     scenario = load_scenario(d / "scenario.toml")
-    points = [f"{p}_{a}" for p in POINT_NAMES for a in "xyz"]
+    points = point_columns()
     truth = read_parquet(d / "truth.parquet", "truth table", ["frame", "time_s", *STATE_NAMES, *points])
     est = read_parquet(d / "estimates.parquet", "estimates table",
                        ["frame", *STATE_NAMES, *points, *(f"len_{p}" for p in PART_NAMES), "mode",
@@ -197,8 +173,8 @@ def score_run(run_dir, finished_only: bool = True) -> tuple[dict, object]:
     frames = est["frame"].to_numpy()
     true_l, est_l, lf = [], [], []
     for fr in frames:
-        t = read_labels_checked(d / "voxel_truth" / f"{int(fr):05d}.npz")
-        e = read_labels_checked(d / "tracker_labels" / f"{int(fr):05d}.npz")
+        t = read_labels_checked(frame_file(d, "voxel_truth", fr))
+        e = read_labels_checked(frame_file(d, "tracker_labels", fr))
         if t is not None and e is not None and len(t) == len(e):
             true_l.append(t)
             est_l.append(e)
@@ -212,8 +188,8 @@ def score_run(run_dir, finished_only: bool = True) -> tuple[dict, object]:
                                 rows=len(est))[["head_acq_x", "head_acq_y", "head_acq_z"]].to_numpy(float)
     try:
         metrics, per = compute_metrics(
-            body_true=body, x_true=truth[list(STATE_NAMES)].to_numpy(float), p_true=_points_of(truth),
-            x_est=est[list(STATE_NAMES)].to_numpy(float), p_est=_points_of(est),
+            body_true=body, x_true=truth[list(STATE_NAMES)].to_numpy(float), p_true=points_of(truth),
+            x_est=est[list(STATE_NAMES)].to_numpy(float), p_est=points_of(est),
             len_est=est[[f"len_{p}" for p in PART_NAMES]].to_numpy(float), lam_est=lam_est,
             modes=[str(m) for m in est["mode"].tolist()],
             head_est=est[["head_meas_x", "head_meas_y", "head_meas_z"]].to_numpy(float), head_acq=head_acq,
@@ -223,14 +199,6 @@ def score_run(run_dir, finished_only: bool = True) -> tuple[dict, object]:
         raise InputError(f"the tables of {d} cannot be scored: {type(e).__name__}: {str(e).splitlines()[0][:200]}") \
             from None
     return metrics, frames_table(per, truth["time_s"].to_numpy(float))
-
-
-def read_labels_checked(path) -> Optional[np.ndarray]:
-    """Returns read_labels(path); a damaged file raises InputError naming it."""
-    try:
-        return read_labels(path)
-    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as e:
-        raise InputError(f"labels file {path} cannot be read: {type(e).__name__}: {e}") from None
 
 
 def finish_run(run_dir, log: EstimateLog, times: np.ndarray, *, head_acq=None,
@@ -378,7 +346,7 @@ def run_scenario(scenario, out_dir=None, progress: Optional[Progress] = None, tr
                 head_acq[k].append(float(v))
         write_capture_frame(out, f)
         labels = np.asarray(est.labels) if est is not None and est.labels is not None else np.full(len(f.truth), -1)
-        write_labels(out / "tracker_labels" / f"{f.frame:05d}.npz", labels)
+        write_labels(frame_file(out, "tracker_labels", f.frame), labels)
         if f.frame == views_frame:
             with atomic_path(out / "views.png") as tmp:
                 plot_views(f, tmp)

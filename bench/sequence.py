@@ -25,12 +25,14 @@ import numpy as np
 
 from bench.checks import VOLUME_TOL_M, geom_half_extents, run_checks
 from bench.errors import InputError
+from bench.fileio import atomic_path, atomic_write_text
 from bench.humanoid import Humanoid, build_humanoid
 from bench.motions import get_motion
 from bench.motions.acquisition import BLEND_S, acquisition_states
 from bench.motions.base import MotionContext, foot_points
+from bench.run_folder import point_table, write_body_files
 from bench.subject import Subject, make_subject
-from tracker.body import POINT_NAMES, STATE_NAMES
+from tracker.body import STATE_NAMES
 
 __all__ = ["Sequence", "generate_sequence", "write_truth", "truth_frame", "foot_points",
            "REPO_ROOT"]
@@ -187,9 +189,7 @@ def truth_frame(seq: Sequence):
     cols = {"frame": np.arange(len(seq.times)), "time_s": seq.times}
     for j, name in enumerate(STATE_NAMES):
         cols[name] = seq.states[:, j]
-    for j, name in enumerate(POINT_NAMES):
-        for c, ax in enumerate("xyz"):
-            cols[f"{name}_{ax}"] = seq.points[:, j, c]
+    cols.update(point_table(seq.points))
     return pd.DataFrame(cols)
 
 
@@ -201,10 +201,10 @@ def write_truth(seq: Sequence, out_dir) -> dict[str, Path]:
     out.mkdir(parents=True, exist_ok=True)
     paths = {k: out / k for k in ("truth.parquet", "checks.json", "humanoid.xml", "body.json",
                                   "angles.png", "poses.png")}
-    truth_frame(seq).to_parquet(paths["truth.parquet"], index=False)
-    paths["checks.json"].write_text(json.dumps(seq.checks, indent=2) + "\n")
-    from bench.commands.humanoid import write_humanoid_files
-    write_humanoid_files(seq.humanoid, out)          # humanoid.xml, body.json as `voxbench humanoid`
+    with atomic_path(paths["truth.parquet"]) as tmp:
+        truth_frame(seq).to_parquet(tmp, index=False)
+    atomic_write_text(paths["checks.json"], json.dumps(seq.checks, indent=2) + "\n")
+    write_body_files(seq.humanoid, out)              # humanoid.xml, body.json as `voxbench humanoid`
     plot_angles(seq, paths["angles.png"])
     plot_poses(seq, paths["poses.png"])
     return paths

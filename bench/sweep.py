@@ -36,32 +36,16 @@ from typing import Any, Callable, Mapping, Optional
 from bench.errors import InputError
 from bench.fileio import atomic_path, jsonable, read_json, read_parquet, write_json_atomic
 from bench.progress import Progress, report
+# the sweep folder's layout is bench.run_folder's; re-exported here for the sweep's users
+from bench.run_folder import (RESULTS_COLUMNS, RESULTS_DIR, RESULTS_TABLE, SWEEP_MANIFEST, format_value,
+                              read_manifest)
 
 __all__ = ["SweepTask", "plan_sweep", "run_sweep", "execute_task", "read_records", "read_manifest",
            "results_table", "point_label", "format_value", "SWEEP_MANIFEST",
            "RESULTS_DIR", "RESULTS_TABLE", "default_sweep_dir"]
 
-SWEEP_MANIFEST = "sweep.json"
-RESULTS_DIR = "results"
-RESULTS_TABLE = "results.parquet"
-
 #: run_fn(scenario, out_dir) -> metrics dict; must be picklable (a module-level function)
 RunFn = Callable[..., Mapping[str, Any]]
-
-
-def format_value(v) -> str:
-    """Returns a grid value as written in labels: numbers with %g, a table holding only a
-    ``kind`` as that kind (``"motion" = [{kind = "run"}]`` reads motion=run), other tables
-    as {key=value,...}."""
-    if isinstance(v, float):
-        return f"{v:g}"
-    if isinstance(v, (list, tuple)):
-        return "[" + ",".join(format_value(x) for x in v) + "]"
-    if isinstance(v, Mapping):
-        if set(v) == {"kind"}:
-            return format_value(v["kind"])
-        return "{" + ",".join(f"{k}={format_value(x)}" for k, x in v.items()) + "}"
-    return str(v)
 
 
 def point_label(point: Mapping[str, Any]) -> str:
@@ -174,21 +158,6 @@ def _check_record(rec: dict, path: Path) -> dict:
     return rec
 
 
-def read_manifest(out_dir) -> dict:
-    """Returns a sweep folder's sweep.json; InputError (naming the file) when it is not a
-    sweep manifest (name, grid, points)."""
-    path = Path(out_dir) / SWEEP_MANIFEST
-    man = read_json(path, "sweep manifest")
-    if not isinstance(man.get("name"), str) or not isinstance(man.get("grid"), dict) \
-            or not isinstance(man.get("points"), list) \
-            or not all(isinstance(p, dict) and isinstance(p.get("hash"), str) for p in man["points"]):
-        raise InputError(f"sweep manifest {path} must hold name, grid and points (each with a hash)")
-    seeds = man.get("seeds", 1)
-    if isinstance(seeds, bool) or not isinstance(seeds, int) or seeds < 1:
-        raise InputError(f"sweep manifest {path}: seeds must be a positive integer, got {seeds!r:.40}")
-    return man
-
-
 def results_table(records, grid_keys):
     """Returns a DataFrame with one row per record: label, point, seed, hash, status, error,
     run_dir, each grid key, each scalar metric (``bench.metrics.scalar_metrics``) and the
@@ -288,10 +257,6 @@ def run_sweep(sweep, out_dir, *, executor: str = "local", workers: int | None = 
     else:
         _run_dask(todo, n, scheduler, run_fn, finished)
     return _read_table(out_dir)
-
-
-#: the columns every results table has (``results_table``)
-RESULTS_COLUMNS = ("label", "point", "hash", "status", "error", "run_dir")
 
 
 def _read_table(out_dir: Path):

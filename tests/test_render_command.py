@@ -9,7 +9,7 @@ import pytest
 
 from bench.cli import main
 from bench.scenario import VoxelsConfig
-from bench.voxel_truth import load_voxel_truth
+from bench.run_folder import frame_file, read_voxel_truth, silhouette_file
 from tracker.cameras import read_rig
 from tracker.grid import VoxelGrid
 from tracker.visual_hull import VisualHull, read_occluder_masks
@@ -29,14 +29,14 @@ def test_render_writes_what_the_tracker_can_recarve(tmp_path):
     for a, b in zip(cams, true):
         assert np.linalg.norm(a.center - b.center) == pytest.approx(0.005, abs=1e-9)
     for frame in range(3):
-        sils = np.stack([cv2.imread(str(out / "silhouettes" / f"cam{c}" / f"{frame:05d}.png"), cv2.IMREAD_UNCHANGED)
+        sils = np.stack([cv2.imread(str(silhouette_file(out, c, frame)), cv2.IMREAD_UNCHANGED)
                          for c in range(6)])
         assert sils.dtype == np.uint8 and set(np.unique(sils)) <= {0, 255}
-        grid = VoxelGrid.load(out / "voxels" / f"{frame:05d}.npz")
+        grid = VoxelGrid.load(frame_file(out, "voxels", frame))
         assert grid.voxel_size == pytest.approx(0.04)
         again = VisualHull(cams, VoxelsConfig().bounds, 0.04).carve(sils > 0)
         np.testing.assert_array_equal(again.grid.occupancy, grid.occupancy)
-        idx, labels = load_voxel_truth(out / "voxel_truth" / f"{frame:05d}.npz")
+        idx, labels = read_voxel_truth(frame_file(out, "voxel_truth", frame))
         np.testing.assert_array_equal(idx, grid.occupied_indices())
         # most of a 40 mm hull lies inside the body; the rest is the visual hull's excess
         assert 0.4 < np.mean(labels >= 0) < 1.0
@@ -60,7 +60,7 @@ def test_sitting_with_occluder_masks_is_labelled_and_recarvable(tmp_path):
     masks = read_occluder_masks(out / "cameras", cams)
     assert masks is not None and masks.any(axis=(1, 2)).all()
     frame = 20
-    sils = np.stack([cv2.imread(str(out / "silhouettes" / f"cam{c}" / f"{frame:05d}.png"), cv2.IMREAD_UNCHANGED)
+    sils = np.stack([cv2.imread(str(silhouette_file(out, c, frame)), cv2.IMREAD_UNCHANGED)
                      for c in range(6)]) > 0
     again = VisualHull(cams, VoxelsConfig().bounds, 0.025, occluders=masks).carve(sils)
-    np.testing.assert_array_equal(again.grid.occupancy, VoxelGrid.load(out / "voxels" / f"{frame:05d}.npz").occupancy)
+    np.testing.assert_array_equal(again.grid.occupancy, VoxelGrid.load(frame_file(out, "voxels", frame)).occupancy)

@@ -11,7 +11,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from bench.runner import EstimateLog, finish_run, write_labels
+from bench.run_folder import frame_file, silhouette_file, write_labels
+from bench.runner import EstimateLog, finish_run
 from tracker.body import PART_NAMES, POINT_NAMES, STATE_NAMES, BodyModel, zero_state
 from tracker.kinematics import points
 
@@ -69,19 +70,19 @@ def make_run(d: Path, seed: int = 0) -> Path:
         for u, v in uv:
             cv2.circle(sil, (int(u), int(v)), 12, 255, -1)
         (d / "silhouettes" / "cam0").mkdir(parents=True, exist_ok=True)
-        cv2.imwrite(str(d / "silhouettes" / "cam0" / f"{f:05d}.png"), sil)
+        cv2.imwrite(str(silhouette_file(d, 0, f)), sil)
         grid = VoxelGrid.empty_like((-1.5, -1.5, 0.0), (1.5, 1.5, 2.2), 0.05)
         idx = np.floor((p[f] - grid.origin) / grid.voxel_size).astype(int)
         occ = grid.occupancy.copy()
         occ[idx[:, 0], idx[:, 1], idx[:, 2]] = True
         (d / "voxels").mkdir(exist_ok=True)
-        VoxelGrid(occ, grid.origin, grid.voxel_size).save(d / "voxels" / f"{f:05d}.npz")
+        VoxelGrid(occ, grid.origin, grid.voxel_size).save(frame_file(d, "voxels", f))
         m = int(occ.sum())
         true_l = rng.integers(0, 10, size=m)
         est_l = true_l.copy()
         est_l[: m // 4] = -1                                  # a quarter unlabeled: 75% accuracy
-        write_labels(d / "voxel_truth" / f"{f:05d}.npz", true_l)
-        write_labels(d / "tracker_labels" / f"{f:05d}.npz", est_l)
+        write_labels(frame_file(d, "voxel_truth", f), true_l)
+        write_labels(frame_file(d, "tracker_labels", f), est_l)
         shift = np.array([SHIFT_M, 0.0, 0.0]) if f >= 2 else np.array([0.2, 0.0, 0.0])
         xe = x[f].copy()
         xe[:3] += shift

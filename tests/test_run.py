@@ -11,6 +11,7 @@ import pandas as pd
 import pytest
 
 from bench.cli import main
+from bench.run_folder import points_of
 from tracker.body import PART_NAMES, POINT_NAMES, STATE_NAMES
 
 SCENARIO = """name = "e2e <walk> & co"
@@ -46,10 +47,6 @@ def run_dir(tmp_path_factory):
     return d / "run"
 
 
-def _points(df) -> np.ndarray:
-    return np.stack([df[[f"{p}_x", f"{p}_y", f"{p}_z"]].to_numpy(float) for p in POINT_NAMES], axis=1)
-
-
 @pytest.mark.slow
 def test_run_writes_every_file(run_dir):
     for name in RENDER_FILES + RUN_FILES:
@@ -80,12 +77,12 @@ def test_metrics_agree_with_a_direct_recomputation(run_dir):
     modes = est["mode"].tolist()
     # every frame from scoring.from_frame (default 1), whatever the tracker's mode
     first = 1
-    err = np.linalg.norm(_points(est)[first:] - _points(truth)[first:], axis=2) * 1000
+    err = np.linalg.norm(points_of(est)[first:] - points_of(truth)[first:], axis=2) * 1000
     assert m["scored_frames"] == len(est) - first
     assert m["mpjpe_mm"] == pytest.approx(float(err.mean()), rel=1e-9)
     assert m["lost_frames"] == modes.count("lost")
     acq = est["mode"].isin(["acquiring", "refining"]).to_numpy()
-    err_all = np.linalg.norm(_points(est) - _points(truth), axis=2) * 1000
+    err_all = np.linalg.norm(points_of(est) - points_of(truth), axis=2) * 1000
     assert m["acquisition_mpjpe_mm"] == pytest.approx(float(err_all[acq].mean()), rel=1e-9)
 
 

@@ -13,25 +13,10 @@ def add_arguments(p) -> None:
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
 
 
-def write_humanoid_files(humanoid, out) -> None:
-    """Writes out/humanoid.xml and out/body.json for a built humanoid (atomically)."""
-    import json
-    from pathlib import Path
-
-    from bench.fileio import atomic_write_text
-
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    atomic_write_text(out / "humanoid.xml", humanoid.to_xml())
-    body = humanoid.subject.body.to_dict()
-    body["subject"] = {"height_m": humanoid.subject.height_m, "stature_m": humanoid.subject.stature_m,
-                       "ankle_height_m": humanoid.subject.ankle_height_m}
-    atomic_write_text(out / "body.json", json.dumps(body, indent=2))
-
-
 def run(args) -> int:
 
     from bench.humanoid import build_humanoid
+    from bench.run_folder import write_body_files
     from bench.scenario import SubjectConfig, validate_dataclass
     from bench.subject import make_subject
 
@@ -45,6 +30,6 @@ def run(args) -> int:
         d["variation"] = args.variation
     cfg = validate_dataclass(SubjectConfig, d, "subject", "command line")
     subject = make_subject(cfg, args.seed)
-    write_humanoid_files(build_humanoid(subject), args.out)
+    write_body_files(build_humanoid(subject), args.out)
     print(f"wrote {args.out}/humanoid.xml and body.json (stature {subject.stature_m * 1000:.1f} mm)")
     return 0

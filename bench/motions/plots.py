@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from bench.fileio import atomic_path
 from tracker.body import POINT_NAMES, angle_index
 
 __all__ = ["plot_angles", "plot_poses", "SEGMENTS"]
@@ -46,7 +47,8 @@ def plot_angles(seq, path) -> None:
     axes[-1].set_xlabel("frame")
     axes[0].set_title(f"{seq.kind}: joint angles ({len(frames)} frames; grey = acquisition pose)")
     fig.tight_layout()
-    fig.savefig(path, dpi=90)
+    with atomic_path(path) as tmp:          # the run folder's files are written atomically
+        fig.savefig(tmp, dpi=90)
     plt.close(fig)
 
 
@@ -92,5 +94,6 @@ def plot_poses(seq, path, n_panels: int = 10) -> None:
     fig.suptitle(f"{seq.kind}: body at {len(idx)} frames (blue = left, red = right; "
                  "top: seen along world -y, bottom: along world +x)", fontsize=9)
     fig.tight_layout()
-    fig.savefig(path, dpi=90)
+    with atomic_path(path) as tmp:          # the run folder's files are written atomically
+        fig.savefig(tmp, dpi=90)
     plt.close(fig)

@@ -21,5 +21,5 @@ def is_run_dir(path) -> bool:
 def is_sweep_dir(path) -> bool:
     """Returns whether path is a sweep folder (it has a sweep.json)."""
     from pathlib import Path
-    from bench.sweep import SWEEP_MANIFEST
+    from bench.run_folder import SWEEP_MANIFEST
     return (Path(path) / SWEEP_MANIFEST).is_file()

@@ -9,6 +9,9 @@ from pathlib import Path
 import numpy as np
 
 from bench.errors import InputError
+from bench.run_folder import frame_file, read_labels_checked, silhouette_file
+from tracker.cameras import Camera, read_camera
+from tracker.errors import TrackerInputError
 from tracker.body import ANGLE_NAMES, PART_NAMES, POINT_NAMES, BodyModel
 
 from ._html import esc, figure, fmt, html_table, md_escape, md_table, page
@@ -123,27 +126,20 @@ class RunData:
                 return p
         return None
 
-    def camera(self, i: int) -> dict:
-        """Returns camera i as {K, dist, rvec, tvec, width, height} from its OpenCV YAML
-        (the true camera when written, else the tracker's)."""
+    def camera(self, i: int) -> Camera:
+        """Returns camera i (``tracker.cameras.read_camera``: the true camera when written, else
+        the tracker's); InputError (one line, naming the file) when it cannot be read."""
         if i not in self._cams:
-            import cv2
-            path = self._cam_path(i)
-            fs = cv2.FileStorage(str(path), cv2.FILE_STORAGE_READ)
             try:
-                self._cams[i] = {
-                    "K": fs.getNode("camera_matrix").mat(), "dist": fs.getNode("distortion_coefficients").mat(),
-                    "rvec": fs.getNode("rvec").mat(), "tvec": fs.getNode("tvec").mat(),
-                    "width": int(fs.getNode("image_width").real()), "height": int(fs.getNode("image_height").real()),
-                }
-            finally:
-                fs.release()
+                self._cams[i] = read_camera(self._cam_path(i))
+            except TrackerInputError as e:
+                raise InputError(str(e)) from None
         return self._cams[i]
 
     def silhouette(self, cam: int, frame: int):
         """Returns the silhouette image camera cam gave the tracker at frame, or None."""
         import cv2
-        p = self.dir / "silhouettes" / f"cam{cam}" / f"{frame:05d}.png"
+        p = silhouette_file(self.dir, cam, frame)
         return cv2.imread(str(p), cv2.IMREAD_GRAYSCALE) if p.is_file() else None
 
     def voxels(self, frame: int):
@@ -151,17 +147,16 @@ class RunData:
         None for what was not written."""
         import zipfile
 
-        from bench.runner import read_labels_checked
         from tracker.grid import VoxelGrid
-        vp = self.dir / "voxels" / f"{frame:05d}.npz"
+        vp = frame_file(self.dir, "voxels", frame)
         if not vp.is_file():
             return None, None, None
         try:
             pts = VoxelGrid.load(vp).occupied_points()
         except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as e:
             raise InputError(f"voxel file {vp} cannot be read: {type(e).__name__}: {e}") from None
-        return pts, read_labels_checked(self.dir / "tracker_labels" / f"{frame:05d}.npz"), \
-            read_labels_checked(self.dir / "voxel_truth" / f"{frame:05d}.npz")
+        return pts, read_labels_checked(frame_file(self.dir, "tracker_labels", frame)), \
+            read_labels_checked(frame_file(self.dir, "voxel_truth", frame))
 
 
 def load_run(run_dir, finished_only: bool = True) -> RunData:

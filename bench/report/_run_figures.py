@@ -190,14 +190,14 @@ def fig_camera(run, path: Path, frame: int) -> str:
     if sil is not None:
         ax.imshow(sil > 0, cmap="Greys", vmin=0, vmax=2.5, interpolation="nearest")
     else:
-        ax.imshow(np.zeros((cam["height"], cam["width"])), cmap="Greys", vmin=0, vmax=1)
+        ax.imshow(np.zeros((cam.height, cam.width)), cmap="Greys", vmin=0, vmax=1)
     row = run.frame_index(frame)
     seen = [np.argwhere(sil > 0)[:, ::-1]] if sil is not None and (sil > 0).any() else []
     for which, df, colour in (("true", run.truth, "#2ca02c"), ("estimated", run.est, "#d62728")):
         P = np.array([[df[f"{p}_{c}"].iloc[row] for c in "xyz"] for p in POINT_NAMES], float)
         if not np.isfinite(P).all():
             continue
-        uv, _ = cv2.projectPoints(P.reshape(-1, 1, 3), cam["rvec"], cam["tvec"], cam["K"], cam["dist"])
+        uv, _ = cv2.projectPoints(P.reshape(-1, 1, 3), cam.rvec, cam.t_cam_world, cam.K, cam.dist)
         uv = uv.reshape(-1, 2)
         seen.append(uv)
         for a, b in SKELETON:
@@ -205,7 +205,7 @@ def fig_camera(run, path: Path, frame: int) -> str:
             ax.plot(uv[[i, j], 0], uv[[i, j], 1], color=colour, lw=2 if which == "estimated" else 1.2)
         ax.scatter(uv[:, 0], uv[:, 1], color=colour, s=12, label=which, zorder=3)
     # zoom on the person (silhouette and projected points) with a margin, inside the image
-    lo, hi = (np.array([0.0, 0.0]), np.array([cam["width"], cam["height"]], float))
+    lo, hi = (np.array([0.0, 0.0]), np.array([cam.width, cam.height], float))
     if seen:
         pts = np.concatenate(seen)
         c, r = (pts.min(0) + pts.max(0)) / 2, max(np.ptp(pts, axis=0).max() / 2 * 1.15, 40.0)

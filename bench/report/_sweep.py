@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from bench.errors import InputError
+from bench.run_folder import RESULTS_COLUMNS, RESULTS_TABLE, SWEEP_MANIFEST, format_value, read_manifest
 
 from ._html import esc, figure, html_table, md_escape, md_table, page
 
@@ -53,7 +54,6 @@ def _key(v):
 
 
 def _label(v) -> str:
-    from bench.sweep import format_value
     return format_value(v)
 
 
@@ -146,7 +146,6 @@ def write_sweep_report(sweep_dir) -> Path:
     """Writes report.html, report.md and the factor figures of a sweep folder; returns the HTML path."""
     import pandas as pd
     from bench.fileio import atomic_write_text, read_parquet
-    from bench.sweep import RESULTS_COLUMNS, RESULTS_TABLE, SWEEP_MANIFEST, read_manifest
     d = Path(sweep_dir)
     if not (d / SWEEP_MANIFEST).is_file() or not (d / RESULTS_TABLE).is_file():
         raise InputError(f"{d} is not a sweep folder: missing {SWEEP_MANIFEST} or {RESULTS_TABLE}")
