@@ -45,7 +45,7 @@ __all__ = ["read_metrics", "METRIC_TABLES", "FINISHED", "RUN_FILES", "RUN_FOLDER
            "require_finished", "mark_finished", "prepare", "safe_name", "foreign_entries", "frame_file",
            "silhouette_file", "write_labels", "read_labels", "read_labels_checked", "write_voxel_truth", "read_voxel_truth", "point_columns", "points_of",
            "point_table", "write_body_files", "SWEEP_MANIFEST", "RESULTS_DIR", "RESULTS_TABLE", "RESULTS_COLUMNS",
-           "read_manifest", "format_value"]
+           "read_manifest", "format_value", "FIGURE_CHOICES"]
 
 #: the completion marker, written last
 FINISHED = "finished.json"
@@ -57,6 +57,9 @@ RUN_FILES = ("scenario.toml", "humanoid.xml", "body.json", "truth.parquet", "che
 RUN_FOLDERS = ("cameras", "silhouettes", "voxels", "voxel_truth", "tracker_labels")
 #: name patterns of its other files: the report's figures, hidden temporary files
 RUN_PATTERNS = ("fig_*.png", ".*")
+#: what a run's ``--figures`` may ask for in its report: every figure, the summary
+#: (``bench.report._run_figures.SUMMARY_FIGURES``), none (``voxbench report DIR`` draws all)
+FIGURE_CHOICES = ("all", "summary", "none")
 #: longest scenario name (a folder name is at most 255 bytes; the hash and a margin follow it)
 MAX_NAME = 120
 

@@ -40,8 +40,8 @@ from bench.errors import InputError
 from bench.fileio import atomic_path, atomic_write_text, write_json_atomic
 from bench.metrics import TIMING_STAGES
 from bench.progress import Progress, report
-from bench.run_folder import (FINISHED, frame_file, mark_finished, point_columns, point_table, points_of, prepare,
-                              read_labels_checked, require_finished, safe_name, write_labels)
+from bench.run_folder import (FIGURE_CHOICES, FINISHED, frame_file, mark_finished, point_columns, point_table,
+                              points_of, prepare, read_labels_checked, require_finished, safe_name, write_labels)
 from tracker.body import PART_NAMES, POINT_NAMES, STATE_NAMES, BodyModel
 
 __all__ = ["EstimateLog", "run_scenario", "default_run_dir", "score_run", "finish_run",
@@ -202,10 +202,11 @@ def score_run(run_dir, finished_only: bool = True) -> tuple[dict, object]:
 
 
 def finish_run(run_dir, log: EstimateLog, times: np.ndarray, *, head_acq=None,
-               report_html: bool = True) -> dict:
+               report_html: bool = True, figures: str = "all") -> dict:
     """Writes estimates.parquet (and head_finder.parquet when head_acq, a dict of (N,) arrays
     ``head_acq_x/_y/_z``, ``ms_head_acq``, is given), scores the run, writes frames.parquet,
-    metrics.json, the report and, last, the completion marker; returns the metrics."""
+    metrics.json, the report (with the figures asked for: all, summary, none) and, last, the
+    completion marker; returns the metrics."""
     import pandas as pd
     from bench.scenario import load_scenario, scenario_hash
     d = Path(run_dir)
@@ -221,7 +222,7 @@ def finish_run(run_dir, log: EstimateLog, times: np.ndarray, *, head_acq=None,
     write_json_atomic(d / "metrics.json", metrics)
     if report_html:
         from bench.report import write_run_report
-        write_run_report(d, finished_only=False)
+        write_run_report(d, finished_only=False, figures=figures)
     mark_finished(d, scenario_hash(load_scenario(d / "scenario.toml")), len(log.mode))
     return metrics
 
@@ -287,19 +288,23 @@ def refuse_outside_volume(volume: dict, scenario) -> None:
                      f"the motion (radius_m, frames)")
 
 
-def run_scenario(scenario, out_dir=None, progress: Optional[Progress] = None, tracker_factory=None) -> dict:
+def run_scenario(scenario, out_dir=None, progress: Optional[Progress] = None, tracker_factory=None,
+                 figures: str = "all") -> dict:
     """Runs the scenario end to end into out_dir (default ``default_run_dir``); returns the metrics.
 
     progress(stage, done, total) is called for the stages "simulate" and "track" (render,
     carve and track, frame by frame). tracker_factory(tracker config) makes the tracker
     (default ``tracker.Tracker``): an object whose ``step(grid)`` returns an Estimate, or
-    None for a frame it has no estimate for.
+    None for a frame it has no estimate for. figures: the report's figures, all, summary or
+    none (``bench.report``; ``voxbench report DIR`` draws every figure later).
     """
     from bench.capture import open_capture, plot_views, write_capture_frame
     from bench.scenario import scenario_to_toml
     from bench.sequence import generate_sequence, write_truth
     from tracker import Tracker
 
+    if figures not in FIGURE_CHOICES:
+        raise InputError(f"--figures must be one of {', '.join(FIGURE_CHOICES)}, got {figures!r}")
     if scenario.scoring.from_frame >= scenario.frames:
         # only a scored run needs a frame to score: render and simulate take any frame count
         where = f" ({scenario.source})" if scenario.source else ""
@@ -352,4 +357,4 @@ def run_scenario(scenario, out_dir=None, progress: Optional[Progress] = None, tr
                 plot_views(f, tmp)
         report(progress, "track", f.frame + 1, n)
 
-    return finish_run(out, log, seq.times, head_acq=head_acq)
+    return finish_run(out, log, seq.times, head_acq=head_acq, figures=figures)

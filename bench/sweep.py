@@ -25,6 +25,7 @@ the cluster at ``scheduler`` (its workers must see ``DIR`` on a shared file syst
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 import time
@@ -37,7 +38,7 @@ from bench.errors import InputError
 from bench.fileio import atomic_path, jsonable, read_json, read_parquet, write_json_atomic
 from bench.progress import Progress, report
 # the sweep folder's layout is bench.run_folder's; re-exported here for the sweep's users
-from bench.run_folder import (RESULTS_COLUMNS, RESULTS_DIR, RESULTS_TABLE, SWEEP_MANIFEST, format_value,
+from bench.run_folder import (FIGURE_CHOICES, RESULTS_COLUMNS, RESULTS_DIR, RESULTS_TABLE, SWEEP_MANIFEST, format_value,
                               read_manifest)
 
 __all__ = ["SweepTask", "plan_sweep", "run_sweep", "execute_task", "read_records", "read_manifest",
@@ -98,9 +99,9 @@ def plan_sweep(sweep, out_dir) -> list[SweepTask]:
     return tasks
 
 
-def _default_run_fn(scenario, out_dir):
+def _default_run_fn(scenario, out_dir, figures: str = "all"):
     from bench.runner import run_scenario
-    return run_scenario(scenario, out_dir)
+    return run_scenario(scenario, out_dir, figures=figures)
 
 
 def execute_task(task: SweepTask, run_fn: Optional[RunFn] = None) -> dict:
@@ -212,8 +213,12 @@ def _init_local_worker(threads: int) -> None:
 
 def run_sweep(sweep, out_dir, *, executor: str = "local", workers: int | None = None,
               scheduler: str | None = None, resume: bool = False, retry_failed: bool = False,
-              progress: Optional[Progress] = None, run_fn: Optional[RunFn] = None):
+              progress: Optional[Progress] = None, run_fn: Optional[RunFn] = None, figures: str = "summary"):
     """Runs every missing point of sweep into out_dir; returns the results DataFrame.
+
+    figures : each run's report figures (all, summary, none; ``bench.runner.run_scenario``),
+    summary by default: ``voxbench report DIR/runs/<run>`` draws the rest later. It is used
+    by the default run_fn only.
 
     resume : continue a sweep folder that already has records (else such a folder is an
     error, so that nothing is mixed up by accident); retry_failed : also rerun the points
@@ -221,6 +226,10 @@ def run_sweep(sweep, out_dir, *, executor: str = "local", workers: int | None = 
     """
     if executor not in ("local", "dask"):
         raise InputError(f"--executor must be local or dask, got {executor!r}")
+    if figures not in FIGURE_CHOICES:
+        raise InputError(f"--figures must be one of {', '.join(FIGURE_CHOICES)}, got {figures!r}")
+    if run_fn is None:
+        run_fn = functools.partial(_default_run_fn, figures=figures)       # picklable
     if workers is not None and workers < 1:
         raise InputError(f"--workers must be at least 1, got {workers}")
     out_dir = Path(out_dir).resolve()

@@ -10,7 +10,7 @@ HELP = "run the speed benchmarks (medians of many calls, ratios against baseline
 
 def add_arguments(p) -> None:
     p.add_argument("--only", action="append", default=[], metavar="AREA",
-                   help="run only this area (kinematics, motions, render, hull, tracker, scoring); repeatable")
+                   help="run only this area (kinematics, motions, render, hull, tracker, scoring, throughput); repeatable")
     p.add_argument("--quick", action="store_true", help="fewer repetitions")
     p.add_argument("--json", metavar="FILE", help="also write the rows as JSON")
 

@@ -8,6 +8,9 @@ HELP = "run a scenario end to end: simulate, render, silhouettes, visual hull, t
 def add_arguments(p) -> None:
     from bench.cli import add_scenario_arguments
     add_scenario_arguments(p, out_required=False)
+    p.add_argument("--figures", choices=("all", "summary", "none"), default="all",
+                   help="the report's figures: all (default), summary (angles and point errors) or none; "
+                        "voxbench report DIR draws them all later")
     p.epilog = "--out defaults to reports/runs/<name>-<hash of the resolved scenario>/"
 
 
@@ -39,7 +42,7 @@ def run(args) -> int:
         print(f"warning: {warning}", file=sys.stderr)
     progress = cli_progress()
     try:
-        metrics = run_scenario(scenario, out, progress=progress)
+        metrics = run_scenario(scenario, out, progress=progress, figures=args.figures)
     finally:
         if progress:
             progress.close()

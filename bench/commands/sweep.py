@@ -16,6 +16,9 @@ def add_arguments(p) -> None:
                    help="Dask scheduler address (tcp://host:8786); default: a LocalCluster of --workers")
     p.add_argument("--resume", action="store_true", help="continue a sweep folder, running only what is missing")
     p.add_argument("--retry-failed", action="store_true", help="with --resume, also rerun the failed runs")
+    p.add_argument("--figures", choices=("all", "summary", "none"), default="summary",
+                   help="each run's report figures: summary (default: angles and point errors), all or none; "
+                        "voxbench report DIR/runs/RUN draws them all later")
 
 
 def run(args) -> int:
@@ -42,7 +45,8 @@ def run(args) -> int:
     progress = cli_progress()
     try:
         df = run_sweep(sweep, out, executor=args.executor, workers=args.workers, scheduler=args.scheduler,
-                       resume=args.resume, retry_failed=args.retry_failed, progress=progress)
+                       resume=args.resume, retry_failed=args.retry_failed, progress=progress,
+                       figures=args.figures)
     finally:
         if progress:
             progress.close()

@@ -242,20 +242,24 @@ def _camera_view_warning(d: Path) -> str | None:
     return rig_view_warning(view)
 
 
-def write_run_report(run_dir, finished_only: bool = True) -> Path:
+def write_run_report(run_dir, finished_only: bool = True, figures: str = "all") -> Path:
     """Writes report.html, report.md and their figures into run_dir; returns the HTML path.
     finished_only: refuse a run without its completion marker (``finish_run`` reports
-    before writing it)."""
+    before writing it); figures: all, summary or none (``_run_figures.FIGURE_CHOICES``; what
+    is left out is said in the report, ``voxbench report DIR`` draws everything)."""
     from bench.fileio import atomic_write_text
     from ._run_figures import draw_all
     run = load_run(run_dir, finished_only)
-    figs = draw_all(run, run.dir)
+    figs = draw_all(run, run.dir, figures)
     m = run.metrics
     s = run.scenario
     title = f"voxbench run: {s.name}"
     headline = [[label, _metric(m, key), unit] for key, label, unit in HEADLINE if _metric(m, key) is not None
                 or key.partition(".")[0] in m]
     notes = [SCORED_FRAMES_NOTE, OBSERVABILITY_NOTE, subject_note(s), tracker_note(s.tracker)]
+    if figures != "all":
+        notes.append(f"Figures: {figures} (the run was made with --figures {figures}); "
+                     f"voxbench report {run.dir.name} draws every figure.")
     view = _camera_view_warning(run.dir)
     if view:
         notes.insert(0, f"Warning: {view}.")

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
+from bench.run_folder import FIGURE_CHOICES
 from tracker.body import ANGLE_NAMES, PART_NAMES, POINT_NAMES
 
 __all__ = ["FIGURES", "draw_all", "SKELETON", "PART_COLOURS", "pick_frame"]
@@ -262,11 +263,24 @@ FIGURES = {
 }
 
 
-def draw_all(run, out_dir: Path) -> list[tuple[str, str]]:
-    """Draws every figure into out_dir; returns (file name, caption) in report order."""
+#: the summary's figures: true against estimated angles (the paper's Fig. 14) and the per-point
+#: error over time; the camera view and the 3D voxels, the slowest to draw, are left out
+SUMMARY_FIGURES = ("fig_angles.png", "fig_point_error.png")
+
+
+def draw_all(run, out_dir: Path, figures: str = "all") -> list[tuple[str, str]]:
+    """Draws the figures asked for (``FIGURE_CHOICES``) into out_dir; returns (file name,
+    caption) in report order."""
+    if figures not in FIGURE_CHOICES:
+        raise ValueError(f"figures must be one of {', '.join(FIGURE_CHOICES)}, got {figures!r}")
     out = []
+    if figures == "none":
+        return out
     for name, fn in FIGURES.items():
-        out.append((name, fn(run, out_dir / name)))
+        if figures == "all" or name in SUMMARY_FIGURES:
+            out.append((name, fn(run, out_dir / name)))
+    if figures != "all":
+        return out
     frame = pick_frame(run)
     if run.has_cameras():
         out.append(("fig_camera.png", fig_camera(run, out_dir / "fig_camera.png", frame)))
