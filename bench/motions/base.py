@@ -36,7 +36,7 @@ import numpy as np
 from scipy.interpolate import PchipInterpolator
 
 from bench.subject import Subject
-from tracker.body import ANGLE_NAMES, ANGLES, N_ANGLES, N_STATE, Q, T, angle_limits
+from tracker.body import ANGLE_NAMES, ANGLES, AXIS_INDEX, N_ANGLES, N_STATE, Q, T, angle_limits
 from tracker.kinematics import joint_transforms
 
 __all__ = ["G", "SOLVER_HZ", "TOUCH_M", "MotionContext", "MotionSample", "angles_from", "Track", "smoothstep", "RootPath",
@@ -49,7 +49,7 @@ SOLVER_HZ = 240.0
 #: a foot point this close to the floor touches it (>= bench.checks.CONTACT_TOL_M)
 TOUCH_M = 0.0001
 
-ANGLE_INDEX = {n: i for i, n in enumerate(ANGLE_NAMES)}
+ANGLE_INDEX = AXIS_INDEX          # angle name -> its index among the 16 angles (tracker.body)
 _KNEE_SLOT = {"l": ANGLE_INDEX["l_knee_flex"], "r": ANGLE_INDEX["r_knee_flex"]}
 _LO, _HI = angle_limits()
 
