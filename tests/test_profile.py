@@ -302,15 +302,18 @@ def test_head_centre_cuts_off_is_the_head_spheres_mean(frames):
     assert np.linalg.norm(on.centre - t) < np.linalg.norm(off.centre - t)
 
 
-@pytest.mark.parametrize("switch, helper", [("head_profile", "head_profile"), ("torso_width_run", "_half_width"),
-                                            ("joined_limbs", "_joined")])
-def test_acquisition_switches_gate_their_step(frames, monkeypatch, switch, helper):
+@pytest.mark.parametrize("switch, module, helper", [("head_profile", "acquisition", "head_profile"),
+                                                    ("torso_width_run", "acquisition", "_half_width"),
+                                                    ("joined_limbs", "limb_acquisition", "_joined")])
+def test_acquisition_switches_gate_their_step(frames, monkeypatch, switch, module, helper):
     # the step runs only with the switch on (counted); the head profile changes the head here
     # (the half-width and the join change nothing on this frame: its torso grows to its width
     # and its limbs are apart)
+    import importlib
+    mod = importlib.import_module(f"tracker.{module}")
     calls = []
-    real = getattr(acq_mod, helper)
-    monkeypatch.setattr(acq_mod, helper, lambda *a, **k: calls.append(1) or real(*a, **k))
+    real = getattr(mod, helper)
+    monkeypatch.setattr(mod, helper, lambda *a, **k: calls.append(1) or real(*a, **k))
     vs = VoxelSet(frames[0][0])
     kw = dict(head_min_diameter=FULL.head_min_diameter_m, head_max_diameter=FULL.head_max_diameter_m,
               ekf_kwargs=ekf_params(TrackerConfig()))
