@@ -49,6 +49,14 @@ def _shade_unscored(ax, frames, scored) -> None:
         ax.axvspan(un.min() - 0.5, un.max() + 0.5, color="#eeeeee", zorder=0, lw=0)
 
 
+def _label_panel_grid(axes, ylabel: str) -> None:
+    """Labels a grid of per-frame panels: frame on the bottom row, ylabel on the left column."""
+    for ax in axes[-1]:
+        ax.set_xlabel("frame", fontsize=8)
+    for ax in axes[:, 0]:
+        ax.set_ylabel(ylabel, fontsize=8)
+
+
 def pick_frame(run) -> int:
     """Returns the frame drawn as camera image and voxels: the middle scored frame, else the last."""
     scored = run.frames["scored"].to_numpy(bool)
@@ -67,10 +75,7 @@ def fig_angles(run, path: Path) -> str:
         ax.set_title(name, fontsize=9)
         ax.tick_params(labelsize=7)
     axes[0, 0].legend(fontsize=7)
-    for ax in axes[-1]:
-        ax.set_xlabel("frame", fontsize=8)
-    for ax in axes[:, 0]:
-        ax.set_ylabel("deg", fontsize=8)
+    _label_panel_grid(axes, "deg")
     fig.suptitle("Joint angles, true and estimated, against frame (grey: not scored)")
     fig.tight_layout()
     _save(fig, path)
@@ -143,10 +148,7 @@ def fig_dimensions(run, path: Path) -> str:
         ax.set_title(part, fontsize=9)
         ax.tick_params(labelsize=7)
         ax.legend(fontsize=6)
-    for ax in axes[-1]:
-        ax.set_xlabel("frame", fontsize=8)
-    for ax in axes[:, 0]:
-        ax.set_ylabel("|est - true| / true (%)", fontsize=8)
+    _label_panel_grid(axes, "|est - true| / true (%)")
     fig.suptitle("Every body dimension: error of each half-dimension against frame (band: 5%)")
     fig.tight_layout()
     _save(fig, path)
