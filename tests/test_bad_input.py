@@ -365,26 +365,27 @@ def _mutate_bytes(draw, raw: bytes) -> bytes:
     return raw[:i] + draw(st.binary(min_size=1, max_size=32)) + raw[i + 8:]
 
 
-@settings(FUZZ, max_examples=30)
-@given(data=st.data(), name=st.sampled_from(["estimates.parquet", "truth.parquet", "scenario.toml"]))
-def test_fuzz_mutated_tables_to_export(finished_run, data, name, capsys):
+def _run_on_mutated_copy(finished_run, data, name, argv, capsys) -> None:
+    """Runs the CLI (argv, the run folder appended after the command) on a copy of the finished
+    run whose file name is mutated; asserts a clean exit."""
     with tempfile.TemporaryDirectory() as t:
         d = Path(t) / "r"
         shutil.copytree(finished_run, d)
         (d / name).write_bytes(_mutate_bytes(data.draw, (d / name).read_bytes()))
-        rc = main(["export", str(d), "--format", "csv"])
+        rc = main([argv[0], str(d), *argv[1:]])
         _assert_clean(rc, capsys.readouterr().err)
+
+
+@settings(FUZZ, max_examples=30)
+@given(data=st.data(), name=st.sampled_from(["estimates.parquet", "truth.parquet", "scenario.toml"]))
+def test_fuzz_mutated_tables_to_export(finished_run, data, name, capsys):
+    _run_on_mutated_copy(finished_run, data, name, ["export", "--format", "csv"], capsys)
 
 
 @settings(FUZZ, max_examples=10)
 @given(data=st.data(), name=st.sampled_from(["frames.parquet", "metrics.json", "body.json"]))
 def test_fuzz_mutated_files_to_the_report(finished_run, data, name, capsys):
-    with tempfile.TemporaryDirectory() as t:
-        d = Path(t) / "r"
-        shutil.copytree(finished_run, d)
-        (d / name).write_bytes(_mutate_bytes(data.draw, (d / name).read_bytes()))
-        rc = main(["report", str(d)])
-        _assert_clean(rc, capsys.readouterr().err)
+    _run_on_mutated_copy(finished_run, data, name, ["report"], capsys)
 
 
 @needs_clips
