@@ -17,7 +17,6 @@ input, not a pass, and so is a baseline without tolerances or with a non-numeric
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -117,14 +116,6 @@ def _point_summary(recs: list[dict]) -> dict:
             "metrics": {k: summarise(f.get(k) for f in flats) for k in keys}}
 
 
-def _read_json(path: Path, what: str):
-    try:
-        with open(path, encoding="utf-8") as f:
-            return json.load(f)
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
-        raise InputError(f"{what} {path} cannot be read as JSON: {str(e).splitlines()[0]}") from None
-
-
 def load_results(path) -> dict[str, dict]:
     """Returns {grid point label: _point_summary} of a sweep folder (its records grouped by
     point over seeds) or a run folder (its metrics.json, one seed); InputError when it is
@@ -167,7 +158,8 @@ def load_baseline(path) -> tuple[dict[str, Tolerance], dict[str, dict]]:
     path = Path(path)
     if not path.is_file():
         raise InputError(f"baseline not found: {path} (make one with --update)")
-    d = _read_json(path, "baseline")
+    from bench.fileio import read_json
+    d = read_json(path, "baseline", expect=None)       # a non-object is named below, with the format
     if not isinstance(d, dict) or d.get("format") != BASELINE_FORMAT:
         got = d.get("format") if isinstance(d, dict) else type(d).__name__
         raise InputError(f"baseline format must be {BASELINE_FORMAT!r}, got {got!r} ({path}; regenerate it with "
