@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Mapping
 
 from bench.errors import InputError
+from bench.stats import finite_or_none
 
 __all__ = ["DEFAULT_TOLERANCES", "Tolerance", "GateRow", "GateResult", "load_results",
            "make_baseline", "load_baseline", "compare", "format_table", "BASELINE_FORMAT", "SPREAD_Z"]
@@ -214,16 +215,9 @@ def make_baseline(results: Mapping[str, dict], source: str,
 
 # ----------------------------------------------------------------------------- compare
 
-def _num(v) -> float | None:
-    if v is None:
-        return None
-    v = float(v)
-    return v if math.isfinite(v) else None
-
-
 def spread_allowance(base: Mapping, n_result: int) -> float:
     """Returns SPREAD_Z · s_b · sqrt(1/n_b + 1/n_result) of a baseline summary (0 without a spread)."""
-    s, n = _num(base.get("std")), base.get("n") or 0
+    s, n = finite_or_none(base.get("std")), base.get("n") or 0
     if s is None or n < 2 or n_result < 1:
         return 0.0
     return SPREAD_Z * s * math.sqrt(1.0 / n + 1.0 / n_result)
@@ -246,7 +240,7 @@ def compare(results: Mapping[str, dict], tolerances: Mapping[str, Tolerance],
         for metric, tol in tolerances.items():
             bs = base.get("metrics", {}).get(metric) or {}
             vs = res["metrics"].get(metric) or {}
-            b, v = _num(bs.get("mean")), _num(vs.get("mean"))
+            b, v = finite_or_none(bs.get("mean")), finite_or_none(vs.get("mean"))
             if b is None:
                 rows.append(GateRow(run, metric, None, v, None, True, note or "no baseline value"))
             elif v is None:

@@ -30,6 +30,7 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
+from bench.stats import finite_or_none
 from tracker.body import ANGLES, ANGLE_NAMES, AXIS_INDEX, PART_INDEX, PART_NAMES, POINT_NAMES, Q
 from tracker.kinematics import part_poses
 from tracker.rotations import quat_to_matrix
@@ -421,10 +422,9 @@ def compute_metrics(*, body_true, x_true, p_true, x_est, p_est, len_est, modes,
     head_err = 1000.0 * np.linalg.norm(np.asarray(head_est, float) - head_true, axis=1)
     head_acq_err = (np.full(n, np.nan) if head_acq is None else
                     1000.0 * np.linalg.norm(np.asarray(head_acq, float) - head_true, axis=1))
-    fin = lambda v: float(v) if np.isfinite(v) else None
 
     def max_at(frame: int) -> float | None:
-        return fin(np.max(serr[frame])) if 0 <= frame < n and np.all(np.isfinite(serr[frame])) else None
+        return finite_or_none(np.max(serr[frame])) if 0 <= frame < n and np.all(np.isfinite(serr[frame])) else None
 
     metrics = {
         "frames": n,
@@ -448,12 +448,12 @@ def compute_metrics(*, body_true, x_true, p_true, x_est, p_est, len_est, modes,
         "shoulder_twist_error_deg": {s: _mean_or_none(sht[f"{s}_twist"][scored]) for s in "lr"},
         "torso_position_error_mm": _mean_or_none(terr[scored]),
         "torso_orientation_error_deg": _mean_or_none(oerr[scored]),
-        "size_error_pct": {p: fin(v) for p, v in zip(PART_NAMES, final_size)},
-        "size_error_pct_max": fin(np.max(final_size)) if np.all(np.isfinite(final_size)) else None,
+        "size_error_pct": {p: finite_or_none(v) for p, v in zip(PART_NAMES, final_size)},
+        "size_error_pct_max": finite_or_none(np.max(final_size)) if np.all(np.isfinite(final_size)) else None,
         "size_error_pct_max_at": {**{str(f): max_at(f) for f in SIZE_AT_FRAMES}, "last": max_at(n - 1)},
-        "dimension_error_pct": {p: {d: fin(final_dim[i, j]) for j, d in enumerate(DIMENSIONS)}
+        "dimension_error_pct": {p: {d: finite_or_none(final_dim[i, j]) for j, d in enumerate(DIMENSIONS)}
                                 for i, p in enumerate(PART_NAMES)},
-        "dimension_error_pct_max": fin(np.max(final_dim)) if np.all(np.isfinite(final_dim)) else None,
+        "dimension_error_pct_max": finite_or_none(np.max(final_dim)) if np.all(np.isfinite(final_dim)) else None,
         "size_stable_frame": size_stable_frame(len_est),
         "size_accurate_frame": size_accurate_frame(len_true, len_est),
         "head_found_rate": head_found_rate(head_true[scored], np.asarray(head_est, float)[scored]),

@@ -20,7 +20,8 @@ from typing import Iterable, Mapping
 
 import numpy as np
 
-__all__ = ["CONFIDENCE", "N_RESAMPLES", "SUMMARY_METRICS", "bootstrap_ci", "summarise", "summary_columns"]
+__all__ = ["CONFIDENCE", "N_RESAMPLES", "SUMMARY_METRICS", "bootstrap_ci", "summarise", "summary_columns",
+           "finite_or_none"]
 
 CONFIDENCE = 0.95
 N_RESAMPLES = 2000
