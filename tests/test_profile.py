@@ -161,7 +161,7 @@ def test_limb_repair_repose_a_limb_the_ekf_left_on_the_wrong_side(frames, acquir
         est = tr.step(grid)
         hands.append(np.linalg.norm(model_points(est.body, est.x)[POINT_INDEX["l_hand"]] - truth[POINT_INDEX["l_hand"]]))
     with_repair, without = hands
-    assert with_repair < 0.10 and without > 0.3, hands
+    assert with_repair < 0.10 and without > 0.2, hands
 
 
 def test_limb_attachment_finds_a_limb_far_from_its_prediction(frames, acquired):

@@ -55,7 +55,8 @@ import numpy as np
 from . import anthropometry as anth
 from .config import TrackerConfig
 
-__all__ = ["Node", "LinearGaussianNetwork", "LengthNetwork", "HIDDEN", "LEAF_OF"]
+__all__ = ["Node", "LinearGaussianNetwork", "LengthNetwork", "LearningLengthNetwork", "Measurement",
+           "HIDDEN", "LEAF_OF", "SUM_LEAVES", "length_network"]
 
 
 @dataclass(frozen=True)
@@ -178,3 +179,158 @@ class LengthNetwork:
         out = {h: float(post[h]) for h in HIDDEN}
         self.past = out
         return out
+
+
+# ----------------------------------------------------------------------------- beyond the paper
+
+#: measured leaves beyond the paper's four: a straight limb's total extent from its joint to its
+#: extremity (the fingertips, the sole), a sum of its two lengths and the hand / ankle height
+#: the model does not have; (parents, weights): ArmM = UpperArm + c·LowerArm, c = (forearm +
+#: hand) / forearm, LegM = Thigh + c·Calf, c = (calf + ankle height) / calf (``anthropometry``)
+SUM_LEAVES = {
+    "ArmM": (("UpperArm", "LowerArm"),
+             (1.0, 1.0 + anth.HAND_LENGTH_FRACTION / anth.LENGTH_FRACTION["lower_arm"])),
+    "LegM": (("Thigh", "Calf"), (1.0, 1.0 + anth.ANKLE_HEIGHT_FRACTION / anth.LENGTH_FRACTION["calf"])),
+}
+#: every measured leaf of the learning network: the paper's four, one per hidden limb length,
+#: and the two sums
+_DIRECT = {m: (h,) for h, (m, _p) in LEAF_OF.items()}
+
+
+@dataclass(frozen=True)
+class Measurement:
+    """One frame's measurement of a leaf (``ThM``, ``CM``, ``UAM``, ``LAM``, ``ArmM``, ``LegM``).
+
+    value (m); sigma (m): its per-frame error std (what this frame's measurement resolves);
+    bias (m): the std of the error it shares with every other frame's measurement of the
+    same leaf (the method's persistent error: the hull's dilation at the ends, the scaling
+    for a hand or foot the model does not have).
+    """
+
+    leaf: str
+    value: float
+    sigma: float
+    bias: float
+
+
+class LearningLengthNetwork:
+    """Fig. 10's network that learns from its measurements (beyond the paper, switch
+    ``length_error_model``).
+
+    The paper's network feeds each frame's posterior back as the past leaves, which counts the
+    prior once per frame: a length settles at (w_prior·prior + w_m·measurement) /
+    (w_prior + w_m) however many frames measured it (≈ 9 % of the way from the table toward a
+    persistent measurement with the defaults). Here each measured leaf has an error model
+    with a persistent part and a per-frame part: n measurements m_i = L + b + e_i,
+    b ~ N(0, σ_b²), e_i ~ N(0, σ_i²). Their sufficient statistic is the precision-weighted
+    mean m̄ = Σ m_i/σ_i² / Σ 1/σ_i², with error variance σ_b² + 1 / Σ 1/σ_i² (σ_b² + σ_n²/n
+    for equal σ_i): each frame the network is solved once, from the prior and every leaf's
+    m̄ with that variance. The prior enters once; as frames accumulate a leaf's weight grows
+    until the persistent part σ_b limits it. The paper's fixed past leaf is the other
+    extreme, a leaf whose error never averages out.
+
+    Hidden nodes, their prior (Torso broad, each limb a proportion of the torso) and the
+    Height leaf are the paper network's (``LengthNetwork``); the measured leaves are the
+    paper's four (ThM, CM, UAM, LAM) and, for a straight limb, the sums ``SUM_LEAVES``.
+
+    A measurement farther than ``gate`` standard deviations from the current posterior's
+    prediction of its leaf (the prediction's and the measurement's variances summed) is
+    rejected as a labeling failure (a forearm cut short by the torso, a limb grown into the
+    ghost volume) and not accumulated; the first measurement of a leaf is gated against the
+    prior alone.
+    """
+
+    def __init__(self, *, height_sigma_m: float, prior_cv: float, gate: float = 3.0):
+        self._paper = LengthNetwork(measurement_cv=1.0, past_cv=1.0, height_sigma_m=height_sigma_m,
+                                    prior_cv=prior_cv)
+        self._prior_nodes = tuple(n for n in self._paper.net.nodes if n.name in (*HIDDEN, "Height"))
+        self.height_factor = self._paper.height_factor
+        self.gate = float(gate)
+        self.reset()
+
+    def reset(self) -> None:
+        """Forgets every measurement (a new person, or a new acquisition)."""
+        self._all: list[Measurement] = []       # every valid measurement so far
+        self._used: list[bool] = []             # whether the gate let it in, as of the last update
+        self.rejected = 0
+
+    @staticmethod
+    def _parents(leaf: str) -> tuple[tuple[str, ...], tuple[float, ...]]:
+        if leaf in SUM_LEAVES:
+            return SUM_LEAVES[leaf]
+        if leaf in _DIRECT:
+            return _DIRECT[leaf], (1.0,)
+        raise ValueError(f"unknown measured leaf {leaf!r}; expected one of {sorted((*_DIRECT, *SUM_LEAVES))}")
+
+    def leaf_estimate(self, leaf: str, used: list[bool] | None = None) -> tuple[float, float] | None:
+        """Returns (m̄, its error variance σ_b² + 1/Σ 1/σ_i²) of a leaf over the measurements the
+        gate let in, None if it has none."""
+        used = self._used if used is None else used
+        ms = [m for m, u in zip(self._all, used) if u and m.leaf == leaf]
+        if not ms:
+            return None
+        w = np.array([1.0 / m.sigma ** 2 for m in ms])
+        v = np.array([m.value for m in ms])
+        bias = max(m.bias for m in ms)
+        return float(w @ v / w.sum()), bias ** 2 + 1.0 / float(w.sum())
+
+    def _posterior(self, height: float, used: list[bool]) -> tuple[dict[str, float], np.ndarray]:
+        nodes, ev = list(self._prior_nodes), {"Height": float(height)}
+        for leaf in dict.fromkeys(m.leaf for m, u in zip(self._all, used) if u):
+            mean, var = self.leaf_estimate(leaf, used)
+            parents, beta = self._parents(leaf)
+            nodes.append(Node(leaf, parents, beta, 0.0, math.sqrt(var)))
+            ev[leaf] = mean
+        names, mean, cov = LinearGaussianNetwork(tuple(nodes)).posterior(ev)
+        order = [names.index(h) for h in HIDDEN]
+        return {h: float(mean[i]) for h, i in zip(HIDDEN, order)}, cov[np.ix_(order, order)]
+
+    def posterior(self, height: float) -> tuple[dict[str, float], np.ndarray]:
+        """Returns (the posterior mean lengths by hidden name, their covariance in HIDDEN order)."""
+        return self._posterior(height, self._used)
+
+    def _within_gate(self, m: Measurement, mean: dict[str, float], cov: np.ndarray) -> bool:
+        parents, beta = self._parents(m.leaf)
+        g = np.zeros(len(HIDDEN))
+        for p, b in zip(parents, beta):
+            g[HIDDEN.index(p)] = b
+        pred = float(sum(b * mean[p] for p, b in zip(parents, beta)))
+        var = float(g @ cov @ g) + m.sigma ** 2 + m.bias ** 2
+        return abs(m.value - pred) <= self.gate * math.sqrt(var)
+
+    def update(self, measurements, height: float) -> dict[str, float]:
+        """Adds this frame's measurements (an iterable of ``Measurement``) and returns the
+        posterior mean lengths (m) by hidden name.
+
+        The gate: the new measurements are tested against the posterior so far; then every
+        measurement so far is tested again against the posterior of those let in, until the
+        set stops changing (at most ``GATE_ROUNDS`` rounds), so that an outlier let in while
+        it was alone (a first frame with the legs held together) is dropped once good
+        measurements outvote it."""
+        mean, cov = self.posterior(height)
+        for m in measurements:
+            if not (m.leaf and np.isfinite(m.value) and m.value > 0 and m.sigma > 0 and np.isfinite(m.sigma)):
+                continue
+            self._parents(m.leaf)
+            self._all.append(m)
+            self._used.append(self._within_gate(m, mean, cov))
+        for _ in range(GATE_ROUNDS):
+            mean, cov = self.posterior(height)
+            used = [self._within_gate(m, mean, cov) for m in self._all]
+            if used == self._used:
+                break
+            self._used = used
+        self.rejected = int(len(self._used) - sum(self._used))
+        return self.posterior(height)[0]
+
+
+#: rounds of re-gating every measurement against the posterior (``LearningLengthNetwork.update``)
+GATE_ROUNDS = 3
+
+
+def length_network(config: TrackerConfig):
+    """Returns the config's length network: the paper's (``LengthNetwork``) or, with
+    ``length_error_model``, the learning one (``LearningLengthNetwork``)."""
+    if config.length_error_model:
+        return LearningLengthNetwork(height_sigma_m=config.bn_height_sigma_m, prior_cv=config.bn_prior_cv)
+    return LengthNetwork.from_config(config)

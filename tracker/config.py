@@ -115,6 +115,12 @@ class TrackerConfig:
     #: beyond the paper: acquisition moves each shoulder / hip from the centroid of the limb's
     #: border with the torso (the paper's joint) onto the limb's principal axis
     joint_on_limb_axis: bool | None = None
+    #: beyond the paper: the length network learns from its measurements (``bayes_net.
+    #: LearningLengthNetwork``: each measured leaf with a persistent and a per-frame error, the
+    #: prior applied once, outliers gated) and a straight limb is measured too (its extent to
+    #: the extremity, a sum of its lengths); the paper feeds the posterior back as past leaves
+    #: and measures bent limbs only
+    length_error_model: bool | None = None
 
     def resolved(self) -> TrackerConfig:
         """Returns a copy with every switch left at None set to its profile's value."""
@@ -126,7 +132,8 @@ class TrackerConfig:
 SWITCHES: tuple[str, ...] = ("ekf_iterations", "limb_repair", "limb_attachment", "head_fallback", "lost_track",
                              "cheap_reacquisition", "torso_from_prediction", "torso_elliptic",
                              "joint_flesh_to_torso", "part_fit_restart", "head_centre_cuts", "head_profile",
-                             "torso_width_run", "joined_limbs", "joint_on_limb_axis")
+                             "torso_width_run", "joined_limbs", "joint_on_limb_axis",
+                             "length_error_model")
 #: each switch's value per profile: "paper" turns every addition off, "full" turns it on
 PROFILES: dict[str, dict[str, object]] = {
     "paper": {"ekf_iterations": 1, **{k: False for k in SWITCHES[1:]}},

@@ -41,7 +41,15 @@ limb shows no border between its parts, paper 4.2), the upper length is the exte
 voxels along the fitted upper axis from the shoulder / hip (slab-by-slab growth, fill >= 0.5),
 and the lower length the extent of the remaining limb voxels along the lower axis from the
 elbow / knee, scaled by forearm / (forearm + hand) or calf / (calf + ankle height) for the hand
-or foot the model does not have (``anthropometry``). Left and right are averaged.
+or foot the model does not have (``anthropometry``). Left and right are averaged. The upper
+extent's cylinder has the part's own radius (at least one voxel): with the radius plus a voxel
+the slabs of a 35 mm upper arm were never half full and the "measurement" was 0-50 mm.
+
+Beyond the paper (switch ``length_error_model``): the length network learns from its
+measurements (``bayes_net.LearningLengthNetwork``), each side's measurement is its own, a
+straight limb is measured too (its extent to the fingertips / sole, a sum of its lengths) and
+the acquisition frame is measured the same way from the acquired model's labeling
+(``Tracker._measurements``, with the error model it documents).
 
 Limb repair (beyond the paper, switch ``limb_repair``, ``Tracker._repair_limbs``): after the update, a limb whose
 measured points lie on average more than ``REPAIR_SIGMAS`` = 2.5 r_point from the model is
@@ -66,7 +74,7 @@ import numpy as np
 
 from . import anthropometry as anth
 from .acquisition import BENT_DEG, UP, acquire
-from .bayes_net import LengthNetwork
+from .bayes_net import LearningLengthNetwork, Measurement, length_network
 from .body import N_POINTS, N_STATE, PART_INDEX, POINT_INDEX, T, BodyModel, angle_index, angle_limits, clamp_state
 from .config import TrackerConfig
 from .ekf import EKF, ekf_params
@@ -119,7 +127,7 @@ class Tracker:
         self._ekf_kwargs = ekf_params(c)
         self.body: BodyModel | None = None
         self.ekf: EKF | None = None
-        self.network = LengthNetwork.from_config(c)
+        self.network = length_network(c)
         self.height_m: float | None = None
         self.refining = False
         self.refine_frames = 0
@@ -205,7 +213,10 @@ class Tracker:
             self.refining = c.refine_max_frames > 0
             self.refine_frames = 0
             if self.refining:
-                self._apply_lengths(self.network.update(acq.lengths, self.height_m))
+                # the paper's network takes the acquisition's lengths as its first measurement;
+                # the learning one starts from the prior and Height, and measures this frame
+                # from the labeling below (the acquisition splits a straight limb by the table)
+                self._apply_lengths(self.network.update([] if self._learning else acq.lengths, self.height_m))
         self.ekf = EKF(acq.x, acq.P, **self._ekf_kwargs)
         # fit the (possibly refined) model to the acquisition's points
         for _ in range(3):
@@ -215,6 +226,13 @@ class Tracker:
         t = time.perf_counter()
         fl = self._label(vs, x)
         timings["label"] = 1e3 * (time.perf_counter() - t)
+        if first and self.refining and self._learning:
+            # the learning network's first frame: the acquired model's labeling measured as
+            # in tracking (the acquisition's straight-limb split is the table's, no measurement)
+            self._apply_lengths(self.network.update(self._measurements(vs, fl), self.height_m))
+            for _ in range(3):
+                self.ekf.update(self.body, acq.points, acq.measured, iterations=3)
+            x = self.ekf.x
         explained = self._explained(vs, x)
         if c.lost_track and explained < c.lost_explained_fraction:
             # the acquired model does not explain the voxels (noise, a partial person)
@@ -275,15 +293,23 @@ class Tracker:
         return out
 
     # -- refinement ------------------------------------------------------------------
+    @property
+    def _learning(self) -> bool:
+        return isinstance(self.network, LearningLengthNetwork)
+
     def _refine(self, vs: VoxelSet, fl: FrameLabels) -> None:
         c = self.config
-        meas = self._measure_lengths(vs, fl)
+        if self._learning:
+            meas = self._measurements(vs, fl)
+            measured_any = bool(meas)
+        else:
+            meas = self._measure_lengths(vs, fl)
+            measured_any = any(v is not None for v in meas.values())
         old = self._lengths()
         new = self.network.update(meas, self.height_m)
         self._apply_lengths(new)
         self.refine_frames += 1
         change = max(abs(new[k] - old[k]) for k in new)
-        measured_any = any(v is not None for v in meas.values())
         if (measured_any and change < c.refine_tol_m) or self.refine_frames >= c.refine_max_frames:
             self.refining = False
 
@@ -312,10 +338,9 @@ class Tracker:
             if float(a_up @ a_low) > cos_bent:
                 continue
             pts = vs.pts[fl.limb_masks[limb]]
-            r = lam[PART_INDEX[up]][0] + s
-            L_up = _slab_extent(pts, anchor, a_up, r, s)
+            L_up = _slab_extent(pts, anchor, a_up, max(lam[PART_INDEX[up]][0], s), s)
             lower = vs.pts[fl.labels == PART_INDEX[low]]
-            if len(lower) < 3:
+            if len(lower) < 3 or L_up <= 0.0:
                 continue
             ext = float(np.max((lower - elbow) @ a_low)) + 0.5 * s
             nu, nl = ("UpperArm", "LowerArm") if "arm" in limb else ("Thigh", "Calf")
@@ -325,6 +350,52 @@ class Tracker:
             acc[nu].append(L_up)
             acc[nl].append(ext * f / (f + extra))
         return {k: (float(np.mean(v)) if v else None) for k, v in acc.items()}
+
+    def _measurements(self, vs: VoxelSet, fl: FrameLabels) -> list[Measurement]:
+        """Returns this frame's length measurements for the learning network (beyond the
+        paper, ``length_error_model``), each side separately.
+
+        A bent limb (lower axis more than ``BENT_DEG`` from the upper) gives its upper and
+        lower lengths as the paper's measurement does (``_measure_lengths``); a straight one
+        gives its total extent along the fitted upper axis from the shoulder / hip to the
+        farthest limb voxel + half a voxel (the fingertips, the sole: leaf ``ArmM`` /
+        ``LegM``). Error model (``Measurement``), from what the voxels resolve: per frame one
+        voxel size s (each end is found to within a voxel: quantisation and the labeled
+        border); persistent half a voxel (the hull stands proud of the body by about that at
+        the ends) and, for a length that includes a hand or foot the model does not have, the
+        between-person spread of that hand / ankle height (``anthropometry.LENGTH_CV``).
+        """
+        s = vs.voxel_size
+        H = self.height_m / (1.0 - anth.LENGTH_FRACTION["head"]) if self.height_m else anth.REFERENCE_STATURE_M
+        lam = self.body.lam_array
+        cos_bent = np.cos(np.radians(BENT_DEG))
+        out: list[Measurement] = []
+        for limb, (up, low, *_r) in LIMBS.items():
+            fit = fl.limb_fit.get(limb)
+            if fit is None:
+                continue
+            anchor, a_up, elbow, a_low = fit
+            arm = "arm" in limb
+            key, extra = ("lower_arm", anth.HAND_LENGTH_FRACTION) if arm else ("calf", anth.ANKLE_HEIGHT_FRACTION)
+            f = anth.LENGTH_FRACTION[key]
+            extra_sd = anth.LENGTH_CV * extra * H
+            pts = vs.pts[fl.limb_masks[limb]]
+            if len(pts) < 3:
+                continue
+            if a_low is None or float(a_up @ a_low) > cos_bent:
+                ext = float(np.max((pts - anchor) @ a_up)) + 0.5 * s
+                out.append(Measurement("ArmM" if arm else "LegM", ext, s, float(np.hypot(0.5 * s, extra_sd))))
+                continue
+            L_up = _slab_extent(pts, anchor, a_up, max(lam[PART_INDEX[up]][0], s), s)
+            lower = vs.pts[fl.labels == PART_INDEX[low]]
+            if L_up > 0.0:
+                out.append(Measurement("UAM" if arm else "ThM", L_up, s, 0.5 * s))
+            if len(lower) >= 3:
+                ext = float(np.max((lower - elbow) @ a_low)) + 0.5 * s
+                scale = f / (f + extra)
+                out.append(Measurement("LAM" if arm else "CM", ext * scale, s * scale,
+                                       float(np.hypot(0.5 * s, extra_sd) * scale)))
+        return out
 
     # -- lost-track test -------------------------------------------------------------
     def _explained(self, vs: VoxelSet, x: np.ndarray) -> float:
