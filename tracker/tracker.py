@@ -91,6 +91,7 @@ EXPLAIN_GATE = 1.5
 EXPLAIN_STRIDE = 4
 MIN_MEASURED = 4
 REPAIR_SIGMAS = 2.5
+REPAIR_SUPPORT = 0.75
 
 
 @dataclass(frozen=True)
@@ -164,7 +165,7 @@ class Tracker:
         t = time.perf_counter()
         x = self.ekf.update(self.body, fl.points, fl.measured, iterations=c.ekf_iterations)
         if c.limb_repair:
-            x = self._repair_limbs(x, fl.points, fl.measured)
+            x = self._repair_limbs(x, fl.points, fl.measured, vs)
         timings["ekf"] = 1e3 * (time.perf_counter() - t)
         mode = "tracking"
         if self.refining:
@@ -256,7 +257,7 @@ class Tracker:
                         timings_ms=timings, head_found=False)
 
     # -- limb repair -----------------------------------------------------------------
-    def _repair_limbs(self, x: np.ndarray, z: np.ndarray, measured: np.ndarray) -> np.ndarray:
+    def _repair_limbs(self, x: np.ndarray, z: np.ndarray, measured: np.ndarray, vs: VoxelSet) -> np.ndarray:
         """Returns x with any limb the EKF left far from its own measured points re-posed.
 
         The EKF linearises about the prediction; a limb predicted on the wrong side of its
@@ -266,7 +267,11 @@ class Tracker:
         multi-start, limit-respecting Gauss-Newton fit of that limb's angles alone
         (``REPAIR_SEEDS``); the best fit replaces the limb's angles when it explains the
         points better, and the filter's variance of those angles is reset to the process
-        variance (the repaired pose is a fresh measurement-driven guess).
+        variance (the repaired pose is a fresh measurement-driven guess). A re-posed limb must
+        also lie on the voxels: at least ``REPAIR_SUPPORT`` of the points sampled along its
+        model axis (``_limb_support``) within a voxel of an occupied one; the measured points
+        themselves can be wrong (an arm given voxels of the leg or of the hull's ghost volume, and
+        the fit to them swinging the arm over the head into empty space).
         """
         pm = model_points(self.body, x)
         res = np.linalg.norm(pm - z, axis=1)
@@ -281,7 +286,7 @@ class Tracker:
                 xs = out.copy()
                 xs[aidx] = seed
                 xs, cost = _limb_fit(self.body, xs, z, pi, aidx)
-                if cost < best_c - 1e-9:
+                if cost < best_c - 1e-9 and _limb_support(self.body, xs, pidx, vs) >= REPAIR_SUPPORT:
                     best_x, best_c = xs, cost
             if best_x is not out:
                 out = best_x
@@ -414,6 +419,16 @@ class Tracker:
 
     def _broad_P(self) -> np.ndarray:
         return np.diag(np.concatenate([np.full(3, 0.1 ** 2), np.full(4, 0.2 ** 2), np.full(16, 0.5 ** 2)]))
+
+
+def _limb_support(body: BodyModel, x: np.ndarray, pidx: np.ndarray, vs: VoxelSet, n: int = 4) -> float:
+    """Returns the fraction of points sampled along a limb's model axis (``n`` per segment
+    between its points ``pidx``: upper centre, middle joint, lower centre, end) that lie within
+    a voxel of an occupied one."""
+    p = model_points(body, x)[pidx]
+    t = (np.arange(n) + 0.5) / n
+    samples = (p[:-1, None, :] + t[None, :, None] * (p[1:] - p[:-1])[:, None, :]).reshape(-1, 3)
+    return float(np.mean(vs.occupied_near(samples)))
 
 
 def _limb_fit(body: BodyModel, x: np.ndarray, z: np.ndarray, pi: np.ndarray, aidx: np.ndarray,

@@ -53,6 +53,24 @@ class VoxelSet:
         self._nbr6: np.ndarray | None = None
         self._nbr26: np.ndarray | None = None
 
+    def occupied_near(self, points: np.ndarray, reach: int = 1) -> np.ndarray:
+        """Returns (n,) bool: whether an occupied voxel lies within ``reach`` voxels (in each
+        index, a (2·reach + 1)³ block) of the voxel holding each point (n, 3)."""
+        g = self.grid
+        ijk = np.floor((np.asarray(points, float) - np.asarray(g.origin)) / self.voxel_size).astype(np.int64)
+        out = np.zeros(len(ijk), bool)
+        if self.M == 0:
+            return out
+        R = int(reach)
+        pad = self.padded_lookup(R)
+        loc = ijk - self.lo + R
+        hi = np.array(pad.shape)
+        for o in np.stack(np.meshgrid(*(np.arange(-R, R + 1),) * 3, indexing="ij"), -1).reshape(-1, 3):
+            q = loc + o
+            inside = np.all((q >= 0) & (q < hi), axis=1)
+            out[inside] |= pad[q[inside, 0], q[inside, 1], q[inside, 2]] >= 0
+        return out
+
     def padded_lookup(self, R: int) -> np.ndarray:
         """Returns ``lookup`` padded by R voxels of -1 on every side (int32), cached."""
         if R not in self._padded:
