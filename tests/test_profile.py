@@ -161,7 +161,9 @@ def test_limb_repair_repose_a_limb_the_ekf_left_on_the_wrong_side(frames, acquir
         est = tr.step(grid)
         hands.append(np.linalg.norm(model_points(est.body, est.x)[POINT_INDEX["l_hand"]] - truth[POINT_INDEX["l_hand"]]))
     with_repair, without = hands
-    assert with_repair < 0.10 and without > 0.3, hands
+    # measured when written: 0.033 m with the repair, 0.29 m without (0.33 m before the twist
+    # prior, which also acts in the acquisition's fit, changed the acquired pose a little)
+    assert with_repair < 0.10 and without > 0.25, hands
 
 
 def test_limb_attachment_finds_a_limb_far_from_its_prediction(frames, acquired):

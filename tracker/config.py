@@ -38,6 +38,18 @@ class TrackerConfig:
     q_pos_m: float = field(default=0.05, metadata={"range": (0.0, 10.0)})
     q_quat: float = field(default=0.05, metadata={"range": (0.0, 10.0)})
     q_angle_rad: float = field(default=0.3, metadata={"range": (0.0, 10.0)})
+    #: process noise of the shoulders' axial rotation (l/r_shoulder_rot) as a multiple of
+    #: q_angle_rad. 1, the paper's one q for every angle, is the default: with ``twist_prior``
+    #: on, a third (57 deg/s at 10 fps, on the reasoning that the upper arm turns about its own
+    #: axis more slowly than it swings) was measured worse on held-out captures (tracker.ekf:
+    #: a twist gone wrong takes longer to come back)
+    q_twist_scale: float = field(default=1.0, metadata={"range": (0.01, 10.0)})
+    #: spread (deg, 1 sigma) of the weak prior ``twist_prior`` on the shoulders' axial rotation
+    #: about its neutral 0 (relaxed arm, elbow bending forward), the most uncertainty the filter
+    #: lets the twist keep: one the points determine better (a bent elbow) is left to them, one
+    #: they do not (a straight elbow) is held near neutral (``tracker.ekf``); about a fifth of the
+    #: joint's +-90 deg
+    twist_prior_deg: float = field(default=20.0, metadata={"range": (1.0, 180.0)})
     #: measurement noise std of a measured point (m)
     r_point_m: float = field(default=0.03, metadata={"range": (1e-4, 1.0)})
     #: smallest / largest head diameter expected at acquisition (m); 0.25 m is about the
@@ -115,6 +127,11 @@ class TrackerConfig:
     #: beyond the paper: acquisition moves each shoulder / hip from the centroid of the limb's
     #: border with the torso (the paper's joint) onto the limb's principal axis
     joint_on_limb_axis: bool | None = None
+    #: beyond the paper: a weak prior on the shoulders' axial rotation, a pseudo-measurement of
+    #: its neutral 0 after the EKF's update wherever the points leave the twist more uncertain
+    #: than ``twist_prior_deg`` (``tracker.ekf``): it holds a twist the points do not determine
+    #: (elbow straight) and leaves one they do alone
+    twist_prior: bool | None = None
 
     def resolved(self) -> TrackerConfig:
         """Returns a copy with every switch left at None set to its profile's value."""
@@ -126,7 +143,8 @@ class TrackerConfig:
 SWITCHES: tuple[str, ...] = ("ekf_iterations", "limb_repair", "limb_attachment", "head_fallback", "lost_track",
                              "cheap_reacquisition", "torso_from_prediction", "torso_elliptic",
                              "joint_flesh_to_torso", "part_fit_restart", "head_centre_cuts", "head_profile",
-                             "torso_width_run", "joined_limbs", "joint_on_limb_axis")
+                             "torso_width_run", "joined_limbs", "joint_on_limb_axis",
+                             "twist_prior")
 #: each switch's value per profile: "paper" turns every addition off, "full" turns it on
 PROFILES: dict[str, dict[str, object]] = {
     "paper": {"ekf_iterations": 1, **{k: False for k in SWITCHES[1:]}},

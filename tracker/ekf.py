@@ -23,24 +23,66 @@ limit). ``update(iterations=n)`` with n > 1 is the iterated EKF (Gauss-Newton re
 about the current iterate); n = 1 is the plain EKF of the paper. The tracker's n is the
 switch ``TrackerConfig.ekf_iterations`` (the iterated EKF is beyond the paper: profile ``paper``
 1, ``full`` 2).
+
+The shoulders' axial rotation
+-----------------------------
+While an elbow is straight the arm's four points (upper_arm_c, elbow, lower_arm_c, hand) lie on
+the axis of ``*_shoulder_rot``: its column of H is zero, and with a nearly straight elbow nearly
+zero, so the random walk lets the twist's variance grow without bound and each frame's point
+noise (the forearm's noise read as an azimuth about a barely bent elbow) moves it by a lot: it
+wanders to its limits, and a wrong twist bends the elbow in a wrong plane.
+
+* Per-angle process noise: q of the two twists is ``q_twist_scale`` · ``q_angle_rad`` (``q_angle``
+  above is then the (16,) per-angle vector). The default scale is 1, the paper's one q. A third,
+  tried with the prior below on held-out captures, made the twists worse (median error 21° and
+  22° against 14° and 12° on two sets of ten runs of five motions; 21° against 12° on a CMU walk,
+  whose twists are real, not 0): a twist gone wrong where the points barely see it (at its
+  limit, the elbow straightened to fit the forearm, neither one's gradient moving the other)
+  comes back only as fast as q lets its variance grow past the prior's.
+* ``twist_prior`` (a switch, beyond the paper: profile ``full`` only): a weak prior, twist ~
+  N(0, σ²) (0 the relaxed arm, the elbow bending forward; σ = ``twist_prior_deg``), applied as a
+  pseudo-measurement after the points' update and only where the points leave the twist more
+  uncertain than the prior: when the twist's posterior variance P_ii exceeds σ², it is measured
+  as z = 0 (H = e_i) with the variance
+
+      s² = σ² P_ii / (P_ii - σ²)          (so that the updated variance is exactly σ²)
+
+  a linear Kalman update of the whole state (the angles correlated with the twist move with it),
+  otherwise not at all. A twist the points determine (elbow bent: P_ii < σ²) is untouched, not
+  pulled by any fraction; a twist they do not is held within about σ of 0, its mean relaxing
+  toward 0 by (P_ii - σ²) / P_ii per update, q²/(σ² + q²) with no information at all. Each
+  twist is a scalar update in turn (the second sees the first's covariance). The prior is not
+  part of ``last_nis`` (the points' innovation only), and a frame with no measured point is not
+  updated at all (nothing invented, as before).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from .body import N_POINTS, N_STATE, Q, BodyModel, clamp_state
+from .body import ANGLES, N_ANGLES, N_POINTS, N_STATE, Q, BodyModel, angle_index, clamp_state
 from .config import TrackerConfig
 from .kinematics import points_and_jacobian
 
+__all__ = ["EKF", "ekf_params", "TWIST_ANGLES"]
+
+#: the angles of ``q_twist_scale`` and ``twist_prior``: the shoulders' axial rotations
+TWIST_ANGLES: tuple[str, ...] = ("l_shoulder_rot", "r_shoulder_rot")
+
 
 def ekf_params(config: TrackerConfig) -> dict:
-    """Returns the EKF's keyword arguments (process model, noise stds) from a tracker config,
-    where their defaults live."""
-    return dict(process_model=config.process_model, q_pos_m=config.q_pos_m, q_quat=config.q_quat,
-                q_angle_rad=config.q_angle_rad, r_point_m=config.r_point_m)
-
-__all__ = ["EKF", "ekf_params"]
+    """Returns the EKF's keyword arguments (process model, noise stds, angle prior) from a
+    resolved tracker config, where their defaults live."""
+    twist = np.array([angle_index(n) - ANGLES.start for n in TWIST_ANGLES])
+    q_angle = np.full(N_ANGLES, config.q_angle_rad)
+    q_angle[twist] *= config.q_twist_scale
+    kw = dict(process_model=config.process_model, q_pos_m=config.q_pos_m, q_quat=config.q_quat,
+              q_angle_rad=config.q_angle_rad if config.q_twist_scale == 1.0 else q_angle,
+              r_point_m=config.r_point_m)
+    if config.twist_prior:
+        kw["angle_prior"] = (twist + ANGLES.start, np.zeros(len(twist)),
+                             np.full(len(twist), np.radians(config.twist_prior_deg)))
+    return kw
 
 
 class EKF:
@@ -52,13 +94,26 @@ class EKF:
         return cls(x0, P0, **ekf_params(config))
 
     def __init__(self, x0: np.ndarray, P0: np.ndarray, *, process_model: str, q_pos_m: float,
-                 q_quat: float, q_angle_rad: float, r_point_m: float):
+                 q_quat: float, q_angle_rad: float | np.ndarray, r_point_m: float,
+                 angle_prior: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None):
+        """q_angle_rad : one std for every angle, or (16,) per angle (ANGLE_NAMES order).
+        angle_prior : optional (state indices (k,), means (k,), stds σ (k,), rad) of a weak prior
+        on those angles, applied where the points leave them more uncertain than σ (module
+        docstring); None: none (the paper)."""
         if process_model not in ("random_walk", "constant_velocity"):
             raise ValueError(f"process_model must be random_walk or constant_velocity, got {process_model!r}")
         self.process_model = process_model
         self.q_diag = np.concatenate([np.full(3, q_pos_m ** 2), np.full(4, q_quat ** 2),
-                                      np.full(N_STATE - 7, q_angle_rad ** 2)])
+                                      np.broadcast_to(np.asarray(q_angle_rad, dtype=float), (N_ANGLES,)) ** 2])
         self.r_point_m = float(r_point_m)
+        self.angle_prior = None
+        if angle_prior is not None:
+            idx, mean, sd = (np.atleast_1d(np.asarray(a)) for a in angle_prior)
+            if not (idx.shape == mean.shape == sd.shape and np.all((idx >= ANGLES.start) & (idx < N_STATE))
+                    and np.all(sd > 0)):
+                raise ValueError(f"angle_prior must be (angle state indices, means, stds > 0) of one length, "
+                                 f"got {idx}, {mean}, {sd}")
+            self.angle_prior = (idx.astype(int), mean.astype(float), sd.astype(float))
         n = N_STATE if process_model == "random_walk" else 2 * N_STATE
         self.xa = np.zeros(n)
         self.Pa = np.zeros((n, n))
@@ -144,6 +199,8 @@ class EKF:
                 self.last_dof = len(rows)
         IKH = np.eye(n) - K @ H
         Pn = IKH @ P_prior @ IKH.T + (K * Rdiag) @ K.T          # Joseph form
+        if self.angle_prior is not None:
+            xi, Pn = _angle_prior_update(xi, Pn, *self.angle_prior)
         # renormalise the quaternion and carry the covariance through the normalisation
         q = xi[Q]
         nq = np.linalg.norm(q)
@@ -167,3 +224,19 @@ class EKF:
                 self.xa[N_STATE + 3:N_STATE + 7] *= -1
                 self.Pa[N_STATE + 3:N_STATE + 7, :] *= -1
                 self.Pa[:, N_STATE + 3:N_STATE + 7] *= -1
+
+
+def _angle_prior_update(x: np.ndarray, P: np.ndarray, idx: np.ndarray, mean: np.ndarray,
+                        sd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Returns (x, P) after the weak prior N(mean_j, sd_j²) on each angle x[idx_j] whose variance
+    exceeds sd_j²: the scalar Kalman update with z = mean_j, H = e_i, R = s², s² = sd² P_ii /
+    (P_ii - sd²), which leaves P_ii = sd² (module docstring); the angles in turn."""
+    x, P = x.copy(), P.copy()
+    for i, m, s in zip(idx, mean, sd):
+        excess = P[i, i] - s * s
+        if excess <= 0:
+            continue
+        k = P[:, i] * (excess / P[i, i] ** 2)             # P e_i / (P_ii + s²)
+        x = x + k * (m - x[i])
+        P = P - np.outer(k, P[i])
+    return x, 0.5 * (P + P.T)
