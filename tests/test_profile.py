@@ -161,6 +161,9 @@ def test_limb_repair_repose_a_limb_the_ekf_left_on_the_wrong_side(frames, acquir
         est = tr.step(grid)
         hands.append(np.linalg.norm(model_points(est.body, est.x)[POINT_INDEX["l_hand"]] - truth[POINT_INDEX["l_hand"]]))
     with_repair, without = hands
+    # measured when written: 0.033 m with the repair, 0.33 m without; 0.29 m without once the
+    # twist prior (acting in the acquisition's fit) and the learning length network changed
+    # the acquired pose and lengths a little
     assert with_repair < 0.10 and without > 0.2, hands
 
 
