@@ -138,6 +138,9 @@ class TrackerConfig:
     #: than ``twist_prior_deg`` (``tracker.ekf``): it holds a twist the points do not determine
     #: (elbow straight) and leaves one they do alone
     twist_prior: bool | None = None
+    #: beyond the paper: the torso's position and orientation carry a velocity in the EKF's
+    #: process model, the angles random-walk (``tracker.ekf``; with process_model random_walk)
+    torso_velocity: bool | None = None
 
     def resolved(self) -> TrackerConfig:
         """Returns a copy with every switch left at None set to its profile's value."""
@@ -150,7 +153,8 @@ SWITCHES: tuple[str, ...] = ("ekf_iterations", "limb_repair", "limb_attachment",
                              "cheap_reacquisition", "torso_from_prediction", "torso_elliptic",
                              "joint_flesh_to_torso", "part_fit_restart", "head_centre_cuts", "head_profile",
                              "torso_width_run", "joined_limbs", "joint_on_limb_axis",
-                             "length_error_model", "twist_prior")
+                             "length_error_model", "twist_prior",
+                             "torso_velocity")
 #: each switch's value per profile: "paper" turns every addition off, "full" turns it on
 PROFILES: dict[str, dict[str, object]] = {
     "paper": {"ekf_iterations": 1, **{k: False for k in SWITCHES[1:]}},

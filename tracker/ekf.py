@@ -15,6 +15,12 @@ chosen by ``TrackerConfig.process_model``):
 * ``constant_velocity`` : the filter carries [x, v] (46,), F = [[I, I], [0, I]] per frame and the
   piecewise-constant white acceleration noise Q = [[¼, ½], [½, 1]] ⊗ diag(q²) (Bar-Shalom &
   Fortmann). Only the (23,) x and its (23, 23) block are reported.
+* the torso's velocity (beyond the paper, switch ``torso_velocity``, with ``random_walk``): the
+  torso's position and quaternion (7) carry a velocity as above, the 16 angles random-walk. A
+  subject walking a circle turns by several degrees a frame; the random walk lags behind the
+  turn (on held-out walks about 7°, one shoulder 24-44 mm too far forward, the other as far
+  back, the elbows bent to compensate), while a velocity for every angle overshoots the limbs'
+  reversals (jumping, sitting).
 
 After each update the quaternion is renormalised (its covariance is carried through the
 normalisation's Jacobian (I - q̂q̂ᵀ)/|q|, so the unobservable norm direction has no variance) and
@@ -78,7 +84,7 @@ def ekf_params(config: TrackerConfig) -> dict:
     q_angle[twist] *= config.q_twist_scale
     kw = dict(process_model=config.process_model, q_pos_m=config.q_pos_m, q_quat=config.q_quat,
               q_angle_rad=config.q_angle_rad if config.q_twist_scale == 1.0 else q_angle,
-              r_point_m=config.r_point_m)
+              r_point_m=config.r_point_m, torso_velocity=bool(config.torso_velocity))
     if config.twist_prior:
         kw["angle_prior"] = (twist + ANGLES.start, np.zeros(len(twist)),
                              np.full(len(twist), np.radians(config.twist_prior_deg)))
@@ -95,11 +101,13 @@ class EKF:
 
     def __init__(self, x0: np.ndarray, P0: np.ndarray, *, process_model: str, q_pos_m: float,
                  q_quat: float, q_angle_rad: float | np.ndarray, r_point_m: float,
-                 angle_prior: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None):
+                 angle_prior: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
+                 torso_velocity: bool = False):
         """q_angle_rad : one std for every angle, or (16,) per angle (ANGLE_NAMES order).
         angle_prior : optional (state indices (k,), means (k,), stds σ (k,), rad) of a weak prior
         on those angles, applied where the points leave them more uncertain than σ (module
-        docstring); None: none (the paper)."""
+        docstring); None: none (the paper). torso_velocity: with random_walk, the torso's 7
+        values carry a velocity (module docstring)."""
         if process_model not in ("random_walk", "constant_velocity"):
             raise ValueError(f"process_model must be random_walk or constant_velocity, got {process_model!r}")
         self.process_model = process_model
@@ -114,13 +122,13 @@ class EKF:
                 raise ValueError(f"angle_prior must be (angle state indices, means, stds > 0) of one length, "
                                  f"got {idx}, {mean}, {sd}")
             self.angle_prior = (idx.astype(int), mean.astype(float), sd.astype(float))
-        n = N_STATE if process_model == "random_walk" else 2 * N_STATE
+        #: the state values that carry a velocity (appended after the 23, in this order)
+        self.moving = (np.arange(N_STATE) if process_model == "constant_velocity"
+                       else np.arange(Q.start, Q.stop) if torso_velocity else np.arange(0))
+        n = N_STATE + len(self.moving)
         self.xa = np.zeros(n)
         self.Pa = np.zeros((n, n))
-        self.xa[:N_STATE] = clamp_state(x0)
-        self.Pa[:N_STATE, :N_STATE] = P0
-        if n > N_STATE:
-            self.Pa[N_STATE:, N_STATE:] = np.diag(self.q_diag)
+        self.reset(x0, P0)
         self.last_nis: float = float("nan")     # normalised innovation squared of the last update
         self.last_dof: int = 0
 
@@ -142,7 +150,7 @@ class EKF:
         self.xa[:N_STATE] = clamp_state(x)
         self.Pa[:N_STATE, :N_STATE] = P
         if len(self.xa) > N_STATE:
-            self.Pa[N_STATE:, N_STATE:] = np.diag(self.q_diag)
+            self.Pa[N_STATE:, N_STATE:] = np.diag(self.q_diag[self.moving])
 
     # -- the filter --------------------------------------------------------------------
     def transition(self) -> tuple[np.ndarray, np.ndarray]:
@@ -150,11 +158,18 @@ class EKF:
         n = len(self.xa)
         if n == N_STATE:
             return np.eye(n), np.diag(self.q_diag)
-        I = np.eye(N_STATE)
-        F = np.block([[I, I], [np.zeros_like(I), I]])
-        D = np.diag(self.q_diag)
-        Q = np.block([[0.25 * D, 0.5 * D], [0.5 * D, D]])
-        return F, Q
+        k = len(self.moving)
+        F = np.eye(n)
+        F[self.moving, N_STATE + np.arange(k)] = 1.0
+        d = self.q_diag.copy()
+        d[self.moving] *= 0.25
+        Qm = np.zeros((n, n))
+        Qm[:N_STATE, :N_STATE] = np.diag(d)
+        dv = self.q_diag[self.moving]
+        Qm[self.moving, N_STATE + np.arange(k)] = 0.5 * dv
+        Qm[N_STATE + np.arange(k), self.moving] = 0.5 * dv
+        Qm[N_STATE:, N_STATE:] = np.diag(dv)
+        return F, Qm
 
     def predict(self) -> np.ndarray:
         """Advances one frame; returns the predicted (23,) state (angles clamped)."""
@@ -220,10 +235,10 @@ class EKF:
         if flip:
             self.Pa[Q, :] *= -1
             self.Pa[:, Q] *= -1
-            if len(self.xa) > N_STATE:
-                self.xa[N_STATE + 3:N_STATE + 7] *= -1
-                self.Pa[N_STATE + 3:N_STATE + 7, :] *= -1
-                self.Pa[:, N_STATE + 3:N_STATE + 7] *= -1
+            qv = N_STATE + np.flatnonzero((self.moving >= Q.start) & (self.moving < Q.stop))
+            self.xa[qv] *= -1
+            self.Pa[qv, :] *= -1
+            self.Pa[:, qv] *= -1
 
 
 def _angle_prior_update(x: np.ndarray, P: np.ndarray, idx: np.ndarray, mean: np.ndarray,
