@@ -138,8 +138,8 @@ class TrackerConfig:
     #: than ``twist_prior_deg`` (``tracker.ekf``): it holds a twist the points do not determine
     #: (elbow straight) and leaves one they do alone
     twist_prior: bool | None = None
-    #: beyond the paper: the torso's position and orientation carry a velocity in the EKF's
-    #: process model, the angles random-walk (``tracker.ekf``; with process_model random_walk)
+    #: beyond the paper: the torso's orientation carries a velocity in the EKF's process model,
+    #: its position and the angles random-walk (``tracker.ekf``; with process_model random_walk)
     torso_velocity: bool | None = None
 
     def resolved(self) -> TrackerConfig:

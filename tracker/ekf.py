@@ -15,12 +15,14 @@ chosen by ``TrackerConfig.process_model``):
 * ``constant_velocity`` : the filter carries [x, v] (46,), F = [[I, I], [0, I]] per frame and the
   piecewise-constant white acceleration noise Q = [[¼, ½], [½, 1]] ⊗ diag(q²) (Bar-Shalom &
   Fortmann). Only the (23,) x and its (23, 23) block are reported.
-* the torso's velocity (beyond the paper, switch ``torso_velocity``, with ``random_walk``): the
-  torso's position and quaternion (7) carry a velocity as above, the 16 angles random-walk. A
-  subject walking a circle turns by several degrees a frame; the random walk lags behind the
-  turn (on held-out walks about 7°, one shoulder 24-44 mm too far forward, the other as far
-  back, the elbows bent to compensate), while a velocity for every angle overshoots the limbs'
-  reversals (jumping, sitting).
+* the torso's turning velocity (beyond the paper, switch ``torso_velocity``, with
+  ``random_walk``): the torso's quaternion (4) carries a velocity as above, its position and
+  the 16 angles random-walk. A subject walking a circle turns by several degrees a frame; the
+  random walk lags behind the turn (on held-out walks about 7°, one shoulder 24-44 mm too far
+  forward, the other as far back, the elbows bent to compensate). A velocity for every value
+  overshoots the limbs' reversals (jumping, sitting), and one for the position too the
+  jump's take-off and landing (a held-out jump 39 -> 83 mm MPJPE; 53 with the orientation's
+  alone).
 
 After each update the quaternion is renormalised (its covariance is carried through the
 normalisation's Jacobian (I - q̂q̂ᵀ)/|q|, so the unobservable norm direction has no variance) and
@@ -106,8 +108,8 @@ class EKF:
         """q_angle_rad : one std for every angle, or (16,) per angle (ANGLE_NAMES order).
         angle_prior : optional (state indices (k,), means (k,), stds σ (k,), rad) of a weak prior
         on those angles, applied where the points leave them more uncertain than σ (module
-        docstring); None: none (the paper). torso_velocity: with random_walk, the torso's 7
-        values carry a velocity (module docstring)."""
+        docstring); None: none (the paper). torso_velocity: with random_walk, the torso's
+        quaternion carries a velocity (module docstring)."""
         if process_model not in ("random_walk", "constant_velocity"):
             raise ValueError(f"process_model must be random_walk or constant_velocity, got {process_model!r}")
         self.process_model = process_model
