@@ -62,13 +62,15 @@ def test_the_transition_is_the_constant_velocity_models_or_the_random_walks():
     rw = EKF(x0, P0, **kw)
     F, Qn = rw.transition()
     assert np.array_equal(F, I) and np.allclose(Qn, D)
-    tv = EKF(x0, P0, **{**kw, "torso_velocity": True})
+    tv = EKF(x0, P0, **{**kw, "torso_velocity": True, "velocity_decay": TrackerConfig().torso_velocity_decay})
     F, Qn = tv.transition()
     n = N_STATE + 4
     assert F.shape == (n, n)
     # the quaternion's four values move with their velocity, nothing else does
     moved = np.flatnonzero(F[:N_STATE, N_STATE:].any(axis=1))
     assert np.array_equal(moved, np.arange(Q.start, Q.stop))
+    # the velocity decays by the config's factor (a first-order Gauss-Markov velocity)
+    assert np.allclose(np.diag(F)[N_STATE:], TrackerConfig().torso_velocity_decay)
     assert np.allclose(np.diag(Qn)[:N_STATE][Q], 0.25 * tv.q_diag[Q])
     assert np.allclose(np.diag(Qn)[:3], tv.q_diag[:3])
 

@@ -50,6 +50,9 @@ class TrackerConfig:
     #: they do not (a straight elbow) is held near neutral (``tracker.ekf``); about a fifth of the
     #: joint's +-90 deg
     twist_prior_deg: float = field(default=20.0, metadata={"range": (1.0, 180.0)})
+    #: with torso_velocity, the fraction of the torso's turning velocity kept from one frame to
+    #: the next (a first-order Gauss-Markov velocity, tracker.ekf)
+    torso_velocity_decay: float = field(default=0.7, metadata={"range": (0.0, 1.0)})
     #: measurement noise std of a measured point (m)
     r_point_m: float = field(default=0.03, metadata={"range": (1e-4, 1.0)})
     #: smallest / largest head diameter expected at acquisition (m); 0.25 m is about the

@@ -22,7 +22,11 @@ chosen by ``TrackerConfig.process_model``):
   forward, the other as far back, the elbows bent to compensate). A velocity for every value
   overshoots the limbs' reversals (jumping, sitting), and one for the position too the
   jump's take-off and landing (a held-out jump 39 -> 83 mm MPJPE; 53 with the orientation's
-  alone).
+  alone). The velocity is a first-order Gauss-Markov one (Singer): each frame it keeps the
+  fraction ρ = ``torso_velocity_decay`` (0.7, a correlation time of about 3 frames), so a turn
+  held for seconds is followed and a pitch that reverses within a jump is not carried past
+  its reversal (with ρ = 1 two jumps of paper.toml lost a frame and reached 89 and 134 mm;
+  ρ = 0.5 and 0.7 did about as well on two held-out sets, 0.7 kept more of the walks' gain).
 
 After each update the quaternion is renormalised (its covariance is carried through the
 normalisation's Jacobian (I - q̂q̂ᵀ)/|q|, so the unobservable norm direction has no variance) and
@@ -86,7 +90,8 @@ def ekf_params(config: TrackerConfig) -> dict:
     q_angle[twist] *= config.q_twist_scale
     kw = dict(process_model=config.process_model, q_pos_m=config.q_pos_m, q_quat=config.q_quat,
               q_angle_rad=config.q_angle_rad if config.q_twist_scale == 1.0 else q_angle,
-              r_point_m=config.r_point_m, torso_velocity=bool(config.torso_velocity))
+              r_point_m=config.r_point_m, torso_velocity=bool(config.torso_velocity),
+              velocity_decay=config.torso_velocity_decay)
     if config.twist_prior:
         kw["angle_prior"] = (twist + ANGLES.start, np.zeros(len(twist)),
                              np.full(len(twist), np.radians(config.twist_prior_deg)))
@@ -104,12 +109,14 @@ class EKF:
     def __init__(self, x0: np.ndarray, P0: np.ndarray, *, process_model: str, q_pos_m: float,
                  q_quat: float, q_angle_rad: float | np.ndarray, r_point_m: float,
                  angle_prior: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
-                 torso_velocity: bool = False):
+                 torso_velocity: bool = False, velocity_decay: float = 1.0):
         """q_angle_rad : one std for every angle, or (16,) per angle (ANGLE_NAMES order).
         angle_prior : optional (state indices (k,), means (k,), stds σ (k,), rad) of a weak prior
         on those angles, applied where the points leave them more uncertain than σ (module
         docstring); None: none (the paper). torso_velocity: with random_walk, the torso's
-        quaternion carries a velocity (module docstring)."""
+        quaternion carries a velocity, kept by the factor velocity_decay from one frame to the
+        next (module docstring)."""
+        self.velocity_decay = float(velocity_decay)
         if process_model not in ("random_walk", "constant_velocity"):
             raise ValueError(f"process_model must be random_walk or constant_velocity, got {process_model!r}")
         self.process_model = process_model
@@ -163,6 +170,8 @@ class EKF:
         k = len(self.moving)
         F = np.eye(n)
         F[self.moving, N_STATE + np.arange(k)] = 1.0
+        if self.process_model != "constant_velocity":
+            F[N_STATE:, N_STATE:] *= self.velocity_decay
         d = self.q_diag.copy()
         d[self.moving] *= 0.25
         Qm = np.zeros((n, n))
