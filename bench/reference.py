@@ -84,7 +84,7 @@ def _rows(cls, prefix: str, skip=()) -> list[str]:
 
 def reference_markdown() -> str:
     """Returns the Markdown reference of every scenario key, section by section."""
-    from bench.motions import motion_kinds
+    from bench.world.motions import motion_kinds
     from bench.scenario import MotionConfig, Scenario
 
     head = ["| key | default | accepts | meaning |", "|---|---|---|---|"]

@@ -58,7 +58,7 @@ RUN_FOLDERS = ("cameras", "silhouettes", "voxels", "voxel_truth", "tracker_label
 #: name patterns of its other files: the report's figures, hidden temporary files
 RUN_PATTERNS = ("fig_*.png", ".*")
 #: what a run's ``--figures`` may ask for in its report: every figure, the summary
-#: (``bench.report._run_figures.SUMMARY_FIGURES``), none (``voxbench report DIR`` draws all)
+#: (``bench.judge.report._run_figures.SUMMARY_FIGURES``), none (``voxbench report DIR`` draws all)
 FIGURE_CHOICES = ("all", "summary", "none")
 #: longest scenario name (a folder name is at most 255 bytes; the hash and a margin follow it)
 MAX_NAME = 120

@@ -9,12 +9,12 @@
   half-dimensions (``lam0_<part>``, ``lam1_<part>``, ``lam2_<part>``, m), ``mode``,
   ``head_found``, the head centre it measured (``head_meas_x/_y/_z``, NaN when none),
   ``n_voxels`` and the time of each stage (``ms_<stage>``); a frame for which the tracker
-  returned nothing has NaN values (scored with its last estimate, ``bench.metrics``);
+  returned nothing has NaN values (scored with its last estimate, ``bench.judge.metrics``);
 * ``head_finder.parquet``: per frame the centre the paper's acquisition head finder gives when
   run over the whole volume, independently of tracking (``head_acq_x/_y/_z``, NaN when none;
   ``ms_head_acq``), for ``head_found_rate_acquisition`` (``scoring.acquisition_head``);
 * ``tracker_labels/<frame:05d>.npz``: the tracker's label of every occupied voxel;
-* ``frames.parquet``: per frame the errors (see ``bench.metrics``);
+* ``frames.parquet``: per frame the errors (see ``bench.judge.metrics``);
 * ``metrics.json``, ``report.html``, ``report.md`` and the report's figures;
 * ``finished.json`` (``bench.run_folder.FINISHED``), written last of all: its presence, and
   only its presence, means the run finished. Every reader of a run (``score_run``, the
@@ -38,7 +38,7 @@ import numpy as np
 
 from bench.errors import InputError
 from bench.fileio import atomic_path, atomic_write_text, write_json_atomic
-from bench.metrics import TIMING_STAGES
+from bench.judge.metrics import TIMING_STAGES
 from bench.progress import Progress, report
 from bench.run_folder import (FIGURE_CHOICES, FINISHED, frame_file, mark_finished, point_columns, point_table,
                               points_of, prepare, read_labels_checked, require_finished, safe_name, write_labels)
@@ -119,10 +119,10 @@ def estimates_table(log: EstimateLog, times: np.ndarray):
 def frames_table(per_frame: dict, times):
     """Returns the frames.parquet DataFrame of compute_metrics' per-frame errors."""
     import pandas as pd
-    from bench.metrics import ROTATION_JOINTS
+    from bench.judge.metrics import ROTATION_JOINTS
     from tracker.body import ANGLE_NAMES
     n = len(per_frame["mode"])
-    from bench.metrics import DIMENSIONS
+    from bench.judge.metrics import DIMENSIONS
     cols = {"frame": np.arange(n), "time_s": np.asarray(times, float)[:n], "mode": list(per_frame["mode"]),
             "scored": per_frame["scored"], "held": per_frame["held"], "mpjpe_mm": per_frame["mpjpe_mm"]}
     for j, p in enumerate(POINT_NAMES):
@@ -154,7 +154,7 @@ def score_run(run_dir, finished_only: bool = True) -> tuple[dict, object]:
     marker (``finish_run`` scores before writing it). A missing or bad file raises InputError
     naming it."""
     from bench.fileio import read_json, read_parquet
-    from bench.metrics import compute_metrics
+    from bench.judge.metrics import compute_metrics
     from bench.scenario import load_scenario
     d = require_finished(run_dir) if finished_only else Path(run_dir)
     scenario = load_scenario(d / "scenario.toml")
@@ -221,7 +221,7 @@ def finish_run(run_dir, log: EstimateLog, times: np.ndarray, *, head_acq=None,
         frames.to_parquet(tmp, index=False)
     write_json_atomic(d / "metrics.json", metrics)
     if report_html:
-        from bench.report import write_run_report
+        from bench.judge.report import write_run_report
         write_run_report(d, finished_only=False, figures=figures)
     mark_finished(d, scenario_hash(load_scenario(d / "scenario.toml")), len(log.mode))
     return metrics
@@ -296,11 +296,11 @@ def run_scenario(scenario, out_dir=None, progress: Optional[Progress] = None, tr
     carve and track, frame by frame). tracker_factory(tracker config) makes the tracker
     (default ``tracker.Tracker``): an object whose ``step(grid)`` returns an Estimate, or
     None for a frame it has no estimate for. figures: the report's figures, all, summary or
-    none (``bench.report``; ``voxbench report DIR`` draws every figure later).
+    none (``bench.judge.report``; ``voxbench report DIR`` draws every figure later).
     """
-    from bench.capture import open_capture, plot_views, write_capture_frame
+    from bench.sensing.capture import open_capture, plot_views, write_capture_frame
     from bench.scenario import scenario_to_toml
-    from bench.sequence import generate_sequence, write_truth
+    from bench.world.sequence import generate_sequence, write_truth
     from tracker import Tracker
 
     if figures not in FIGURE_CHOICES:
@@ -318,7 +318,7 @@ def run_scenario(scenario, out_dir=None, progress: Optional[Progress] = None, tr
     n = len(seq.times)
     sim_ms = 1000.0 * (time.perf_counter() - t0) / max(n, 1)
     refuse_outside_volume(seq.checks["capture_volume"], scenario)
-    from bench.cameras import rig_view
+    from bench.sensing.cameras import rig_view
     seq.checks["camera_view"] = rig_view(scenario.cameras, scenario.voxels.bounds)
 
     prepare(out)                                          # the previous run's files go, its marker first

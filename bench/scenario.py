@@ -52,7 +52,7 @@ class SubjectConfig:
     #: relative standard deviation of each segment around the anthropometric table
     variation: float = field(default=0.03, metadata=_r(0.0, 0.3))
     #: full lengths (mm) replacing the table's: head, torso, upper_arm, lower_arm, thigh, calf,
-    #: hand, foot (bench.subject)
+    #: hand, foot (bench.world.subject)
     length_mm: dict[str, float] = field(default_factory=dict)
 
 
@@ -77,7 +77,7 @@ class CamerasConfig:
     #: ring: evenly spaced azimuths at radius_m and height_m, looking at target; list: positions/targets
     layout: str = field(default="ring", metadata={"choices": ("ring", "list")})
     #: 4.5 m (not 4): the ring at 2.2 m with focal_px 420 then sees every corner of the default
-    #: 3 x 3 x 2.4 m volume with >= 3 px to spare (bench.cameras.volume_margin_px)
+    #: 3 x 3 x 2.4 m volume with >= 3 px to spare (bench.sensing.cameras.volume_margin_px)
     radius_m: float = field(default=4.5, metadata=_r(0.5, 50.0))
     height_m: float = field(default=2.2, metadata=_r(0.0, 20.0))
     #: point every ring camera looks at; empty: the centre of the capture volume
@@ -263,7 +263,7 @@ def validate_dataclass(cls, data: Mapping, prefix: str, where: str, base_dir: Pa
 
 
 def _motion_from_dict(d: Mapping, where: str, base_dir: Path | None) -> MotionConfig:
-    from bench.motions import motion_kinds, params_class
+    from bench.world.motions import motion_kinds, params_class
     d = dict(d)
     kind = d.pop("kind", MotionConfig.kind)
     if not isinstance(kind, str):
@@ -299,7 +299,7 @@ def _check_name(s: Scenario, where: str) -> None:
 
 
 def _check_subject(s: Scenario, where: str) -> None:
-    from bench.subject import LENGTH_KEYS
+    from bench.world.subject import LENGTH_KEYS
     for k, mm in s.subject.length_mm.items():
         if k not in LENGTH_KEYS:
             raise ScenarioError(f"subject.length_mm.{k} is not a segment; expected one of {sorted(LENGTH_KEYS)} "
@@ -323,9 +323,9 @@ def _check_rig(s: Scenario, where: str) -> None:
     """Refuses a rig with a camera inside the capture volume or with part of the volume behind
     a camera: it cannot see the volume, and the hull (every camera must see a voxel) would
     be carved from what it happens to see. (A volume that is only partly inside an image is
-    allowed, and said in checks.json, the report and on the console: ``bench.cameras.rig_view``.)"""
+    allowed, and said in checks.json, the report and on the console: ``bench.sensing.cameras.rig_view``.)"""
     import numpy as np
-    from bench.cameras import volume_corners
+    from bench.sensing.cameras import volume_corners
     c = s.cameras
     if c.layout == "list":
         for i, (p, t) in enumerate(zip(c.positions, c.targets)):
@@ -334,7 +334,7 @@ def _check_rig(s: Scenario, where: str) -> None:
                                     f"{list(p)} ({where})")
     key = "cameras.radius_m / cameras.height_m" if c.layout == "ring" else "cameras.positions"
     lo, hi = np.asarray(s.voxels.bounds[0], float), np.asarray(s.voxels.bounds[1], float)
-    from bench.cameras import make_rig
+    from bench.sensing.cameras import make_rig
     corners = volume_corners(s.voxels.bounds)
     for i, cam in enumerate(make_rig(c, s.voxels.bounds)):
         centre = cam.center

@@ -9,7 +9,7 @@ Layout of a sweep folder ``DIR``::
                                 status, and per grid point over its seeds the mean, standard
                                 deviation, count and 95 % bootstrap interval of each summary
                                 metric (``<metric>_mean``, ``_std``, ``_n``, ``_ci_lo``, ``_ci_hi``;
-                                ``bench.stats``), the same on every row of the point
+                                ``bench.judge.stats``), the same on every row of the point
 
 A run is named by the hash of its fully resolved scenario, so a resumed sweep
 (``resume=True``) runs only the points that have no record yet, and nothing is
@@ -161,11 +161,11 @@ def _check_record(rec: dict, path: Path) -> dict:
 
 def results_table(records, grid_keys):
     """Returns a DataFrame with one row per record: label, point, seed, hash, status, error,
-    run_dir, each grid key, each scalar metric (``bench.metrics.scalar_metrics``) and the
-    point's summary over its ok seeds (``bench.stats.summary_columns``)."""
+    run_dir, each grid key, each scalar metric (``bench.judge.metrics.scalar_metrics``) and the
+    point's summary over its ok seeds (``bench.judge.stats.summary_columns``)."""
     import pandas as pd
-    from bench.metrics import scalar_metrics
-    from bench.stats import summary_columns
+    from bench.judge.metrics import scalar_metrics
+    from bench.judge.stats import summary_columns
     rows, groups = [], {}
     for rec in records:
         point = rec.get("point") or rec["label"]

@@ -28,6 +28,6 @@ def random_states(rng: np.random.Generator, n: int) -> np.ndarray:
 def fig11_subjects():
     """Returns subjects at the smallest, a middle and the largest stature of Fig. 11."""
     from bench.scenario import SubjectConfig
-    from bench.subject import FIG11_STATURES_MM, make_subject
+    from bench.world.subject import FIG11_STATURES_MM, make_subject
     return [make_subject(SubjectConfig(height_mm=h), seed=i)
             for i, h in enumerate((FIG11_STATURES_MM[0], FIG11_STATURES_MM[2], FIG11_STATURES_MM[-1]))]

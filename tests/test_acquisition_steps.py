@@ -10,9 +10,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from bench.geom_voxels import voxelize_geoms
+from bench.sensing.geom_voxels import voxelize_geoms
 from bench.scenario import MotionConfig, Scenario
-from bench.sequence import generate_sequence
+from bench.world.sequence import generate_sequence
 from tracker import TrackerConfig
 from tracker import acquisition as A
 from tracker.body import ANGLES, PART_INDEX, POINT_INDEX, Q, angle_limits

@@ -217,7 +217,7 @@ def test_bad_keys_are_refused_before_anything_runs_naming_file_and_key(case, tmp
 
 
 def test_a_camera_that_sees_only_part_of_the_volume_is_said(tmp_path):
-    from bench.cameras import rig_view, rig_view_warning
+    from bench.sensing.cameras import rig_view, rig_view_warning
     from bench.scenario import load_scenario
     s = load_scenario("scenarios/walking.toml", ["cameras.focal_px=900"])
     view = rig_view(s.cameras, s.voxels.bounds)
@@ -230,7 +230,7 @@ def test_a_camera_that_sees_only_part_of_the_volume_is_said(tmp_path):
 def test_the_report_warns_of_a_partial_rig(run_copy):
     (run_copy / "checks.json").write_text(json.dumps({"camera_view": {
         "whole_volume_in_view": False, "partial_cameras": [2], "min_margin_px": -40.0}}))
-    from bench.report import write_run_report
+    from bench.judge.report import write_run_report
     write_run_report(run_copy)
     assert "camera 2 sees only part of the capture volume" in (run_copy / "report.html").read_text()
 

@@ -1,7 +1,7 @@
 """The length network: exact inference equals brute-force conditioning of the joint Gaussian,
 and it corrects biased length measurements for the five people of the paper's Fig. 11.
 
-The subjects' true lengths come from the bench's subject generator (``bench.subject``), not
+The subjects' true lengths come from the bench's subject generator (``bench.world.subject``), not
 from the tracker's own table."""
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from bench.scenario import SubjectConfig
-from bench.subject import FIG11_STATURES_MM, make_subject
+from bench.world.subject import FIG11_STATURES_MM, make_subject
 from tracker.config import TrackerConfig
 from tracker.bayes_net import HIDDEN, LEAF_OF, LengthNetwork, LinearGaussianNetwork, Node
 

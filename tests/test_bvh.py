@@ -7,11 +7,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from bench.bvh import (BVH_TO_BENCH, CMU_UNIT_M, SHARED_POINTS, clip_targets, joint_positions,
+from bench.world.bvh import (BVH_TO_BENCH, CMU_UNIT_M, SHARED_POINTS, clip_targets, joint_positions,
                        parse_bvh, read_bvh, retarget, subject_from_clip)
 from bench.errors import InputError
 from bench.scenario import load_scenario, scenario_from_dict
-from bench.sequence import generate_sequence
+from bench.world.sequence import generate_sequence
 
 MOCAP = Path(__file__).resolve().parents[1] / ".." / "shared" / "mocap"
 WALK, HOP = MOCAP / "cmu_131_01_walk.bvh", MOCAP / "cmu_131_03_hop.bvh"
@@ -143,9 +143,9 @@ def test_clip_heading_turns_the_whole_clip_about_the_vertical():
 
 @needs_clips
 def test_clip_paths_resolve_from_scenarios_sweeps_and_rewritten_files(tmp_path):
-    from bench.motions.bvh_clip import resolve_clip
+    from bench.world.motions.bvh_clip import resolve_clip
     from bench.scenario import load_sweep, scenario_to_toml
-    from bench.sequence import _base_dir
+    from bench.world.sequence import _base_dir
     repo = Path(__file__).resolve().parents[1]
     s = load_scenario(repo / "scenarios" / "cmu_hop.toml")
     assert Path(s.motion.params.clip) == HOP.resolve()          # relative to the scenario file

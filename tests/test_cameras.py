@@ -7,7 +7,7 @@ import cv2
 import numpy as np
 import pytest
 
-from bench.cameras import look_at_camera, make_rig, perturb_rig, read_rig_files, volume_margin_px
+from bench.sensing.cameras import look_at_camera, make_rig, perturb_rig, read_rig_files, volume_margin_px
 from bench.errors import InputError
 from bench.scenario import CamerasConfig, VoxelsConfig
 from tracker.cameras import Camera, read_camera, read_rig, write_camera, write_rig

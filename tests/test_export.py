@@ -8,7 +8,7 @@ import pandas as pd
 import pytest
 
 from bench.cli import main
-from bench.export import R_OSIM_WORLD, marker_names, run_markers
+from bench.judge.export import R_OSIM_WORLD, marker_names, run_markers
 from tracker.body import POINT_NAMES
 
 

@@ -10,7 +10,7 @@ import pytest
 
 from bench.cli import main
 from bench.errors import InputError
-from bench.report._run_figures import FIGURES, SUMMARY_FIGURES
+from bench.judge.report._run_figures import FIGURES, SUMMARY_FIGURES
 from bench.runner import run_scenario
 from bench.scenario import load_scenario
 

@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from bench.cli import main
-from bench.gate import DEFAULT_TOLERANCES, Tolerance, compare, make_baseline
+from bench.judge.gate import DEFAULT_TOLERANCES, Tolerance, compare, make_baseline
 from bench.scenario import load_sweep
 from bench.sweep import run_sweep
 
@@ -126,13 +126,13 @@ def _baseline_file(tmp_path, **over) -> Path:
 ])
 def test_a_baseline_that_would_check_nothing_or_holds_no_number_is_refused(tmp_path, over, message):
     from bench.errors import InputError
-    from bench.gate import load_baseline
+    from bench.judge.gate import load_baseline
     with pytest.raises(InputError, match=message):
         load_baseline(_baseline_file(tmp_path, **over))
 
 
 def test_the_gate_compares_the_mean_over_seeds(tmp_path):
-    from bench.gate import load_results
+    from bench.judge.gate import load_results
     from test_sweep import _write_sweep, fake_run
     from bench.sweep import run_sweep as rs
     sw = tmp_path / "sw.toml"

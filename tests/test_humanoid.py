@@ -5,9 +5,9 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from bench.humanoid import build_humanoid
+from bench.world.humanoid import build_humanoid
 from bench.scenario import SubjectConfig
-from bench.subject import FIG11_STATURES_MM, TABLE, make_subject
+from bench.world.subject import FIG11_STATURES_MM, TABLE, make_subject
 from tracker.body import ANGLE_NAMES, AXES, POINT_NAMES, zero_state
 
 

@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from bench.humanoid import build_humanoid
+from bench.world.humanoid import build_humanoid
 from tests.conftest import random_states
 from tracker import kinematics as K
 from tracker.body import (ANGLES, AXES, POINT_NAMES, Q, BodyModel, angle_index, angle_limits, clamp_state,

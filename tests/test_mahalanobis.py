@@ -17,7 +17,7 @@ from tracker.rotations import quat_to_matrix
 from tracker.labeling import LIMBS, label_mahalanobis
 from tracker.voxels import VoxelSet
 
-#: a 1.75 m subject's half-dimensions (m), as bench.subject makes them for seed 1
+#: a 1.75 m subject's half-dimensions (m), as bench.world.subject makes them for seed 1
 BODY = BodyModel(lam=((0.114, 0.161, 0.295), (0.087, 0.087, 0.111), (0.0425, 0.0425, 0.167),
                       (0.0425, 0.0425, 0.167), (0.0333, 0.0333, 0.126), (0.0333, 0.0333, 0.126),
                       (0.0686, 0.0686, 0.207), (0.0686, 0.0686, 0.207), (0.0494, 0.0494, 0.228),

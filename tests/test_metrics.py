@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from bench import metrics as M
+from bench.judge import metrics as M
 from tracker.body import (ANGLES, ANGLE_NAMES, PART_NAMES, POINT_NAMES, Q, STATE_NAMES, BodyModel,
                          angle_index, zero_state)
 from tracker.kinematics import points

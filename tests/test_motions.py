@@ -10,12 +10,12 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from bench.checks import SLIP_MAX_M, box_corners, geom_lowest_z
+from bench.world.checks import SLIP_MAX_M, box_corners, geom_lowest_z
 from conftest import needs_clips
 from bench.errors import InputError
-from bench.motions import motion_kinds
+from bench.world.motions import motion_kinds
 from bench.scenario import ScenarioError, load_scenario, scenario_from_dict
-from bench.sequence import generate_sequence, truth_frame, write_truth
+from bench.world.sequence import generate_sequence, truth_frame, write_truth
 from tracker.body import ANGLES, ANGLE_NAMES, POINT_NAMES, STATE_NAMES, angle_limits
 from tracker.kinematics import points
 
@@ -69,7 +69,7 @@ def test_walk_knee_peak_and_stance_slip():
         knee = np.degrees(seq.states[motion, IDX[f"{side}_knee_flex"]])
         assert 50.0 <= knee.max() <= 75.0          # issue: peak swing flexion 50-75 deg
         # stance foot: its lowest corner, while on the floor, stays put (computed here from
-        # the geom poses, not by bench.checks)
+        # the geom poses, not by bench.world.checks)
         g = [x.name for x in seq.humanoid.geoms].index(f"{side}_foot_extra")
         c = box_corners(seq.humanoid.geoms[g].size, seq.geom_xpos[:, g], seq.geom_xmat[:, g])
         low = c[:, :, 2].argmin(1)
@@ -304,7 +304,7 @@ def _surface_samples(info, c, R, n=4000, rng=np.random.default_rng(0)):
     elif info.type == "capsule":
         local = s[0] * u + np.outer(np.sign(u[:, 2]) * s[1], [0, 0, 1])
     else:                                        # box: corners plus points on the faces
-        from bench.checks import box_corners
+        from bench.world.checks import box_corners
         return np.concatenate([box_corners(s, c[None], R[None])[0],
                                c + (np.clip(2 * u, -1, 1) * s) @ R.T])
     return c + local @ R.T
@@ -312,7 +312,7 @@ def _surface_samples(info, c, R, n=4000, rng=np.random.default_rng(0)):
 
 def test_geom_boxes_hold_the_geoms_tightly(seqs):
     # each geom's axis-aligned box (support functions) against points sampled on its surface
-    from bench.checks import geom_half_extents
+    from bench.world.checks import geom_half_extents
     seq = seqs["dance"]
     ext = geom_half_extents(seq.humanoid.geoms, seq.geom_xmat)
     for f in (0, 37, 61):
@@ -331,7 +331,7 @@ def test_geom_boxes_hold_the_geoms_tightly(seqs):
 def test_shipped_scenarios_fit_and_are_centred_in_the_capture_volume(name):
     # the whole scene over every frame, from the geoms' MuJoCo poses and sizes (a box per
     # frame: the geoms' surface samples would do the same, slower)
-    from bench.checks import geom_half_extents
+    from bench.world.checks import geom_half_extents
     s = load_scenario(f"scenarios/{name}.toml")
     seq = generate_sequence(s)
     ext = geom_half_extents(seq.humanoid.geoms, seq.geom_xmat)
@@ -348,8 +348,8 @@ def test_solver_holds_every_foot_the_checks_see_touching():
     # the solver's touch distance is at least the checks' contact tolerance: a foot the
     # checks count as on the floor is one the solver keeps in place (a smaller one let a
     # running foot hover 0.05 mm above the floor through a 'flight' and slide 4 cm)
-    from bench.checks import CONTACT_TOL_M
-    from bench.motions.base import TOUCH_M
+    from bench.world.checks import CONTACT_TOL_M
+    from bench.world.motions.base import TOUCH_M
     assert TOUCH_M >= CONTACT_TOL_M
 
 
@@ -367,7 +367,7 @@ def test_slip_check_follows_the_motion_between_slow_frames():
     # At 5 fps a running foot can touch at one frame, fly, and touch again 20 cm further at
     # the next; the frames alone counted that as slip. The check follows the motion at
     # CHECK_HZ: the slip at 5 fps is the slip of the same motion captured at 60 fps.
-    from bench.sequence import CHECK_HZ
+    from bench.world.sequence import CHECK_HZ
     slow = _seq("run", frames=40, fps=5.0, seed=0, path="line")
     fast = _seq("run", frames=int(8 * CHECK_HZ), fps=CHECK_HZ, seed=0, path="line")
     assert slow.checks["stance_slip"]["max_step_slip_m"] < SLIP_MAX_M

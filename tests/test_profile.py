@@ -9,11 +9,11 @@ import dataclasses
 import numpy as np
 import pytest
 
-from bench.geom_voxels import voxelize_geoms
+from bench.sensing.geom_voxels import voxelize_geoms
 from bench.reference import field_docs
 from bench.scenario import (MotionConfig, Scenario, ScenarioError, scenario_from_dict, scenario_hash,
                             scenario_to_dict, scenario_to_toml)
-from bench.sequence import generate_sequence
+from bench.world.sequence import generate_sequence
 from tracker import Tracker, TrackerConfig
 from tracker import acquisition as acq_mod
 from tracker import labeling as lab_mod

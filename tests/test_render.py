@@ -7,11 +7,11 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from bench.cameras import make_rig
-from bench.humanoid import Seat, build_humanoid
-from bench.render import Renderer, choose_variant
+from bench.sensing.cameras import make_rig
+from bench.world.humanoid import Seat, build_humanoid
+from bench.sensing.render import Renderer, choose_variant
 from bench.scenario import CamerasConfig, SubjectConfig, VoxelsConfig
-from bench.subject import make_subject
+from bench.world.subject import make_subject
 from tracker.body import ANGLES, ANGLE_NAMES, PART_NAMES, zero_state
 from tracker.cameras import read_rig, write_rig
 
@@ -142,8 +142,8 @@ def test_pose_updates_without_reload_and_seat_occludes(humanoid_pose):
 _SMALL_SCENE = """
 import sys, dataclasses, numpy as np
 from types import SimpleNamespace as G
-from bench.cameras import make_rig
-from bench.render import Renderer
+from bench.sensing.cameras import make_rig
+from bench.sensing.render import Renderer
 from bench.scenario import CamerasConfig, VoxelsConfig
 cfg = dataclasses.replace(CamerasConfig(), count=2, width=96, height=72, focal_px=63)
 geoms = [G(name="s", part="head", type="sphere", size=(0.25, 0, 0)),
@@ -173,9 +173,9 @@ def test_scalar_fallback_renders_what_llvm_renders(tmp_path):
 
 def test_rendered_parts_equal_an_analytic_ray_march(humanoid_pose):
     # Independent oracle: march each pixel-centre ray through the geoms' exact inside-tests
-    # (bench.geom_voxels) and take the first part it enters. Thin geoms (the hands, 1.6 cm
+    # (bench.sensing.geom_voxels) and take the first part it enters. Thin geoms (the hands, 1.6 cm
     # half-thick ellipsoids) came out speckled when ellipsoids were Mitsuba's analytic sphere.
-    from bench.geom_voxels import geom_labels
+    from bench.sensing.geom_voxels import geom_labels
     hum, xpos, xmat = humanoid_pose
     rig = make_rig(CamerasConfig(count=2), BOUNDS)
     person = [g.part != "seat" for g in hum.geoms]

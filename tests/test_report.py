@@ -30,7 +30,7 @@ def make_run(d: Path, seed: int = 0) -> Path:
     by SHIFT_M from frame 2 on, cameras, silhouettes, voxels and labels; returns d."""
     import cv2
     import pandas as pd
-    from bench.cameras import make_rig
+    from bench.sensing.cameras import make_rig
     from bench.scenario import Scenario, ScoringConfig, scenario_to_toml
     from tracker.cameras import write_rig
     from tracker.grid import VoxelGrid

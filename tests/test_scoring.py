@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from bench import metrics as M
-from bench import stats
-from bench.gate import Tolerance, compare, spread_allowance
+from bench.judge import metrics as M
+from bench.judge import stats
+from bench.judge.gate import Tolerance, compare, spread_allowance
 from tracker.body import ANGLES, AXIS_INDEX, PART_NAMES, BodyModel, angle_index, zero_state
 
 

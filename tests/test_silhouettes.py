@@ -9,7 +9,7 @@ import pytest
 
 from bench.errors import InputError
 from bench.scenario import SilhouettesConfig
-from bench.silhouettes import RenderedView, make_silhouette_model
+from bench.sensing.silhouettes import RenderedView, make_silhouette_model
 from tracker.body import PART_NAMES
 
 
@@ -87,8 +87,8 @@ def test_drop_part_in_one_camera():
 def test_voxel_truth_agrees_with_the_exact_geom_voxels():
     from types import SimpleNamespace
 
-    from bench.geom_voxels import voxelize_geoms
-    from bench.voxel_truth import voxel_truth
+    from bench.sensing.geom_voxels import voxelize_geoms
+    from bench.sensing.voxel_truth import voxel_truth
     from tracker.grid import VoxelGrid
 
     geoms = [SimpleNamespace(name="a", part="head", type="sphere", size=(0.1, 0, 0)),

@@ -80,7 +80,7 @@ def test_local_sweep_records_every_run_and_the_failure(tmp_path):
 
 
 def test_sweep_report_parses_and_escapes_the_sweep_name(tmp_path):
-    from bench.report import write_sweep_report
+    from bench.judge.report import write_sweep_report
     sw = load_sweep(_write_sweep(tmp_path, seeds=(0, 1, 3), sizes=(20.0, 40.0)))
     out = tmp_path / "out"
     run_sweep(sw, out, workers=2, run_fn=fake_run)

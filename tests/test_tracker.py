@@ -7,13 +7,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from bench.geom_voxels import voxelize_geoms
+from bench.sensing.geom_voxels import voxelize_geoms
 from conftest import needs_clips
-from bench.humanoid import build_humanoid
-from bench.motions import motion_kinds
+from bench.world.humanoid import build_humanoid
+from bench.world.motions import motion_kinds
 from bench.scenario import MotionConfig, Scenario, SubjectConfig
-from bench.sequence import generate_sequence
-from bench.subject import make_subject
+from bench.world.sequence import generate_sequence
+from bench.world.subject import make_subject
 from tracker import Estimate, Tracker, TrackerConfig
 from tracker.body import ANGLES, POINT_NAMES, Q, angle_index, angle_limits, zero_state
 from tracker.grid import VoxelGrid

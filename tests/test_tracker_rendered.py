@@ -13,9 +13,9 @@ from tracker.kinematics import points
 
 
 def _capture(path: str, frames: int, voxel_size: float = 0.025):
-    from bench.capture import Capture
+    from bench.sensing.capture import Capture
     from bench.scenario import load_scenario
-    from bench.sequence import generate_sequence
+    from bench.world.sequence import generate_sequence
 
     s = load_scenario(path, [f"frames={frames}", f"voxels.size_mm={1000 * voxel_size:g}"])
     seq = generate_sequence(s)
@@ -49,9 +49,9 @@ def test_acquisition_off_the_rigs_centre_finds_four_limbs(target):
     # 0.87. The bound is the acquisition's 0.85. At (-0.6, 0) the arms' voxels are still mostly
     # labelled torso (the torso comes out deeper than wide there; the legs are right), so every
     # part is asked of the other places only.
-    from bench.capture import Capture
+    from bench.sensing.capture import Capture
     from bench.scenario import load_scenario
-    from bench.sequence import generate_sequence
+    from bench.world.sequence import generate_sequence
     s = load_scenario("scenarios/static.toml", ["frames=1", f"cameras.target=[{target[0]},{target[1]},1.2]"])
     f = next(iter(Capture(s, generate_sequence(s)).frames()))
     est = Tracker(TrackerConfig()).step(f.hull.grid)

@@ -11,8 +11,8 @@ import pytest
 from scipy import ndimage
 from scipy.spatial.transform import Rotation
 
-from bench.cameras import make_rig
-from bench.render import Renderer
+from bench.sensing.cameras import make_rig
+from bench.sensing.render import Renderer
 from bench.scenario import CamerasConfig, VoxelsConfig
 from tracker.errors import TrackerInputError
 from tracker.visual_hull import VisualHull, read_occluder_masks, write_occluder_masks

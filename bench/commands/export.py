@@ -12,7 +12,7 @@ def add_arguments(p) -> None:
 
 
 def run(args) -> int:
-    from bench.export import export_run
+    from bench.judge.export import export_run
     path = export_run(args.run_dir, args.format, args.out)
     print(f"wrote {path}")
     return 0

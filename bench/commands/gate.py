@@ -19,7 +19,7 @@ def run(args) -> int:
 
     from bench.errors import InputError
     from bench.fileio import atomic_write_text
-    from bench.gate import compare, format_table, load_baseline, load_results, make_baseline
+    from bench.judge.gate import compare, format_table, load_baseline, load_results, make_baseline
 
     results = load_results(args.results)
     if not results:

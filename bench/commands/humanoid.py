@@ -15,10 +15,10 @@ def add_arguments(p) -> None:
 
 def run(args) -> int:
 
-    from bench.humanoid import build_humanoid
+    from bench.world.humanoid import build_humanoid
     from bench.run_folder import write_body_files
     from bench.scenario import SubjectConfig, validate_dataclass
-    from bench.subject import make_subject
+    from bench.world.subject import make_subject
 
     from bench.errors import InputError
     from bench.fileio import check_out_dir

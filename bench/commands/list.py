@@ -23,7 +23,7 @@ def run(args) -> int:
     from pathlib import Path
 
     from bench.errors import InputError
-    from bench.motions import motion_kinds
+    from bench.world.motions import motion_kinds
     from bench.scenario import load_scenario, load_sweep
 
     root = Path(args.dir)

@@ -15,12 +15,12 @@ def run(args) -> int:
 
     from bench.cli import scenario_from_args
     from bench.progress import cli_progress
-    from bench.capture import write_capture
-    from bench.sequence import generate_sequence, write_truth
+    from bench.sensing.capture import write_capture
+    from bench.world.sequence import generate_sequence, write_truth
 
     scenario = scenario_from_args(args)
     out = Path(args.out)
-    from bench.cameras import rig_view, rig_view_warning
+    from bench.sensing.cameras import rig_view, rig_view_warning
     from bench.run_folder import prepare
     prepare(out, clear=False)
     seq = generate_sequence(scenario)

@@ -13,7 +13,7 @@ def run(args) -> int:
     from pathlib import Path
 
     from bench.errors import InputError
-    from bench.report import is_run_dir, is_sweep_dir, write_run_report, write_sweep_report
+    from bench.judge.report import is_run_dir, is_sweep_dir, write_run_report, write_sweep_report
 
     d = Path(args.folder)
     if not d.is_dir():

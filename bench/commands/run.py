@@ -34,7 +34,7 @@ def run(args) -> int:
 
     import sys
 
-    from bench.cameras import rig_view, rig_view_warning
+    from bench.sensing.cameras import rig_view, rig_view_warning
     scenario = scenario_from_args(args)
     out = args.out or default_run_dir(scenario)
     warning = rig_view_warning(rig_view(scenario.cameras, scenario.voxels.bounds))

@@ -12,7 +12,7 @@ def add_arguments(p) -> None:
 
 def run(args) -> int:
     from bench.cli import scenario_from_args
-    from bench.sequence import generate_sequence, write_truth
+    from bench.world.sequence import generate_sequence, write_truth
 
     from bench.run_folder import prepare
     scenario = scenario_from_args(args)

@@ -26,7 +26,7 @@ def run(args) -> int:
 
     from bench.errors import InputError
     from bench.progress import cli_progress
-    from bench.report import write_sweep_report
+    from bench.judge.report import write_sweep_report
     from bench.scenario import load_sweep
     from bench.sweep import default_sweep_dir, run_sweep
 

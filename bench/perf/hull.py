@@ -49,9 +49,9 @@ def _open3d_ms(cameras, bounds, voxel_size, silhouettes, n):
 
 
 def run(quick: bool) -> list[dict]:
-    from bench.cameras import make_rig
+    from bench.sensing.cameras import make_rig
     from bench.perf.render import walking_poses
-    from bench.render import Renderer
+    from bench.sensing.render import Renderer
     from bench.scenario import CamerasConfig, VoxelsConfig
     from tracker.visual_hull import VisualHull
 

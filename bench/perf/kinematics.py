@@ -10,7 +10,7 @@ from bench.perf.timing import median_time
 
 def run(quick: bool) -> list[dict]:
     from bench.scenario import SubjectConfig
-    from bench.subject import make_subject
+    from bench.world.subject import make_subject
     from tracker import kinematics as K
     from tracker.body import angle_limits
 

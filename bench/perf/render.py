@@ -12,7 +12,7 @@ def walking_poses(n: int = 8):
     import dataclasses
 
     from bench.scenario import Scenario
-    from bench.sequence import generate_sequence
+    from bench.world.sequence import generate_sequence
 
     s = dataclasses.replace(Scenario(), frames=n + 20)
     seq = generate_sequence(s)
@@ -21,8 +21,8 @@ def walking_poses(n: int = 8):
 
 
 def run(quick: bool) -> list[dict]:
-    from bench.cameras import make_rig
-    from bench.render import Renderer
+    from bench.sensing.cameras import make_rig
+    from bench.sensing.render import Renderer
     from bench.scenario import CamerasConfig, VoxelsConfig
 
     hum, poses = walking_poses()

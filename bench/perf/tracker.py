@@ -17,9 +17,9 @@ __all__ = ["run"]
 
 
 def _walk_grids(n: int, voxel_size: float):
-    from bench.geom_voxels import voxelize_geoms
+    from bench.sensing.geom_voxels import voxelize_geoms
     from bench.scenario import MotionConfig, Scenario
-    from bench.sequence import generate_sequence
+    from bench.world.sequence import generate_sequence
 
     seq = generate_sequence(Scenario(frames=n, fps=10.0, motion=MotionConfig(kind="walk")))
     grids = []

@@ -30,7 +30,7 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-from bench.stats import finite_or_none
+from bench.judge.stats import finite_or_none
 from tracker.body import ANGLES, ANGLE_NAMES, AXIS_INDEX, PART_INDEX, PART_NAMES, POINT_NAMES, Q
 from tracker.kinematics import part_poses
 from tracker.rotations import quat_to_matrix

@@ -83,7 +83,7 @@ def _curves(p: SitParams, seated_deg: float, t: np.ndarray):
 @register("sit", SitParams)
 def sit(p: SitParams, ctx: MotionContext) -> MotionSample:
     """Stand, sit down on a seat (hips and knees near 90°), stay, stand up."""
-    from bench.humanoid import Seat
+    from bench.world.humanoid import Seat
     subj = ctx.subject
     h = p.seat_height_m or (subj.ankle_height_m + subj.body.length("l_calf") - subj.body.half("l_thigh")[0])
     seated = seated_angles_deg(subj, h)
@@ -96,7 +96,7 @@ def sit(p: SitParams, ctx: MotionContext) -> MotionSample:
     path = solve_root(foot_offsets(subj, ctx.foot_points, th_g, R_g), grid, False)
     # seated, the torso is upright, so the hip joints are straight below its centroid
     hip_x, hip_y = path.at(np.array([t_seated]))[0, :2]
-    # the motion's own frame: seated hips at x = 0.1, the seat placed from there (bench.sequence
+    # the motion's own frame: seated hips at x = 0.1, the seat placed from there (bench.world.sequence
     # then centres the whole scene, seat included, in the capture volume)
     path = path.shifted((-hip_x + 0.1, -hip_y))
     # the seat reaches 15 cm behind the hip joints and stops 8 cm short of the shanks (the

@@ -134,7 +134,7 @@ def fig_sizes(run, path: Path) -> str:
 
 def fig_dimensions(run, path: Path) -> str:
     plt = _plt()
-    from bench.metrics import DIMENSIONS
+    from bench.judge.metrics import DIMENSIONS
     fr = run.frames["frame"].to_numpy()
     fig, axes = plt.subplots(2, 5, figsize=(16, 6), sharex=True, sharey=True)
     styles = {"lambda0": ("#1f77b4", "-"), "lambda1": ("#ff7f0e", "--"), "lambda2": ("#2ca02c", "-")}

@@ -231,7 +231,7 @@ def _breakdowns(m: dict) -> list[tuple[str, list[str], list[list]]]:
 
 def _camera_view_warning(d: Path) -> str | None:
     """Returns checks.json's warning that cameras see only part of the volume, or None."""
-    from bench.cameras import rig_view_warning
+    from bench.sensing.cameras import rig_view_warning
     from bench.fileio import read_json
     if not (d / "checks.json").is_file():
         return None

@@ -69,7 +69,7 @@ def _factor_figure(df, factor, values, line_factor, line_values, metrics, path: 
     ok = df[df["status"] == "ok"]
     groups = [(None, ok)] if line_factor is None else [
         (lv, ok[ok[line_factor].map(_key) == _key(lv)]) for lv in line_values]
-    from bench.stats import bootstrap_ci
+    from bench.judge.stats import bootstrap_ci
     for ax, (col, label) in zip(axes.ravel(), metrics):
         drawn = False
         for lv, g in groups:
@@ -112,7 +112,7 @@ def _factor_figure(df, factor, values, line_factor, line_values, metrics, path: 
 
 POINT_TABLE_NOTE = ("Each cell: the mean over the point's ok seeds ± their standard deviation, and the 95% "
                     "bootstrap interval of the mean in brackets (n: the seeds with a value; with few seeds the "
-                    "interval is narrower than it should be, see bench.stats).")
+                    "interval is narrower than it should be, see bench.judge.stats).")
 
 
 def _cell(mean, std, n, lo, hi) -> str:

@@ -1,7 +1,7 @@
 """Ground-truth part labels of a hull's occupied voxels, computed from the geoms in 3D.
 
 Independent of the renderer and of the carving: each occupied voxel's centre is tested
-against the posed geoms (``bench.geom_voxels.geom_labels``). Occupied voxels inside no
+against the posed geoms (``bench.sensing.geom_voxels.geom_labels``). Occupied voxels inside no
 person geom (the visual hull's excess over the body) get label -1. The run folder's
 ``voxel_truth/<frame>.npz`` files are written and read by ``bench.run_folder``.
 """
@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from bench.geom_voxels import geom_labels
+from bench.sensing.geom_voxels import geom_labels
 from tracker.grid import VoxelGrid
 
 __all__ = ["voxel_truth"]

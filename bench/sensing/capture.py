@@ -24,7 +24,7 @@ from typing import Iterable, Iterator, Sequence
 
 import numpy as np
 
-from bench.render import SEAT, Renderer
+from bench.sensing.render import SEAT, Renderer
 from bench.run_folder import frame_file, silhouette_file, write_voxel_truth
 from tracker.body import PART_NAMES
 from tracker.cameras import Camera
@@ -37,7 +37,7 @@ __all__ = ["Capture", "CaptureFrame", "write_capture", "open_capture", "write_ca
 class CaptureFrame:
     """One captured frame.
 
-    view : what the true cameras saw (bench.silhouettes.RenderedView); silhouettes : (C, H, W)
+    view : what the true cameras saw (bench.sensing.silhouettes.RenderedView); silhouettes : (C, H, W)
     bool, as handed to the tracker; hull : tracker.visual_hull.HullResult carved with the
     tracker's cameras; truth : (M,) int8 part label of each occupied voxel (-1 inside no geom),
     in ``hull.grid.occupied_indices()`` order; ms : wall time of each stage (render,
@@ -64,8 +64,8 @@ class Capture:
     """
 
     def __init__(self, scenario, seq, tracker_cameras: Sequence[Camera] | None = None, occluders=None):
-        from bench.cameras import make_rig, perturb_rig
-        from bench.silhouettes import make_silhouette_model
+        from bench.sensing.cameras import make_rig, perturb_rig
+        from bench.sensing.silhouettes import make_silhouette_model
 
         cc, vc = scenario.cameras, scenario.voxels
         self.scenario, self.seq = scenario, seq
@@ -87,8 +87,8 @@ class Capture:
         """Yields the CaptureFrame of each frame index (default: all, in order)."""
         import time
 
-        from bench.silhouettes import RenderedView
-        from bench.voxel_truth import voxel_truth
+        from bench.sensing.silhouettes import RenderedView
+        from bench.sensing.voxel_truth import voxel_truth
 
         seq = self.seq
         for i in (range(len(seq.times)) if indices is None else indices):
@@ -148,7 +148,7 @@ def open_capture(scenario, seq, out_dir) -> Capture:
     and ``[voxels] occluder_masks``, cameras/occluders/cam<i>.png are the seat's masks seen
     alone by the true cameras, read back the same way (stale ones from an earlier run are removed).
     """
-    from bench.cameras import make_rig, perturb_rig, read_rig_files
+    from bench.sensing.cameras import make_rig, perturb_rig, read_rig_files
     from bench.errors import InputError
     from tracker.cameras import write_rig
     from tracker.errors import TrackerInputError
@@ -185,7 +185,7 @@ def open_capture(scenario, seq, out_dir) -> Capture:
 
 def write_capture_frame(out_dir, f: CaptureFrame) -> None:
     """Writes one frame's silhouettes/cam<i>/<frame>.png (0/255), voxels/<frame>.npz
-    (tracker.grid.VoxelGrid) and voxel_truth/<frame>.npz (bench.voxel_truth), atomically."""
+    (tracker.grid.VoxelGrid) and voxel_truth/<frame>.npz (bench.sensing.voxel_truth), atomically."""
     import cv2
 
     from bench.fileio import atomic_path

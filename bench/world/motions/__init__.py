@@ -1,6 +1,6 @@
 """Motions registered by name: each kind has a frozen params dataclass and a generator.
 
-A generator is ``generate(params, ctx) -> MotionSample`` (see ``bench.motions.base``)
+A generator is ``generate(params, ctx) -> MotionSample`` (see ``bench.world.motions.base``)
 defined in continuous time and sampled at the scenario's fps. Register a kind with::
 
     @register("walk", WalkParams)

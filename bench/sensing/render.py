@@ -18,7 +18,7 @@ part. The scalar fallback renders each camera with the ``aov`` integrator instea
 A pixel is silhouette when the first surface its centre ray meets belongs to the person;
 the seat (part "seat") occludes the person but is not silhouette.
 The capture pipeline that uses it (render, silhouettes, carve, voxel truth, files) is
-``bench.capture``.
+``bench.sensing.capture``.
 """
 
 from __future__ import annotations
@@ -186,7 +186,7 @@ class Renderer:
     """Silhouettes and part maps of posed geoms, seen by a fixed rig.
 
     cameras : sequence of tracker.cameras.Camera (undistorted, square pixels), each W x H;
-    geoms : bench.humanoid GeomInfo-like objects (name, part, type, size); part is a PART_NAMES
+    geoms : bench.world.humanoid GeomInfo-like objects (name, part, type, size); part is a PART_NAMES
     name or "seat"; visible : optional (G,) bool, geoms left out of the scene (a hidden seat).
     """
 

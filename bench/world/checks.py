@@ -16,13 +16,13 @@ Each check returns figures for checks.json; ``run_checks`` raises ``PhysicsCheck
   displacement, frame to frame, of the foot's lowest corner (its contact point), summed
   over a step; a foot rolling over its heel or toe edge, or pivoting about the vertical
   on its contact point (a turning walker), does not slide. The pivot is reported as twist.
-  The slip is measured on the motion followed at ``bench.sequence.CHECK_HZ`` (60 Hz) when
+  The slip is measured on the motion followed at ``bench.world.sequence.CHECK_HZ`` (60 Hz) when
   the capture is slower: at 5 fps a running foot can touch, fly and touch again 20 cm on
   between two frames, which the frames alone would count as slip.
 * ``VOLUME_TOL_M`` : the scene (every geom, the seat included) must stay inside the capture
   volume (``voxels.bounds``) to within 1 cm, the floor's own tolerance (a foot on the floor
   is at the volume's bottom face); a part outside it is cut from the visual hull. Figures in
-  checks.json's ``capture_volume`` (``bench.sequence``); ``voxbench run`` refuses a scene
+  checks.json's ``capture_volume`` (``bench.world.sequence``); ``voxbench run`` refuses a scene
   that leaves the volume, ``voxbench simulate`` only reports it.
 * flight (jump, and reported for every kind): frames where every geom is above the floor
   by ``FLIGHT_CLEARANCE_M``; a jump must have some, and its torso height over each flight

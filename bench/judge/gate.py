@@ -23,7 +23,7 @@ from pathlib import Path
 from typing import Mapping
 
 from bench.errors import InputError
-from bench.stats import finite_or_none
+from bench.judge.stats import finite_or_none
 
 __all__ = ["DEFAULT_TOLERANCES", "Tolerance", "GateRow", "GateResult", "load_results",
            "make_baseline", "load_baseline", "compare", "format_table", "BASELINE_FORMAT", "SPREAD_Z"]
@@ -106,8 +106,8 @@ class GateResult:
 def _point_summary(recs: list[dict]) -> dict:
     """Returns {"status", "error", "hashes", "seeds", "metrics": {metric: summarise(...)}} of
     one grid point's records (its seeds); failed when any seed failed."""
-    from bench.metrics import scalar_metrics
-    from bench.stats import summarise
+    from bench.judge.metrics import scalar_metrics
+    from bench.judge.stats import summarise
     failed = [r for r in recs if r["status"] != "ok"]
     flats = [scalar_metrics(r.get("metrics") or {}) for r in recs if r["status"] == "ok"]
     keys = sorted({k for f in flats for k in f})

@@ -54,7 +54,7 @@ def _person_geoms(geoms):
 def geom_labels(points: np.ndarray, geoms, xpos: np.ndarray, xmat: np.ndarray) -> np.ndarray:
     """Returns (M,) int8: the PART_NAMES index of the person geom each point lies in, or -1.
 
-    points (M, 3) world; geoms: bench.humanoid GeomInfo sequence; xpos (G, 3), xmat (G, 3, 3).
+    points (M, 3) world; geoms: bench.world.humanoid GeomInfo sequence; xpos (G, 3), xmat (G, 3, 3).
     The seat and any non-person geom are ignored.
     """
     points = np.asarray(points, dtype=float)

@@ -23,21 +23,21 @@ from pathlib import Path
 
 import numpy as np
 
-from bench.checks import VOLUME_TOL_M, geom_half_extents, run_checks
+from bench.world.checks import VOLUME_TOL_M, geom_half_extents, run_checks
 from bench.errors import InputError
 from bench.fileio import atomic_path, atomic_write_text
-from bench.humanoid import Humanoid, build_humanoid
-from bench.motions import get_motion
-from bench.motions.acquisition import BLEND_S, acquisition_states
-from bench.motions.base import MotionContext, foot_points
+from bench.world.humanoid import Humanoid, build_humanoid
+from bench.world.motions import get_motion
+from bench.world.motions.acquisition import BLEND_S, acquisition_states
+from bench.world.motions.base import MotionContext, foot_points
 from bench.run_folder import point_table, write_body_files
-from bench.subject import Subject, make_subject
+from bench.world.subject import Subject, make_subject
 from tracker.body import STATE_NAMES
 
 __all__ = ["Sequence", "generate_sequence", "write_truth", "truth_frame", "foot_points",
            "REPO_ROOT"]
 
-REPO_ROOT = Path(__file__).resolve().parents[1]
+REPO_ROOT = Path(__file__).resolve().parents[2]
 
 
 @dataclass(frozen=True, eq=False)
@@ -196,7 +196,7 @@ def truth_frame(seq: Sequence):
 def write_truth(seq: Sequence, out_dir) -> dict[str, Path]:
     """Writes truth.parquet, checks.json, humanoid.xml, body.json, angles.png, poses.png into
     out_dir; returns their paths by name."""
-    from bench.motions.plots import plot_angles, plot_poses
+    from bench.world.motions.plots import plot_angles, plot_poses
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     paths = {k: out / k for k in ("truth.parquet", "checks.json", "humanoid.xml", "body.json",

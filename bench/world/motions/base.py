@@ -35,7 +35,7 @@ from typing import Mapping
 import numpy as np
 from scipy.interpolate import PchipInterpolator
 
-from bench.subject import Subject
+from bench.world.subject import Subject
 from tracker.body import ANGLE_NAMES, ANGLES, AXIS_INDEX, N_ANGLES, N_STATE, Q, T, angle_limits
 from tracker.kinematics import joint_transforms
 
@@ -46,7 +46,7 @@ __all__ = ["G", "SOLVER_HZ", "TOUCH_M", "MotionContext", "MotionSample", "angles
 G = 9.81
 #: rate of the contact solver's fixed time grid, Hz
 SOLVER_HZ = 240.0
-#: a foot point this close to the floor touches it (>= bench.checks.CONTACT_TOL_M)
+#: a foot point this close to the floor touches it (>= bench.world.checks.CONTACT_TOL_M)
 TOUCH_M = 0.0001
 
 ANGLE_INDEX = AXIS_INDEX          # angle name -> its index among the 16 angles (tracker.body)
@@ -77,7 +77,7 @@ class MotionSample:
     """What a motion kind returns: the states at ``ctx.times`` and what the scene needs.
 
     subject : set when the motion brings its own subject (a BVH clip's skeleton)
-    seat : a ``bench.humanoid.Seat`` when the motion has one
+    seat : a ``bench.world.humanoid.Seat`` when the motion has one
     info : kind-specific figures for checks.json (JSON-able)
     """
 
@@ -124,8 +124,8 @@ class Track:
 def foot_points(subject: Subject) -> dict[str, np.ndarray]:
     """Returns side -> (8, 3) corners of the humanoid's foot box in zero-configuration torso
     coordinates (the material points the contact solver keeps on the floor)."""
-    from bench.checks import box_corners
-    from bench.humanoid import build_humanoid
+    from bench.world.checks import box_corners
+    from bench.world.humanoid import build_humanoid
     from tracker.body import zero_state
     h = build_humanoid(subject)
     h.set_state(zero_state())

@@ -266,7 +266,7 @@ def subject_from_clip(clip: BvhClip):
     set from the shoulder width through the model's fixed d_shoulder. Stature, for the
     widths and the parts the clip does not define (hands, feet), from the total.
     """
-    from bench.subject import TABLE, subject_from_stature
+    from bench.world.subject import TABLE, subject_from_stature
     from tracker.body import BodyModel
     P = joint_positions(BvhClip(clip.joints, np.zeros((1, clip.motion.shape[1])), clip.frame_time, clip.source))[0]
     at = lambda name: P[clip.index(name)]
@@ -353,7 +353,7 @@ class _Flesh:
 
 def _flesh(subject) -> _Flesh:
     """Returns the forearm/hand vs torso/thigh and leg vs leg pairs of a subject's humanoid."""
-    from bench.humanoid import build_humanoid
+    from bench.world.humanoid import build_humanoid
     h = build_humanoid(subject)
     size = {g.name: g.size for g in h.geoms}
     b = subject.body

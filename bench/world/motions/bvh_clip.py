@@ -1,9 +1,9 @@
-"""Real motion capture: a BVH clip retargeted onto the humanoid (see ``bench.bvh``).
+"""Real motion capture: a BVH clip retargeted onto the humanoid (see ``bench.world.bvh``).
 
 The clip is sampled at the scenario's times (``start_s`` into the clip, linear between
 the clip's frames, its last pose held past its end), its shared points are fitted by the
 model within the joint limits, and the result is moved so that the feet's lowest point
-over the clip touches the floor (``bench.sequence`` centres the scene in the volume).
+over the clip touches the floor (``bench.world.sequence`` centres the scene in the volume).
 By default the subject is the recorded person (segment lengths from the clip's skeleton);
 ``subject = "scenario"`` retargets onto the scenario's subject instead.
 """
@@ -25,7 +25,7 @@ __all__ = ["BvhParams", "DEFAULT_CLIP", "resolve_clip", "bvh"]
 
 #: the shared CMU walk, relative to the repository root
 DEFAULT_CLIP = "../shared/mocap/cmu_131_01_walk.bvh"
-_REPO_ROOT = Path(__file__).resolve().parents[2]
+_REPO_ROOT = Path(__file__).resolve().parents[3]
 
 
 @dataclass(frozen=True)
@@ -55,7 +55,7 @@ def resolve_clip(clip: str, base_dir: Path) -> Path:
 @register("bvh", BvhParams)
 def bvh(p: BvhParams, ctx: MotionContext) -> MotionSample:
     """A real motion-capture clip (BVH), retargeted onto the humanoid within its joint limits."""
-    from bench.bvh import clip_targets, read_bvh, retarget, subject_from_clip
+    from bench.world.bvh import clip_targets, read_bvh, retarget, subject_from_clip
     from tracker.rotations import quat_to_matrix
     path = resolve_clip(p.clip, ctx.base_dir)
     clip = read_bvh(path)

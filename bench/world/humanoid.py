@@ -1,6 +1,6 @@
 """The MuJoCo humanoid of a subject, built with ``mujoco.MjSpec`` from the subject's dimensions.
 
-It is built by the bench's own code from ``bench.subject.Subject``, not by converting the
+It is built by the bench's own code from ``bench.world.subject.Subject``, not by converting the
 tracker's kinematics, so that each checks the other: its sites must equal
 ``tracker.kinematics.points`` for every state.
 
@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from bench.subject import Subject
+from bench.world.subject import Subject
 from tracker.body import ANGLE_NAMES, ANGLES, AXES, PART_NAMES, POINT_NAMES, Q, T
 
 __all__ = ["GeomInfo", "Seat", "Humanoid", "build_humanoid"]
