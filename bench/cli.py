@@ -1,7 +1,8 @@
 """The ``voxbench`` command line: one subcommand per module in ``bench.commands``.
 
-Each command module defines ``HELP`` (one line), ``add_arguments(parser)`` and
-``run(args) -> int``; heavy imports happen inside ``run`` so ``--help`` stays fast.
+Each command module defines ``add_arguments(parser)`` and ``run(args) -> int``; its one-line
+help is in ``COMMANDS`` here, and only the module of the command given is imported, so
+``voxbench --help`` stays fast and each command pays only for what it uses.
 Bad input (``bench.errors.InputError``) is printed as one line and exits with status 2, and so
 is an OSError (a missing or unwritable file, a full disk), naming the file; anything else is
 an internal error, one line and status 1 (``VOXBENCH_DEBUG=1`` shows the traceback).
@@ -16,19 +17,31 @@ import sys
 
 from bench.errors import InputError
 
-#: subcommand name -> module; later issues add theirs here
+#: subcommand name -> (module, one-line help); a module is imported only when its command runs
 COMMANDS = {
-    "humanoid": "bench.commands.humanoid",
-    "simulate": "bench.commands.simulate",
-    "render": "bench.commands.render",
-    "run": "bench.commands.run",
-    "sweep": "bench.commands.sweep",
-    "report": "bench.commands.report",
-    "gate": "bench.commands.gate",
-    "export": "bench.commands.export",
-    "list": "bench.commands.list",
-    "perf": "bench.commands.perf",
-    "show": "bench.commands.show",
+    "humanoid": ("bench.commands.humanoid",
+        "write a subject's MuJoCo humanoid (humanoid.xml) and true dimensions (body.json)"),
+    "simulate": ("bench.commands.simulate",
+        "generate the ground-truth motion of a scenario (truth.parquet, checks.json, figures)"),
+    "render": ("bench.commands.render",
+        "simulate a scenario and render it: cameras, silhouettes, visual-hull voxels and their true labels"),
+    "run": ("bench.commands.run",
+        "run a scenario end to end: simulate, render, silhouettes, visual hull, tracker, score, report"),
+    "sweep": ("bench.commands.sweep",
+        "run a sweep (the cartesian product of its [grid] over its base scenario, each point with its seeds) "
+        "and write its report; exit 1 when a run failed"),
+    "report": ("bench.commands.report",
+        "regenerate the report (report.html, report.md, figures) of a run or sweep folder from its files"),
+    "gate": ("bench.commands.gate",
+        "compare the metrics of a run or sweep folder with a baseline (exit 0 pass, 1 regression, 2 bad input)"),
+    "export": ("bench.commands.export",
+        "write a run's estimated and true 23 points as C3D, TRC (OpenSim, Y up) or CSV"),
+    "list": ("bench.commands.list",
+        "list the shipped scenarios, motion kinds and sweeps (one line each)"),
+    "perf": ("bench.commands.perf",
+        "run the speed benchmarks (medians of many calls, ratios against baselines measured in the same run)"),
+    "show": ("bench.commands.show",
+        "validate a scenario or sweep file and print it fully resolved (defaults filled in)"),
 }
 
 
@@ -37,43 +50,29 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message}\n")
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """Returns the parser with every available subcommand."""
+def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
+    """Returns the parser with every subcommand; with argv, only the command named in it gets
+    its arguments (and its module imported), else every command does."""
+    chosen = _command_of(argv) if argv is not None else None
     parser = _Parser(prog="voxbench", description="Simulation-and-evaluation bench for voxel-based motion capture.")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
-    for name, modname in COMMANDS.items():
-        try:
+    for name, (modname, help_line) in COMMANDS.items():
+        p = sub.add_parser(name, help=help_line, description=help_line)
+        if argv is None or name == chosen:
             mod = importlib.import_module(modname)
-        except ModuleNotFoundError as e:
-            if e.name == modname:
-                continue          # not written yet
-            raise
-        p = sub.add_parser(name, help=mod.HELP, description=mod.HELP)
-        mod.add_arguments(p)
-        p.set_defaults(_run=mod.run)
+            mod.add_arguments(p)
+            p.set_defaults(_run=mod.run)
     return parser
 
 
-def add_scenario_arguments(p: argparse.ArgumentParser, out_required: bool = True) -> None:
-    """Adds SCENARIO, --out, --frames and --set (the arguments of every scenario command)."""
-    p.add_argument("scenario", metavar="SCENARIO", help="scenario TOML file")
-    p.add_argument("--out", required=out_required, metavar="DIR", help="output folder")
-    p.add_argument("--frames", type=int, metavar="N", help="number of frames (overrides the scenario)")
-    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                   help="override a scenario key, e.g. --set cameras.count=8 (repeatable)")
-
-
-def scenario_from_args(args):
-    """Returns the scenario named by args, with --frames and --set applied and validated."""
-    from bench.scenario import load_scenario
-    sets = list(args.set)
-    if args.frames is not None:
-        sets.append(f"frames={args.frames}")
-    return load_scenario(args.scenario, sets)
+def _command_of(argv: list[str]) -> str | None:
+    """Returns the subcommand argv names (its first argument that is not an option), or None."""
+    return next((a for a in argv if not a.startswith("-")), None)
 
 
 def main(argv=None) -> int:
-    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    parser = build_parser(argv)
     args = parser.parse_args(argv)
     if not getattr(args, "_run", None):
         parser.print_help()

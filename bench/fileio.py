@@ -187,7 +187,7 @@ def read_parquet(path, what: str, columns=(), rows: int | None = None, numeric=(
     without each of ``columns``, one whose ``numeric`` columns hold other than numbers or
     booleans, or, when rows is given, one without exactly that many rows, raises InputError
     naming the file and what is wrong."""
-    import pandas as pd
+    import pandas as pd    # here: pandas takes ~0.3 s to import, and show, list and humanoid read no table
     path = Path(path)
     if not path.is_file():
         raise InputError(f"{what} {path} is missing")

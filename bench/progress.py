@@ -11,6 +11,8 @@ from __future__ import annotations
 import sys
 from typing import Callable, Optional
 
+from tqdm import tqdm
+
 __all__ = ["Progress", "TqdmProgress", "cli_progress", "report"]
 
 #: progress(stage, done, total)
@@ -31,7 +33,6 @@ class TqdmProgress:
         self._bars: dict[str, object] = {}
 
     def __call__(self, stage: str, done: int, total: int) -> None:
-        from tqdm import tqdm
         bar = self._bars.get(stage)
         if bar is None:
             bar = self._bars[stage] = tqdm(total=total, desc=stage, unit="frame", file=self._file,

@@ -10,6 +10,10 @@ import re
 import types
 import typing
 
+from bench.scenario import MotionConfig, Scenario
+from bench.world.motions import motion_kinds
+from tracker.config import PROFILES, SWITCHES, TrackerConfig
+
 __all__ = ["field_docs", "reference_markdown"]
 
 
@@ -68,8 +72,6 @@ def _default(f, profiles=None):
 
 
 def _rows(cls, prefix: str, skip=()) -> list[str]:
-    from tracker.config import PROFILES, SWITCHES, TrackerConfig
-
     hints = typing.get_type_hints(cls)
     docs = field_docs(cls)
     out = []
@@ -84,9 +86,6 @@ def _rows(cls, prefix: str, skip=()) -> list[str]:
 
 def reference_markdown() -> str:
     """Returns the Markdown reference of every scenario key, section by section."""
-    from bench.world.motions import motion_kinds
-    from bench.scenario import MotionConfig, Scenario
-
     head = ["| key | default | accepts | meaning |", "|---|---|---|---|"]
     parts = ["### Top level", "", *head, *_rows(Scenario, ""), ""]
     hints = typing.get_type_hints(Scenario)

@@ -19,7 +19,8 @@
   ``write_labels`` / ``read_labels`` (``voxel_truth/``, ``tracker_labels/``), ``points_of`` /
   ``point_columns`` (the ``<point>_x/_y/_z`` columns of ``truth.parquet`` and
   ``estimates.parquet``), ``write_body_files`` (``humanoid.xml``, ``body.json``), and the sweep
-  folder's names (``SWEEP_MANIFEST``, ``RESULTS_DIR``, ``RESULTS_TABLE``) with ``read_manifest``.
+  folder's names (``SWEEP_MANIFEST``, ``RESULTS_DIR``, ``RESULTS_TABLE``) with ``read_manifest`` and
+  ``read_records`` (each run's record, ``results/<hash>.json``).
 * **Named safely.** ``safe_name`` turns a scenario name into one folder name (no separator,
   no leading dot, no control character, at most ``MAX_NAME`` characters).
 """
@@ -45,7 +46,7 @@ __all__ = ["read_metrics", "METRIC_TABLES", "FINISHED", "RUN_FILES", "RUN_FOLDER
            "require_finished", "mark_finished", "prepare", "safe_name", "foreign_entries", "frame_file",
            "silhouette_file", "write_labels", "read_labels", "read_labels_checked", "write_voxel_truth", "read_voxel_truth", "point_columns", "points_of",
            "point_table", "write_body_files", "SWEEP_MANIFEST", "RESULTS_DIR", "RESULTS_TABLE", "RESULTS_COLUMNS",
-           "read_manifest", "format_value", "FIGURE_CHOICES"]
+           "read_manifest", "read_records", "format_value", "FIGURE_CHOICES"]
 
 #: the completion marker, written last
 FINISHED = "finished.json"
@@ -283,6 +284,35 @@ def read_manifest(out_dir) -> dict:
     if isinstance(seeds, bool) or not isinstance(seeds, int) or seeds < 1:
         raise InputError(f"sweep manifest {path}: seeds must be a positive integer, got {seeds!r:.40}")
     return man
+
+
+def read_records(out_dir) -> dict[str, dict]:
+    """Returns the records under out_dir/results by hash (temporary files ignored)."""
+    rdir = Path(out_dir) / RESULTS_DIR
+    out = {}
+    if rdir.is_dir():
+        for p in sorted(rdir.glob("*.json")):
+            if p.name.startswith("."):
+                continue
+            rec = _check_record(read_json(p, "run record"), p)
+            out[rec["hash"]] = rec
+    return out
+
+
+#: a record's keys and their types (``bench.sweep.execute_task``)
+_RECORD_KEYS = {"hash": str, "label": str, "status": str, "grid": dict, "run_dir": str}
+
+
+def _check_record(rec: dict, path: Path) -> dict:
+    """Returns rec when it has a record's keys (InputError naming the file otherwise)."""
+    for k, tp in _RECORD_KEYS.items():
+        if not isinstance(rec.get(k), tp):
+            raise InputError(f"run record {path}: {k} must be a {tp.__name__}, got {rec.get(k)!r:.40}; "
+                             f"delete the file and resume to run it again")
+    if rec["status"] == "ok" and not isinstance(rec.get("metrics"), dict):
+        raise InputError(f"run record {path}: an ok run must have metrics, got {rec.get('metrics')!r:.40}; "
+                         f"delete the file and resume to run it again")
+    return rec
 
 
 def format_value(v: Any) -> str:

@@ -28,21 +28,30 @@ are deleted (the completion marker first) before the new run writes its first fi
 
 from __future__ import annotations
 
-import json
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Optional
 
 import numpy as np
+import pandas as pd
 
 from bench.errors import InputError
-from bench.fileio import atomic_path, atomic_write_text, write_json_atomic
-from bench.judge.metrics import TIMING_STAGES
+from bench.fileio import atomic_path, atomic_write_text, read_json, read_parquet, write_json_atomic
+from bench.judge.metrics import DIMENSIONS, ROTATION_JOINTS, TIMING_STAGES, compute_metrics
+from bench.judge.report import write_run_report
 from bench.progress import Progress, report
 from bench.run_folder import (FIGURE_CHOICES, FINISHED, frame_file, mark_finished, point_columns, point_table,
                               points_of, prepare, read_labels_checked, require_finished, safe_name, write_labels)
-from tracker.body import PART_NAMES, POINT_NAMES, STATE_NAMES, BodyModel
+from bench.scenario import load_scenario, scenario_hash, scenario_to_toml
+from bench.sensing.cameras import rig_view
+from bench.sensing.capture import open_capture, plot_views, write_capture_frame
+from bench.world.sequence import generate_sequence, write_truth
+from tracker import Tracker
+from tracker.body import ANGLE_NAMES, PART_NAMES, POINT_NAMES, STATE_NAMES, BodyModel
+from tracker.head import UP, find_head
+from tracker.kinematics import points as model_points
+from tracker.voxels import VoxelSet
 
 __all__ = ["EstimateLog", "run_scenario", "default_run_dir", "score_run", "finish_run",
            "estimates_table", "frames_table", "STAGES",
@@ -57,7 +66,6 @@ HEAD_FINDER_TABLE = "head_finder.parquet"
 def default_run_dir(scenario) -> Path:
     """Returns ``reports/runs/<name made safe>-<scenario hash>`` (``bench.run_folder.safe_name``:
     a name never reaches outside ``reports/runs``)."""
-    from bench.scenario import scenario_hash
     return Path("reports") / "runs" / f"{safe_name(scenario.name)}-{scenario_hash(scenario)}"
 
 
@@ -92,7 +100,6 @@ class EstimateLog:
 
 def estimates_table(log: EstimateLog, times: np.ndarray):
     """Returns the estimates.parquet DataFrame of a log."""
-    import pandas as pd
     n = len(log.mode)
     X, P, L = np.array(log.x).reshape(n, 23), np.array(log.points).reshape(n, 23, 3), np.array(log.lengths).reshape(n, 10)
     H = np.array(log.head_meas).reshape(n, 3)
@@ -118,11 +125,7 @@ def estimates_table(log: EstimateLog, times: np.ndarray):
 
 def frames_table(per_frame: dict, times):
     """Returns the frames.parquet DataFrame of compute_metrics' per-frame errors."""
-    import pandas as pd
-    from bench.judge.metrics import ROTATION_JOINTS
-    from tracker.body import ANGLE_NAMES
     n = len(per_frame["mode"])
-    from bench.judge.metrics import DIMENSIONS
     cols = {"frame": np.arange(n), "time_s": np.asarray(times, float)[:n], "mode": list(per_frame["mode"]),
             "scored": per_frame["scored"], "held": per_frame["held"], "mpjpe_mm": per_frame["mpjpe_mm"]}
     for j, p in enumerate(POINT_NAMES):
@@ -153,9 +156,6 @@ def score_run(run_dir, finished_only: bool = True) -> tuple[dict, object]:
     voxel_truth/, tracker_labels/). finished_only: refuse a run without its completion
     marker (``finish_run`` scores before writing it). A missing or bad file raises InputError
     naming it."""
-    from bench.fileio import read_json, read_parquet
-    from bench.judge.metrics import compute_metrics
-    from bench.scenario import load_scenario
     d = require_finished(run_dir) if finished_only else Path(run_dir)
     scenario = load_scenario(d / "scenario.toml")
     points = point_columns()
@@ -207,8 +207,6 @@ def finish_run(run_dir, log: EstimateLog, times: np.ndarray, *, head_acq=None,
     ``head_acq_x/_y/_z``, ``ms_head_acq``, is given), scores the run, writes frames.parquet,
     metrics.json, the report (with the figures asked for: all, summary, none) and, last, the
     completion marker; returns the metrics."""
-    import pandas as pd
-    from bench.scenario import load_scenario, scenario_hash
     d = Path(run_dir)
     (d / FINISHED).unlink(missing_ok=True)
     with atomic_path(d / "estimates.parquet") as tmp:
@@ -221,7 +219,6 @@ def finish_run(run_dir, log: EstimateLog, times: np.ndarray, *, head_acq=None,
         frames.to_parquet(tmp, index=False)
     write_json_atomic(d / "metrics.json", metrics)
     if report_html:
-        from bench.judge.report import write_run_report
         write_run_report(d, finished_only=False, figures=figures)
     mark_finished(d, scenario_hash(load_scenario(d / "scenario.toml")), len(log.mode))
     return metrics
@@ -232,7 +229,6 @@ def finish_run(run_dir, log: EstimateLog, times: np.ndarray, *, head_acq=None,
 def _tracker_outputs(est, body_default) -> dict:
     """Returns the EstimateLog fields of one tracker Estimate (None: the tracker returned
     nothing for the frame, logged as ``lost`` with no state)."""
-    from tracker.kinematics import points as model_points
     if est is None:
         return {"x": np.full(23, np.nan), "points": np.full((23, 3), np.nan), "lengths": np.full(10, np.nan),
                 "lam": np.full((10, 3), np.nan), "mode": "lost", "head_found": False, "head_meas": np.full(3, np.nan)}
@@ -261,8 +257,6 @@ def acquisition_head_centre(grid, config) -> tuple[np.ndarray, float]:
     it finds none; its time in ms): the spherical crust with the smallest and largest head
     diameters of the tracker's config, over the whole volume (paper 4.1), whatever the
     tracker is doing."""
-    from tracker.head import UP, find_head
-    from tracker.voxels import VoxelSet
     t = time.perf_counter()
     vs = VoxelSet(grid)
     head = None
@@ -298,11 +292,6 @@ def run_scenario(scenario, out_dir=None, progress: Optional[Progress] = None, tr
     None for a frame it has no estimate for. figures: the report's figures, all, summary or
     none (``bench.judge.report``; ``voxbench report DIR`` draws every figure later).
     """
-    from bench.sensing.capture import open_capture, plot_views, write_capture_frame
-    from bench.scenario import scenario_to_toml
-    from bench.world.sequence import generate_sequence, write_truth
-    from tracker import Tracker
-
     if figures not in FIGURE_CHOICES:
         raise InputError(f"--figures must be one of {', '.join(FIGURE_CHOICES)}, got {figures!r}")
     if scenario.scoring.from_frame >= scenario.frames:
@@ -318,7 +307,6 @@ def run_scenario(scenario, out_dir=None, progress: Optional[Progress] = None, tr
     n = len(seq.times)
     sim_ms = 1000.0 * (time.perf_counter() - t0) / max(n, 1)
     refuse_outside_volume(seq.checks["capture_volume"], scenario)
-    from bench.sensing.cameras import rig_view
     seq.checks["camera_view"] = rig_view(scenario.cameras, scenario.voxels.bounds)
 
     prepare(out)                                          # the previous run's files go, its marker first

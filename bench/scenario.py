@@ -24,7 +24,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
 
+import numpy as np
+
 from bench.errors import InputError
+from bench.run_folder import MAX_NAME
+from bench.sensing.cameras import make_rig, volume_corners
+from bench.world.motions import motion_kinds, params_class
+from bench.world.subject import LENGTH_KEYS
+from tracker.body import PART_NAMES
 from tracker.config import TrackerConfig
 
 __all__ = [
@@ -263,7 +270,6 @@ def validate_dataclass(cls, data: Mapping, prefix: str, where: str, base_dir: Pa
 
 
 def _motion_from_dict(d: Mapping, where: str, base_dir: Path | None) -> MotionConfig:
-    from bench.world.motions import motion_kinds, params_class
     d = dict(d)
     kind = d.pop("kind", MotionConfig.kind)
     if not isinstance(kind, str):
@@ -290,7 +296,6 @@ def scenario_from_dict(d: Mapping, where: str = "<dict>", base_dir: Path | None 
 
 
 def _check_name(s: Scenario, where: str) -> None:
-    from bench.run_folder import MAX_NAME
     if len(s.name) > MAX_NAME or not s.name.strip():
         raise ScenarioError(f"name must be 1 to {MAX_NAME} characters, got {len(s.name)} ({where})")
     ctrl = next((c for c in s.name if ord(c) < 32 or ord(c) == 127), None)
@@ -299,7 +304,6 @@ def _check_name(s: Scenario, where: str) -> None:
 
 
 def _check_subject(s: Scenario, where: str) -> None:
-    from bench.world.subject import LENGTH_KEYS
     for k, mm in s.subject.length_mm.items():
         if k not in LENGTH_KEYS:
             raise ScenarioError(f"subject.length_mm.{k} is not a segment; expected one of {sorted(LENGTH_KEYS)} "
@@ -309,7 +313,6 @@ def _check_subject(s: Scenario, where: str) -> None:
 
 
 def _check_silhouettes(s: Scenario, where: str) -> None:
-    from tracker.body import PART_NAMES
     sc = s.silhouettes
     if sc.drop_part and sc.drop_part not in PART_NAMES:
         raise ScenarioError(f"silhouettes.drop_part must be one of {list(PART_NAMES)} or \"\", got "
@@ -324,8 +327,6 @@ def _check_rig(s: Scenario, where: str) -> None:
     a camera: it cannot see the volume, and the hull (every camera must see a voxel) would
     be carved from what it happens to see. (A volume that is only partly inside an image is
     allowed, and said in checks.json, the report and on the console: ``bench.sensing.cameras.rig_view``.)"""
-    import numpy as np
-    from bench.sensing.cameras import volume_corners
     c = s.cameras
     if c.layout == "list":
         for i, (p, t) in enumerate(zip(c.positions, c.targets)):
@@ -334,7 +335,6 @@ def _check_rig(s: Scenario, where: str) -> None:
                                     f"{list(p)} ({where})")
     key = "cameras.radius_m / cameras.height_m" if c.layout == "ring" else "cameras.positions"
     lo, hi = np.asarray(s.voxels.bounds[0], float), np.asarray(s.voxels.bounds[1], float)
-    from bench.sensing.cameras import make_rig
     corners = volume_corners(s.voxels.bounds)
     for i, cam in enumerate(make_rig(c, s.voxels.bounds)):
         centre = cam.center

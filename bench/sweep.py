@@ -27,19 +27,28 @@ from __future__ import annotations
 
 import functools
 import json
+import multiprocessing
 import os
 import time
+import tomllib
 import traceback
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Mapping, Optional
 
+import pandas as pd
+
 from bench.errors import InputError
-from bench.fileio import atomic_path, jsonable, read_json, read_parquet, write_json_atomic
+from bench.fileio import atomic_path, jsonable, read_parquet, write_json_atomic
+from bench.judge.metrics import scalar_metrics
+from bench.judge.stats import summary_columns
 from bench.progress import Progress, report
 # the sweep folder's layout is bench.run_folder's; re-exported here for the sweep's users
 from bench.run_folder import (FIGURE_CHOICES, RESULTS_COLUMNS, RESULTS_DIR, RESULTS_TABLE, SWEEP_MANIFEST, format_value,
-                              read_manifest)
+                              read_manifest, read_records, safe_name)
+from bench.runner import run_scenario
+from bench.scenario import scenario_from_dict, scenario_hash, scenario_to_toml
 
 __all__ = ["SweepTask", "plan_sweep", "run_sweep", "execute_task", "read_records", "read_manifest",
            "results_table", "point_label", "format_value", "SWEEP_MANIFEST",
@@ -56,7 +65,6 @@ def point_label(point: Mapping[str, Any]) -> str:
 
 def default_sweep_dir(sweep) -> Path:
     """Returns ``reports/sweeps/<sweep name made safe>`` (``bench.run_folder.safe_name``)."""
-    from bench.run_folder import safe_name
     return Path("reports") / "sweeps" / safe_name(sweep.name)
 
 
@@ -83,7 +91,6 @@ class SweepTask:
 def plan_sweep(sweep, out_dir) -> list[SweepTask]:
     """Returns one task per grid point; raises InputError when two points resolve to the
     same scenario (the grid has a key that changes nothing)."""
-    from bench.scenario import scenario_hash, scenario_to_toml
     out_dir = Path(out_dir).resolve()
     tasks, seen = [], {}
     for point, seed, scen in sweep.runs():
@@ -100,7 +107,6 @@ def plan_sweep(sweep, out_dir) -> list[SweepTask]:
 
 
 def _default_run_fn(scenario, out_dir, figures: str = "all"):
-    from bench.runner import run_scenario
     return run_scenario(scenario, out_dir, figures=figures)
 
 
@@ -111,8 +117,6 @@ def execute_task(task: SweepTask, run_fn: Optional[RunFn] = None) -> dict:
     line and its traceback); KeyboardInterrupt and SystemExit are not, so an interrupted
     run leaves no record and is run again by a resume.
     """
-    import tomllib
-    from bench.scenario import scenario_from_dict
     fn = run_fn or _default_run_fn
     run_dir = Path(task.out_dir) / task.run_dir
     t0 = time.perf_counter()
@@ -130,42 +134,10 @@ def execute_task(task: SweepTask, run_fn: Optional[RunFn] = None) -> dict:
     return record
 
 
-def read_records(out_dir) -> dict[str, dict]:
-    """Returns the records under out_dir/results by hash (temporary files ignored)."""
-    rdir = Path(out_dir) / RESULTS_DIR
-    out = {}
-    if rdir.is_dir():
-        for p in sorted(rdir.glob("*.json")):
-            if p.name.startswith("."):
-                continue
-            rec = _check_record(read_json(p, "run record"), p)
-            out[rec["hash"]] = rec
-    return out
-
-
-#: a record's keys and their types (``execute_task``)
-_RECORD_KEYS = {"hash": str, "label": str, "status": str, "grid": dict, "run_dir": str}
-
-
-def _check_record(rec: dict, path: Path) -> dict:
-    """Returns rec when it has a record's keys (InputError naming the file otherwise)."""
-    for k, tp in _RECORD_KEYS.items():
-        if not isinstance(rec.get(k), tp):
-            raise InputError(f"run record {path}: {k} must be a {tp.__name__}, got {rec.get(k)!r:.40}; "
-                             f"delete the file and resume to run it again")
-    if rec["status"] == "ok" and not isinstance(rec.get("metrics"), dict):
-        raise InputError(f"run record {path}: an ok run must have metrics, got {rec.get('metrics')!r:.40}; "
-                         f"delete the file and resume to run it again")
-    return rec
-
-
 def results_table(records, grid_keys):
     """Returns a DataFrame with one row per record: label, point, seed, hash, status, error,
     run_dir, each grid key, each scalar metric (``bench.judge.metrics.scalar_metrics``) and the
     point's summary over its ok seeds (``bench.judge.stats.summary_columns``)."""
-    import pandas as pd
-    from bench.judge.metrics import scalar_metrics
-    from bench.judge.stats import summary_columns
     rows, groups = [], {}
     for rec in records:
         point = rec.get("point") or rec["label"]
@@ -205,7 +177,7 @@ def _manifest(sweep, tasks) -> dict:
 def _init_local_worker(threads: int) -> None:
     # Each process gets its share of the cores for Dr.Jit's thread pool.
     try:
-        import drjit
+        import drjit       # here, not at the top: only the workers render, and drjit is slow to import
         drjit.set_thread_count(threads)
     except Exception:   # noqa: BLE001 - drjit missing or already configured: keep its default
         pass
@@ -273,8 +245,6 @@ def _read_table(out_dir: Path):
 
 
 def _run_local(todo, n, run_fn, finished) -> None:
-    import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor, as_completed
     threads = max(1, (os.cpu_count() or 1) // n)
     ctx = multiprocessing.get_context("spawn")
     with ProcessPoolExecutor(max_workers=n, mp_context=ctx, initializer=_init_local_worker,
@@ -290,8 +260,8 @@ def _run_local(todo, n, run_fn, finished) -> None:
 
 
 def _run_dask(todo, n, scheduler, run_fn, finished) -> None:
-    try:
-        from dask.distributed import Client, LocalCluster, as_completed
+    try:       # imported here: dask.distributed takes ~1 s to import and only --executor dask needs it
+        from dask.distributed import Client, LocalCluster, as_completed as dask_completed
     except ImportError as e:        # pragma: no cover - dask is a dependency
         raise InputError(f"--executor dask needs dask.distributed: {e}") from None
     cluster = None
@@ -311,7 +281,7 @@ def _run_dask(todo, n, scheduler, run_fn, finished) -> None:
                 client.run(_init_local_worker, threads)
             futs = client.map(execute_task, todo, run_fn=run_fn, pure=False,
                               key=[f"voxbench-run-{t.hash}" for t in todo])
-            for fut in as_completed(futs):
+            for fut in dask_completed(futs):
                 finished(fut.result())
     finally:
         if cluster is not None:

@@ -221,12 +221,12 @@ def test_a_shorter_rerun_into_a_longer_runs_folder_keeps_none_of_its_frames(tmp_
 # ----------------------------------------------------------------------------- items 2, 9: finished
 
 def test_a_run_stopped_after_metrics_is_not_finished_for_any_reader(tmp_path, capsys, monkeypatch):
-    import bench.judge.report
+    import bench.runner
     from test_report import make_run
 
     def interrupted(*a, **k):
         raise KeyboardInterrupt
-    monkeypatch.setattr(bench.judge.report, "write_run_report", interrupted)
+    monkeypatch.setattr(bench.runner, "write_run_report", interrupted)     # as the runner calls it
     d = tmp_path / "r"
     with pytest.raises(KeyboardInterrupt):
         make_run(d)

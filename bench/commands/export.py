@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-HELP = "write a run's estimated and true 23 points as C3D, TRC (OpenSim, Y up) or CSV"
+from bench.judge.export import export_run
 
 
 def add_arguments(p) -> None:
@@ -12,7 +12,6 @@ def add_arguments(p) -> None:
 
 
 def run(args) -> int:
-    from bench.judge.export import export_run
     path = export_run(args.run_dir, args.format, args.out)
     print(f"wrote {path}")
     return 0

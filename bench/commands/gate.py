@@ -2,7 +2,12 @@
 
 from __future__ import annotations
 
-HELP = "compare the metrics of a run or sweep folder with a baseline (exit 0 pass, 1 regression, 2 bad input)"
+import json
+from pathlib import Path
+
+from bench.errors import InputError
+from bench.fileio import atomic_write_text
+from bench.judge.gate import compare, format_table, load_baseline, load_results, make_baseline
 
 
 def add_arguments(p) -> None:
@@ -14,13 +19,6 @@ def add_arguments(p) -> None:
 
 
 def run(args) -> int:
-    import json
-    from pathlib import Path
-
-    from bench.errors import InputError
-    from bench.fileio import atomic_write_text
-    from bench.judge.gate import compare, format_table, load_baseline, load_results, make_baseline
-
     results = load_results(args.results)
     if not results:
         raise InputError(f"{args.results} holds no finished runs")

@@ -2,7 +2,12 @@
 
 from __future__ import annotations
 
-HELP = "write a subject's MuJoCo humanoid (humanoid.xml) and true dimensions (body.json)"
+from bench.errors import InputError
+from bench.fileio import check_out_dir
+from bench.run_folder import write_body_files
+from bench.scenario import SubjectConfig, validate_dataclass
+from bench.world.humanoid import build_humanoid
+from bench.world.subject import make_subject
 
 
 def add_arguments(p) -> None:
@@ -14,14 +19,6 @@ def add_arguments(p) -> None:
 
 
 def run(args) -> int:
-
-    from bench.world.humanoid import build_humanoid
-    from bench.run_folder import write_body_files
-    from bench.scenario import SubjectConfig, validate_dataclass
-    from bench.world.subject import make_subject
-
-    from bench.errors import InputError
-    from bench.fileio import check_out_dir
     if args.seed < 0:
         raise InputError(f"--seed must be a non-negative integer, got {args.seed}")
     check_out_dir(args.out)

@@ -2,7 +2,11 @@
 
 from __future__ import annotations
 
-HELP = "list the shipped scenarios, motion kinds and sweeps (one line each)"
+from pathlib import Path
+
+from bench.errors import InputError
+from bench.scenario import load_scenario, load_sweep
+from bench.world.motions import motion_kinds
 
 
 def add_arguments(p) -> None:
@@ -11,7 +15,6 @@ def add_arguments(p) -> None:
 
 
 def _describe(path, load) -> str:
-    from bench.errors import InputError
     try:
         obj = load(path)
     except InputError as e:
@@ -20,12 +23,6 @@ def _describe(path, load) -> str:
 
 
 def run(args) -> int:
-    from pathlib import Path
-
-    from bench.errors import InputError
-    from bench.world.motions import motion_kinds
-    from bench.scenario import load_scenario, load_sweep
-
     root = Path(args.dir)
     if not root.is_dir():
         raise InputError(f"--dir must be a folder of scenarios, got {root}")

@@ -5,7 +5,8 @@ from __future__ import annotations
 import importlib
 import json
 
-HELP = "run the speed benchmarks (medians of many calls, ratios against baselines measured in the same run)"
+from bench.errors import InputError
+from bench.perf import MODULES
 
 
 def add_arguments(p) -> None:
@@ -16,9 +17,6 @@ def add_arguments(p) -> None:
 
 
 def run(args) -> int:
-    from bench.errors import InputError
-    from bench.perf import MODULES
-
     areas = args.only or list(MODULES)
     unknown = [a for a in areas if a not in MODULES]
     if unknown:

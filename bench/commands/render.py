@@ -2,32 +2,29 @@
 
 from __future__ import annotations
 
-HELP = "simulate a scenario and render it: cameras, silhouettes, visual-hull voxels and their true labels"
+import sys
+from pathlib import Path
+
+from bench.commands.scenario_args import add_scenario_arguments, scenario_from_args
+from bench.progress import cli_progress
+from bench.run_folder import prepare
+from bench.sensing.cameras import rig_view, rig_view_warning
+from bench.sensing.capture import write_capture
+from bench.world.sequence import generate_sequence, write_truth
 
 
 def add_arguments(p) -> None:
-    from bench.cli import add_scenario_arguments
     add_scenario_arguments(p)
 
 
 def run(args) -> int:
-    from pathlib import Path
-
-    from bench.cli import scenario_from_args
-    from bench.progress import cli_progress
-    from bench.sensing.capture import write_capture
-    from bench.world.sequence import generate_sequence, write_truth
-
     scenario = scenario_from_args(args)
     out = Path(args.out)
-    from bench.sensing.cameras import rig_view, rig_view_warning
-    from bench.run_folder import prepare
     prepare(out, clear=False)
     seq = generate_sequence(scenario)
     seq.checks["camera_view"] = rig_view(scenario.cameras, scenario.voxels.bounds)
     warning = rig_view_warning(seq.checks["camera_view"])
     if warning:
-        import sys
         print(f"warning: {warning}", file=sys.stderr)
     prepare(out)
     write_truth(seq, out)

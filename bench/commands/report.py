@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
-HELP = "regenerate the report (report.html, report.md, figures) of a run or sweep folder from its files"
+from pathlib import Path
+
+from bench.errors import InputError
+from bench.judge.report import is_run_dir, is_sweep_dir, write_run_report, write_sweep_report
 
 
 def add_arguments(p) -> None:
@@ -10,11 +13,6 @@ def add_arguments(p) -> None:
 
 
 def run(args) -> int:
-    from pathlib import Path
-
-    from bench.errors import InputError
-    from bench.judge.report import is_run_dir, is_sweep_dir, write_run_report, write_sweep_report
-
     d = Path(args.folder)
     if not d.is_dir():
         raise InputError(f"expected a run or sweep folder, got {'a file' if d.exists() else 'nothing'}: {d}")

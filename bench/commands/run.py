@@ -2,11 +2,15 @@
 
 from __future__ import annotations
 
-HELP = "run a scenario end to end: simulate, render, silhouettes, visual hull, tracker, score, report"
+import sys
+
+from bench.commands.scenario_args import add_scenario_arguments, scenario_from_args
+from bench.progress import cli_progress
+from bench.runner import default_run_dir, run_scenario
+from bench.sensing.cameras import rig_view, rig_view_warning
 
 
 def add_arguments(p) -> None:
-    from bench.cli import add_scenario_arguments
     add_scenario_arguments(p, out_required=False)
     p.add_argument("--figures", choices=("all", "summary", "none"), default="all",
                    help="the report's figures: all (default), summary (angles and point errors) or none; "
@@ -28,13 +32,6 @@ def _headline(m: dict) -> str:
 
 
 def run(args) -> int:
-    from bench.cli import scenario_from_args
-    from bench.progress import cli_progress
-    from bench.runner import default_run_dir, run_scenario
-
-    import sys
-
-    from bench.sensing.cameras import rig_view, rig_view_warning
     scenario = scenario_from_args(args)
     out = args.out or default_run_dir(scenario)
     warning = rig_view_warning(rig_view(scenario.cameras, scenario.voxels.bounds))

@@ -2,7 +2,11 @@
 
 from __future__ import annotations
 
-HELP = "validate a scenario or sweep file and print it fully resolved (defaults filled in)"
+from bench.commands.scenario_args import scenario_from_args
+from bench.errors import InputError
+from bench.reference import reference_markdown
+from bench.scenario import load_sweep, read_toml, scenario_hash, scenario_to_toml
+from tracker.config import SWITCHES
 
 
 def add_arguments(p) -> None:
@@ -15,19 +19,13 @@ def add_arguments(p) -> None:
 
 
 def run(args) -> int:
-    from bench.cli import scenario_from_args
-    from bench.scenario import load_sweep, read_toml, scenario_hash, scenario_to_toml
-
     if args.reference:
-        from bench.reference import reference_markdown
         print(reference_markdown(), end="")
         return 0
     if args.scenario is None:
-        from bench.errors import InputError
         raise InputError("expected a scenario or sweep file (or --reference)")
     if "grid" in read_toml(args.scenario):
         if getattr(args, "set", None) or getattr(args, "frames", None):
-            from bench.errors import InputError
             raise InputError(f"--set and --frames apply to a scenario file; {args.scenario} is a sweep (change its "
                              f"[grid] or its base scenario)")
         sw = load_sweep(args.scenario)
@@ -40,7 +38,6 @@ def run(args) -> int:
     s = scenario_from_args(args)
     print(f"# {s.name} ({scenario_hash(s)})")
     print(scenario_to_toml(s), end="")
-    from tracker.config import SWITCHES
     r = s.tracker.resolved()
     print(f"# tracker switches as profile {r.profile!r} resolves those left unset: "
           + ", ".join(f"{k} = {str(getattr(r, k)).lower()}" for k in SWITCHES))

@@ -2,19 +2,16 @@
 
 from __future__ import annotations
 
-HELP = "generate the ground-truth motion of a scenario (truth.parquet, checks.json, figures)"
+from bench.commands.scenario_args import add_scenario_arguments, scenario_from_args
+from bench.run_folder import prepare
+from bench.world.sequence import generate_sequence, write_truth
 
 
 def add_arguments(p) -> None:
-    from bench.cli import add_scenario_arguments
     add_scenario_arguments(p)
 
 
 def run(args) -> int:
-    from bench.cli import scenario_from_args
-    from bench.world.sequence import generate_sequence, write_truth
-
-    from bench.run_folder import prepare
     scenario = scenario_from_args(args)
     prepare(args.out, clear=False)
     seq = generate_sequence(scenario)

@@ -2,8 +2,15 @@
 
 from __future__ import annotations
 
-HELP = ("run a sweep (the cartesian product of its [grid] over its base scenario, each point with its seeds) "
-        "and write its report; exit 1 when a run failed")
+import re
+from pathlib import Path
+
+from bench.errors import InputError
+from bench.fileio import check_out_dir
+from bench.judge.report import write_sweep_report
+from bench.progress import cli_progress
+from bench.scenario import load_sweep
+from bench.sweep import default_sweep_dir, run_sweep
 
 
 def add_arguments(p) -> None:
@@ -22,17 +29,6 @@ def add_arguments(p) -> None:
 
 
 def run(args) -> int:
-    from pathlib import Path
-
-    from bench.errors import InputError
-    from bench.progress import cli_progress
-    from bench.judge.report import write_sweep_report
-    from bench.scenario import load_sweep
-    from bench.sweep import default_sweep_dir, run_sweep
-
-    import re
-
-    from bench.fileio import check_out_dir
     if args.scheduler and args.executor != "dask":
         raise InputError("--scheduler needs --executor dask")
     if args.scheduler and not re.fullmatch(r"([a-z]+://)?[^\s/:]+:\d+/?", args.scheduler):

@@ -19,10 +19,12 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 
 from bench.errors import InputError
-from bench.fileio import atomic_path, atomic_write_text
+from bench.fileio import atomic_path, atomic_write_text, check_out_file, read_parquet
 from bench.run_folder import point_columns, points_of, require_finished
+from bench.scenario import load_scenario
 from tracker.body import POINT_NAMES
 
 __all__ = ["FORMATS", "marker_names", "run_markers", "export_run", "write_csv", "write_c3d", "write_trc",
@@ -41,8 +43,6 @@ def marker_names() -> list[str]:
 def run_markers(run_dir) -> tuple[np.ndarray, np.ndarray, float]:
     """Returns (markers (N, 46, 3) world metres, time_s (N,), fps) of a finished run folder
     (``bench.run_folder.require_finished``); a bad file raises InputError naming it."""
-    from bench.fileio import read_parquet
-    from bench.scenario import load_scenario
     d = require_finished(run_dir, "a run folder with estimates.parquet, truth.parquet and scenario.toml")
     need = [n for n in ("estimates.parquet", "truth.parquet", "scenario.toml") if not (d / n).is_file()]
     if need:
@@ -60,7 +60,6 @@ def run_markers(run_dir) -> tuple[np.ndarray, np.ndarray, float]:
 
 def write_csv(path, markers: np.ndarray, time_s: np.ndarray) -> None:
     """Writes markers (N, M, 3) metres, world frame, as CSV (frame, time_s, <name>_x/_y/_z)."""
-    import pandas as pd
     cols = {"frame": np.arange(len(markers)), "time_s": time_s}
     for i, name in enumerate(marker_names()):
         for c, axis in enumerate("xyz"):
@@ -71,7 +70,7 @@ def write_csv(path, markers: np.ndarray, time_s: np.ndarray) -> None:
 
 def write_c3d(path, markers: np.ndarray, fps: float) -> None:
     """Writes markers (N, M, 3) metres as a C3D file in millimetres (world frame, z up)."""
-    import ezc3d
+    import ezc3d    # here: only the C3D format needs it
     c3d = ezc3d.c3d()
     c3d["parameters"]["POINT"]["RATE"]["value"] = [float(fps)]
     c3d["parameters"]["POINT"]["LABELS"]["value"] = tuple(marker_names())
@@ -109,7 +108,6 @@ def export_run(run_dir, fmt: str, out=None) -> Path:
     """Writes the run's markers as fmt (c3d, trc, csv) to out (default RUN/points.<fmt>); returns the path."""
     if fmt not in FORMATS:
         raise InputError(f"--format must be one of {list(FORMATS)}, got {fmt!r}")
-    from bench.fileio import check_out_file
     if out:
         check_out_file(out)
     markers, time_s, fps = run_markers(run_dir)

@@ -23,7 +23,11 @@ from pathlib import Path
 from typing import Mapping
 
 from bench.errors import InputError
-from bench.judge.stats import finite_or_none
+from bench.fileio import read_json
+from bench.judge.metrics import scalar_metrics
+from bench.judge.stats import finite_or_none, summarise
+from bench.run_folder import FINISHED, SWEEP_MANIFEST, read_manifest, read_metrics, read_records, require_finished
+from bench.scenario import load_scenario, scenario_hash
 
 __all__ = ["DEFAULT_TOLERANCES", "Tolerance", "GateRow", "GateResult", "load_results",
            "make_baseline", "load_baseline", "compare", "format_table", "BASELINE_FORMAT", "SPREAD_Z"]
@@ -106,8 +110,6 @@ class GateResult:
 def _point_summary(recs: list[dict]) -> dict:
     """Returns {"status", "error", "hashes", "seeds", "metrics": {metric: summarise(...)}} of
     one grid point's records (its seeds); failed when any seed failed."""
-    from bench.judge.metrics import scalar_metrics
-    from bench.judge.stats import summarise
     failed = [r for r in recs if r["status"] != "ok"]
     flats = [scalar_metrics(r.get("metrics") or {}) for r in recs if r["status"] == "ok"]
     keys = sorted({k for f in flats for k in f})
@@ -121,8 +123,6 @@ def load_results(path) -> dict[str, dict]:
     """Returns {grid point label: _point_summary} of a sweep folder (its records grouped by
     point over seeds) or a run folder (its metrics.json, one seed); InputError when it is
     neither."""
-    from bench.run_folder import FINISHED, read_metrics, require_finished
-    from bench.sweep import SWEEP_MANIFEST, read_manifest, read_records
     path = Path(path)
     if not path.is_dir():
         raise InputError(f"expected a run or sweep folder, got {'a file' if path.exists() else 'nothing'}: {path}")
@@ -137,7 +137,6 @@ def load_results(path) -> dict[str, dict]:
         return {k: _point_summary(v) for k, v in groups.items()}
     mpath = path / "metrics.json"
     if mpath.is_file() or (path / FINISHED).is_file():
-        from bench.scenario import load_scenario, scenario_hash
         require_finished(path)
         metrics = read_metrics(mpath)
         spath = path / "scenario.toml"
@@ -159,7 +158,6 @@ def load_baseline(path) -> tuple[dict[str, Tolerance], dict[str, dict]]:
     path = Path(path)
     if not path.is_file():
         raise InputError(f"baseline not found: {path} (make one with --update)")
-    from bench.fileio import read_json
     d = read_json(path, "baseline", expect=None)       # a non-object is named below, with the format
     if not isinstance(d, dict) or d.get("format") != BASELINE_FORMAT:
         got = d.get("format") if isinstance(d, dict) else type(d).__name__

@@ -29,9 +29,10 @@ import math
 from typing import Mapping, Sequence
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from bench.judge.stats import finite_or_none
-from tracker.body import ANGLES, ANGLE_NAMES, AXIS_INDEX, PART_INDEX, PART_NAMES, POINT_NAMES, Q
+from tracker.body import ANGLE_NAMES, ANGLES, AXIS_INDEX, PART_INDEX, PART_NAMES, POINT_NAMES, Q
 from tracker.kinematics import part_poses
 from tracker.rotations import quat_to_matrix
 
@@ -245,7 +246,6 @@ def swing_twist_deg(R: np.ndarray, axis: np.ndarray) -> tuple[np.ndarray, np.nda
     rotation about the unit axis (in the frame R acts in) and S about an axis perpendicular
     to it (the swing-twist decomposition: the twist quaternion is the projection of R's
     quaternion (w, v) onto (w, (v·a)a))."""
-    from scipy.spatial.transform import Rotation
     R = np.asarray(R, float)
     q = Rotation.from_matrix(R.reshape(-1, 3, 3)).as_quat()          # (x, y, z, w)
     a = np.asarray(axis, float) / np.linalg.norm(axis)

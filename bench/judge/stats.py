@@ -50,7 +50,7 @@ def bootstrap_ci(values: Iterable, confidence: float = CONFIDENCE, n_resamples: 
         return None
     if np.all(v == v[0]):
         return float(v[0]), float(v[0])
-    from scipy.stats import bootstrap
+    from scipy.stats import bootstrap    # here: scipy.stats takes ~0.5 s to import, only sweep summaries need it
     res = bootstrap((v,), np.mean, confidence_level=confidence, n_resamples=n_resamples,
                     method="percentile", random_state=np.random.default_rng(seed))
     return float(res.confidence_interval.low), float(res.confidence_interval.high)

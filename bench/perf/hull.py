@@ -9,7 +9,12 @@ import tracemalloc
 
 import numpy as np
 
+from bench.perf.render import walking_poses
 from bench.perf.timing import median_times
+from bench.scenario import CamerasConfig, VoxelsConfig
+from bench.sensing.cameras import make_rig
+from bench.sensing.render import Renderer
+from tracker.visual_hull import VisualHull
 
 
 def naive_carve(cameras, grid, silhouettes) -> np.ndarray:
@@ -25,7 +30,7 @@ def naive_carve(cameras, grid, silhouettes) -> np.ndarray:
 
 def _open3d_ms(cameras, bounds, voxel_size, silhouettes, n):
     try:
-        import open3d as o3d
+        import open3d as o3d    # optional: the baseline is measured only where it is installed
     except ImportError:
         return None
     lo, hi = np.asarray(bounds, float)
@@ -49,12 +54,6 @@ def _open3d_ms(cameras, bounds, voxel_size, silhouettes, n):
 
 
 def run(quick: bool) -> list[dict]:
-    from bench.sensing.cameras import make_rig
-    from bench.perf.render import walking_poses
-    from bench.sensing.render import Renderer
-    from bench.scenario import CamerasConfig, VoxelsConfig
-    from tracker.visual_hull import VisualHull
-
     cfg, bounds = CamerasConfig(), VoxelsConfig().bounds
     rig = make_rig(cfg, bounds)
     hum, poses = walking_poses()

@@ -2,18 +2,16 @@
 
 from __future__ import annotations
 
-
 import numpy as np
 
 from bench.perf.timing import median_time
+from bench.scenario import SubjectConfig
+from bench.world.subject import make_subject
+from tracker import kinematics as K
+from tracker.body import angle_limits
 
 
 def run(quick: bool) -> list[dict]:
-    from bench.scenario import SubjectConfig
-    from bench.world.subject import make_subject
-    from tracker import kinematics as K
-    from tracker.body import angle_limits
-
     body = make_subject(SubjectConfig(height_mm=1750.0), seed=0).body
     rng = np.random.default_rng(0)
     lo, hi = angle_limits()

@@ -5,8 +5,14 @@ kind (target 1 s, checks and MuJoCo poses included) and retargeting a CMU clip (
 from __future__ import annotations
 
 import time
+from pathlib import Path
 
 import numpy as np
+
+from bench.scenario import scenario_from_dict
+from bench.world.bvh import clip_targets, read_bvh, retarget, subject_from_clip
+from bench.world.motions.bvh_clip import resolve_clip
+from bench.world.sequence import generate_sequence
 
 PROCEDURAL = ("static", "walk", "run", "jump", "sit", "dance")
 
@@ -22,17 +28,12 @@ def _median_ms(fn, repeat: int) -> float:
 
 def run(quick: bool) -> list[dict]:
     """Returns the benchmark rows (name, median_ms, target_ms, note)."""
-    from bench.scenario import scenario_from_dict
-    from bench.world.sequence import generate_sequence
     repeat = 1 if quick else 3
     rows = []
     for kind in PROCEDURAL:
         s = scenario_from_dict({"frames": 300, "fps": 30.0, "motion": {"kind": kind}})
         rows.append({"name": f"motion {kind}: generate 10 s at 30 fps", "median_ms": _median_ms(lambda: generate_sequence(s), repeat),
                      "target_ms": 1000.0, "note": "states, MuJoCo sites and geoms, physical checks"})
-    from bench.world.bvh import clip_targets, read_bvh, retarget, subject_from_clip
-    from bench.world.motions.bvh_clip import resolve_clip
-    from pathlib import Path
     path = resolve_clip("", Path("."))
     if path.exists():
         clip = read_bvh(path)

@@ -2,18 +2,19 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from bench.perf.timing import median_times
+from bench.scenario import CamerasConfig, Scenario, VoxelsConfig
+from bench.sensing.cameras import make_rig
+from bench.sensing.render import Renderer
+from bench.world.sequence import generate_sequence
 
 
 def walking_poses(n: int = 8):
     """Returns (humanoid, [(xpos, xmat)] * n): the default subject in n walking poses."""
-    import dataclasses
-
-    from bench.scenario import Scenario
-    from bench.world.sequence import generate_sequence
-
     s = dataclasses.replace(Scenario(), frames=n + 20)
     seq = generate_sequence(s)
     frames = range(20, 20 + n)          # past the acquisition pose
@@ -21,10 +22,6 @@ def walking_poses(n: int = 8):
 
 
 def run(quick: bool) -> list[dict]:
-    from bench.sensing.cameras import make_rig
-    from bench.sensing.render import Renderer
-    from bench.scenario import CamerasConfig, VoxelsConfig
-
     hum, poses = walking_poses()
     cfg = CamerasConfig()
     rig = make_rig(cfg, VoxelsConfig().bounds)

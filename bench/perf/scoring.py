@@ -18,13 +18,13 @@ from pathlib import Path
 
 import numpy as np
 
+from bench.runner import run_scenario, score_run
+from bench.scenario import load_scenario
+
 __all__ = ["run"]
 
 
 def run(quick: bool) -> list[dict]:
-    from bench.runner import run_scenario, score_run
-    from bench.scenario import load_scenario
-
     frames, pairs = (15, 1) if quick else (30, 3)
     here = Path(__file__).resolve().parents[2] / "scenarios" / "walking.toml"
     walls = {True: [], False: []}

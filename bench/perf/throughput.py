@@ -17,6 +17,10 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
+
+from bench.scenario import load_sweep
+from bench.sweep import read_records, run_sweep
 
 __all__ = ["run"]
 
@@ -24,17 +28,12 @@ TARGET_RATIO = 1.5
 
 
 def _sweep(base: Path, folder: Path, name: str, frames: int, seeds: int):
-    from bench.scenario import load_sweep
     path = folder / f"{name}.toml"
     path.write_text(f'name = "{name}"\nbase = "{base.as_posix()}"\nseeds = {seeds}\n\n[grid]\n"frames" = [{frames}]\n')
     return load_sweep(path)
 
 
 def run(quick: bool) -> list[dict]:
-    import pandas as pd
-
-    from bench.sweep import read_records, run_sweep
-
     frames, seeds, workers = (15, 2, 2) if quick else (60, 4, 2)
     base = Path(__file__).resolve().parents[2] / "scenarios" / "walking.toml"
     walls, stages = [], []

@@ -9,18 +9,20 @@ frames. Acquisition is timed on the first frame with a fresh tracker each call.
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 
 from bench.perf.timing import median_time
+from bench.scenario import MotionConfig, Scenario
+from bench.sensing.geom_voxels import voxelize_geoms
+from bench.world.sequence import generate_sequence
+from tracker import Tracker, TrackerConfig
 
 __all__ = ["run"]
 
 
 def _walk_grids(n: int, voxel_size: float):
-    from bench.sensing.geom_voxels import voxelize_geoms
-    from bench.scenario import MotionConfig, Scenario
-    from bench.world.sequence import generate_sequence
-
     seq = generate_sequence(Scenario(frames=n, fps=10.0, motion=MotionConfig(kind="walk")))
     grids = []
     for i in range(n):
@@ -34,10 +36,6 @@ def _walk_grids(n: int, voxel_size: float):
 
 def _step_times(grids, labeling: str) -> tuple[float, float]:
     """Returns the median (label + ekf, whole step) ms over the frames after the first."""
-    import time
-
-    from tracker import Tracker, TrackerConfig
-
     tr = Tracker(TrackerConfig(labeling=labeling))
     tr.step(grids[0])
     le, whole = [], []
@@ -51,8 +49,6 @@ def _step_times(grids, labeling: str) -> tuple[float, float]:
 
 
 def run(quick: bool) -> list[dict]:
-    from tracker import Tracker, TrackerConfig
-
     n = 25 if quick else 100
     grids = _walk_grids(n, 0.025)
     ours, ours_whole = _step_times(grids, "paper")

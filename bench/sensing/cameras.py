@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import cv2
 import numpy as np
 
 from bench.errors import InputError
@@ -67,7 +68,6 @@ def make_rig(cfg, bounds) -> list[Camera]:
 
 
 def _axis_angle(axis: np.ndarray, angle: float) -> np.ndarray:
-    import cv2
     return cv2.Rodrigues(axis * angle)[0]
 
 

@@ -18,16 +18,27 @@ hides in any camera.
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterable, Iterator, Sequence
 
+import cv2
 import numpy as np
 
-from bench.sensing.render import SEAT, Renderer
+from bench.errors import InputError
+from bench.fileio import atomic_path
+from bench.plotting import pyplot
+from bench.progress import report
 from bench.run_folder import frame_file, silhouette_file, write_voxel_truth
+from bench.sensing.cameras import make_rig, perturb_rig, read_rig_files
+from bench.sensing.render import SEAT, Renderer
+from bench.sensing.silhouettes import RenderedView, make_silhouette_model
+from bench.sensing.voxel_truth import voxel_truth
 from tracker.body import PART_NAMES
-from tracker.cameras import Camera
+from tracker.cameras import Camera, write_rig
+from tracker.errors import TrackerInputError
+from tracker.visual_hull import OCCLUDER_FOLDER, VisualHull, read_occluder_masks, write_occluder_masks
 
 __all__ = ["Capture", "CaptureFrame", "write_capture", "open_capture", "write_capture_frame",
            "hull_from_tracker_cameras", "occluder_masks", "seat_is_rendered", "plot_views"]
@@ -64,9 +75,6 @@ class Capture:
     """
 
     def __init__(self, scenario, seq, tracker_cameras: Sequence[Camera] | None = None, occluders=None):
-        from bench.sensing.cameras import make_rig, perturb_rig
-        from bench.sensing.silhouettes import make_silhouette_model
-
         cc, vc = scenario.cameras, scenario.voxels
         self.scenario, self.seq = scenario, seq
         self.true_cameras = make_rig(cc, vc.bounds)
@@ -85,11 +93,6 @@ class Capture:
 
     def frames(self, indices: Iterable[int] | None = None) -> Iterator[CaptureFrame]:
         """Yields the CaptureFrame of each frame index (default: all, in order)."""
-        import time
-
-        from bench.sensing.silhouettes import RenderedView
-        from bench.sensing.voxel_truth import voxel_truth
-
         seq = self.seq
         for i in (range(len(seq.times)) if indices is None else indices):
             t0 = time.perf_counter()
@@ -128,10 +131,6 @@ def occluder_masks(scenario, seq, cameras) -> np.ndarray | None:
 def hull_from_tracker_cameras(cameras, voxels_cfg, occluders=None):
     """Returns the tracker's VisualHull for ``[voxels]`` with the occluder masks (C, H, W) bool or
     None (bad input raises bench InputError)."""
-    from bench.errors import InputError
-    from tracker.errors import TrackerInputError
-    from tracker.visual_hull import VisualHull
-
     try:
         return VisualHull(cameras, voxels_cfg.bounds, voxels_cfg.size_mm * 1e-3, voxels_cfg.min_views or None,
                           occluders=occluders)
@@ -148,12 +147,6 @@ def open_capture(scenario, seq, out_dir) -> Capture:
     and ``[voxels] occluder_masks``, cameras/occluders/cam<i>.png are the seat's masks seen
     alone by the true cameras, read back the same way (stale ones from an earlier run are removed).
     """
-    from bench.sensing.cameras import make_rig, perturb_rig, read_rig_files
-    from bench.errors import InputError
-    from tracker.cameras import write_rig
-    from tracker.errors import TrackerInputError
-    from tracker.visual_hull import OCCLUDER_FOLDER, read_occluder_masks, write_occluder_masks
-
     out = Path(out_dir)
     cc = scenario.cameras
     true_cams = make_rig(cc, scenario.voxels.bounds)
@@ -186,10 +179,6 @@ def open_capture(scenario, seq, out_dir) -> Capture:
 def write_capture_frame(out_dir, f: CaptureFrame) -> None:
     """Writes one frame's silhouettes/cam<i>/<frame>.png (0/255), voxels/<frame>.npz
     (tracker.grid.VoxelGrid) and voxel_truth/<frame>.npz (bench.sensing.voxel_truth), atomically."""
-    import cv2
-
-    from bench.fileio import atomic_path
-
     out = Path(out_dir)
     for c in range(len(f.silhouettes)):
         with atomic_path(silhouette_file(out, c, f.frame)) as tmp:
@@ -207,9 +196,6 @@ def write_capture(scenario, seq, out_dir, progress=None, views_frame: int | None
     Files: those of open_capture and write_capture_frame, and views.png (views_frame,
     default the middle).
     """
-    from bench.fileio import atomic_path
-    from bench.progress import report
-
     out = Path(out_dir)
     capture = open_capture(scenario, seq, out)
     n = len(seq.times)
@@ -231,10 +217,7 @@ def write_capture(scenario, seq, out_dir, progress=None, views_frame: int | None
 def plot_views(f: CaptureFrame, path) -> None:
     """Draws one frame: each camera's silhouette (person pixels coloured by part where the
     renderer saw them) side by side, and a 3D view of the hull's voxels coloured by truth label."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     C = f.silhouettes.shape[0]
     cols = min(C, 4)
     rows = -(-C // cols)

@@ -27,6 +27,7 @@ import warnings
 from typing import Sequence
 
 import numpy as np
+from scipy.spatial import ConvexHull
 
 from tracker.body import PART_NAMES
 from tracker.cameras import Camera
@@ -36,6 +37,14 @@ __all__ = ["Renderer", "choose_variant", "select_variant", "mitsuba_sensor", "SE
 #: the part name of the occluding seat geom
 SEAT = "seat"
 _PART_INDEX = {p: i for i, p in enumerate(PART_NAMES)}
+
+
+def _mitsuba():
+    """Returns the modules (mitsuba, drjit)."""
+    # imported on first use: they take ~1 s to import and only rendering needs them
+    import drjit
+    import mitsuba
+    return mitsuba, drjit
 
 
 def choose_variant(requested: str, has_llvm: bool, has_cuda: bool) -> tuple[str, str | None]:
@@ -61,9 +70,7 @@ def choose_variant(requested: str, has_llvm: bool, has_cuda: bool) -> tuple[str,
 def select_variant(requested: str = "llvm_ad_rgb") -> str:
     """Returns the variant to use on this machine (choose_variant with probed backends),
     warning (warnings.warn) when it is not the requested one."""
-    import drjit as dr
-    import mitsuba as mi
-
+    mi, dr = _mitsuba()
     avail = set(mi.variants())
 
     def has(backend, variant):
@@ -89,8 +96,7 @@ def mitsuba_sensor(cam: Camera) -> dict:
     looks along +z with +x left and +y up). A box filter and a non-jittered 1-sample
     stratified sampler put each pixel's one sample at its centre.
     """
-    import mitsuba as mi
-
+    mi, _ = _mitsuba()
     K, W, H = cam.K, cam.width, cam.height
     if np.any(cam.dist != 0):
         raise ValueError("the renderer needs undistorted cameras (distortion_coefficients all zero)")
@@ -149,9 +155,7 @@ def _unit_sphere_mesh(n: int = 2000):
     whole pixels to cancellation (speckled silhouettes). Triangle tests do not. The
     facets' largest radial error is below 0.1% of the radius.
     """
-    import mitsuba as mi
-    from scipy.spatial import ConvexHull
-
+    mi, _ = _mitsuba()
     i = np.arange(n) + 0.5
     phi = np.arccos(1 - 2 * i / n)
     theta = np.pi * (1 + 5 ** 0.5) * i
@@ -192,9 +196,7 @@ class Renderer:
 
     def __init__(self, cameras: Sequence[Camera], width: int, height: int, geoms, variant: str = "llvm_ad_rgb",
                  visible: Sequence[bool] | None = None):
-        import drjit as dr
-        import mitsuba as mi
-
+        mi, dr = _mitsuba()
         if len(cameras) == 0:
             raise ValueError("the renderer needs at least one camera, got none")
         for i, c in enumerate(cameras):

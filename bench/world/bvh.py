@@ -30,8 +30,11 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from bench.errors import InputError
-from tracker.body import N_STATE, POINT_NAMES, Q, angle_index, angle_limits
-from tracker.kinematics import points_and_jacobian
+from bench.world.humanoid import build_humanoid
+from bench.world.subject import TABLE, subject_from_stature
+from tracker.body import N_STATE, POINT_NAMES, Q, BodyModel, angle_index, angle_limits
+from tracker.kinematics import points, points_and_jacobian
+from tracker.rotations import matrix_to_quat
 
 __all__ = ["CMU_UNIT_M", "BvhJoint", "BvhClip", "read_bvh", "parse_bvh", "joint_positions",
            "SHARED_POINTS", "CMU_MAP", "clip_targets", "subject_from_clip", "retarget", "Retarget"]
@@ -266,8 +269,6 @@ def subject_from_clip(clip: BvhClip):
     set from the shoulder width through the model's fixed d_shoulder. Stature, for the
     widths and the parts the clip does not define (hands, feet), from the total.
     """
-    from bench.world.subject import TABLE, subject_from_stature
-    from tracker.body import BodyModel
     P = joint_positions(BvhClip(clip.joints, np.zeros((1, clip.motion.shape[1])), clip.frame_time, clip.source))[0]
     at = lambda name: P[clip.index(name)]
     mean = lambda a, b: 0.5 * (a + b)
@@ -310,7 +311,6 @@ _ROWS = (3 * _IDX[:, None] + np.arange(3)).ravel()
 
 def _initial_state(target: np.ndarray) -> np.ndarray:
     """Returns a state whose torso is placed and oriented from the hips and shoulders."""
-    from tracker.rotations import matrix_to_quat
     T = dict(zip(SHARED_POINTS, target))
     hips = 0.5 * (T["l_hip"] + T["r_hip"])
     shoulders = 0.5 * (T["l_shoulder"] + T["r_shoulder"])
@@ -353,7 +353,6 @@ class _Flesh:
 
 def _flesh(subject) -> _Flesh:
     """Returns the forearm/hand vs torso/thigh and leg vs leg pairs of a subject's humanoid."""
-    from bench.world.humanoid import build_humanoid
     h = build_humanoid(subject)
     size = {g.name: g.size for g in h.geoms}
     b = subject.body
@@ -426,7 +425,6 @@ def retarget(body, targets: np.ndarray, subject=None) -> Retarget:
     humanoid's torso and thighs (penalty rows, ``FLESH_OVERLAP_M``), which a rigid-spine
     model otherwise pushes them into where the recorded arms hang close to the body.
     """
-    from tracker.kinematics import points
     lo_a, hi_a = angle_limits()
     lo = np.concatenate([np.full(7, -np.inf), lo_a])
     hi = np.concatenate([np.full(7, np.inf), hi_a])

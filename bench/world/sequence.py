@@ -22,15 +22,17 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 
-from bench.world.checks import VOLUME_TOL_M, geom_half_extents, run_checks
 from bench.errors import InputError
 from bench.fileio import atomic_path, atomic_write_text
+from bench.run_folder import point_table, write_body_files
+from bench.world.checks import VOLUME_TOL_M, geom_half_extents, run_checks
 from bench.world.humanoid import Humanoid, build_humanoid
 from bench.world.motions import get_motion
 from bench.world.motions.acquisition import BLEND_S, acquisition_states
 from bench.world.motions.base import MotionContext, foot_points
-from bench.run_folder import point_table, write_body_files
+from bench.world.motions.plots import plot_angles, plot_poses
 from bench.world.subject import Subject, make_subject
 from tracker.body import STATE_NAMES
 
@@ -185,7 +187,6 @@ def generate_sequence(scenario) -> Sequence:
 
 def truth_frame(seq: Sequence):
     """Returns the truth table (pandas DataFrame): frame, time_s, STATE_NAMES, <point>_x/_y/_z."""
-    import pandas as pd
     cols = {"frame": np.arange(len(seq.times)), "time_s": seq.times}
     for j, name in enumerate(STATE_NAMES):
         cols[name] = seq.states[:, j]
@@ -196,7 +197,6 @@ def truth_frame(seq: Sequence):
 def write_truth(seq: Sequence, out_dir) -> dict[str, Path]:
     """Writes truth.parquet, checks.json, humanoid.xml, body.json, angles.png, poses.png into
     out_dir; returns their paths by name."""
-    from bench.world.motions.plots import plot_angles, plot_poses
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     paths = {k: out / k for k in ("truth.parquet", "checks.json", "humanoid.xml", "body.json",

@@ -3,18 +3,26 @@
 from __future__ import annotations
 
 import json
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import cv2
 import numpy as np
 
 from bench.errors import InputError
-from bench.run_folder import frame_file, read_labels_checked, silhouette_file
+from bench.fileio import atomic_write_text, read_json, read_parquet
+from bench.run_folder import frame_file, read_labels_checked, read_metrics, require_finished, silhouette_file
+from bench.scenario import load_scenario, scenario_to_dict
+from bench.sensing.cameras import rig_view_warning
+from tracker import config as tc
+from tracker.body import ANGLE_NAMES, PART_NAMES, POINT_NAMES, BodyModel
 from tracker.cameras import Camera, read_camera
 from tracker.errors import TrackerInputError
-from tracker.body import ANGLE_NAMES, PART_NAMES, POINT_NAMES, BodyModel
+from tracker.grid import VoxelGrid
 
 from ._html import esc, figure, fmt, html_table, md_escape, md_table, page
+from ._run_figures import draw_all
 
 __all__ = ["RunData", "load_run", "write_run_report", "HEADLINE", "SCORED_FRAMES_NOTE", "OBSERVABILITY_NOTE",
            "subject_note", "tracker_note"]
@@ -85,7 +93,6 @@ def tracker_note(cfg) -> str:
     resolved = getattr(cfg, "resolved", None)
     if resolved is None:
         return f"Tracker: labeling {cfg.labeling}."
-    from tracker import config as tc
     r = resolved()
     sw = ", ".join(f"{k} = {getattr(r, k)}" for k in getattr(tc, "SWITCHES", ()))
     return f"Tracker: profile {r.profile}, labeling {r.labeling}; switches: {sw or 'none'}."
@@ -138,16 +145,12 @@ class RunData:
 
     def silhouette(self, cam: int, frame: int):
         """Returns the silhouette image camera cam gave the tracker at frame, or None."""
-        import cv2
         p = silhouette_file(self.dir, cam, frame)
         return cv2.imread(str(p), cv2.IMREAD_GRAYSCALE) if p.is_file() else None
 
     def voxels(self, frame: int):
         """Returns (occupied voxel centres (M, 3), tracker labels (M,), true labels (M,)) of frame;
         None for what was not written."""
-        import zipfile
-
-        from tracker.grid import VoxelGrid
         vp = frame_file(self.dir, "voxels", frame)
         if not vp.is_file():
             return None, None, None
@@ -162,9 +165,6 @@ class RunData:
 def load_run(run_dir, finished_only: bool = True) -> RunData:
     """Returns the RunData of a finished run folder; InputError (one line, naming the file)
     when it is not one, did not finish (finished_only; ``bench.run_folder``) or holds a bad file."""
-    from bench.fileio import read_json, read_parquet
-    from bench.run_folder import read_metrics, require_finished
-    from bench.scenario import load_scenario
     d = Path(run_dir)
     if not d.is_dir():
         raise InputError(f"expected a run folder, got {'a file' if d.exists() else 'nothing'}: {d}")
@@ -196,8 +196,6 @@ def load_run(run_dir, finished_only: bool = True) -> RunData:
 
 
 def _scenario_rows(scen) -> list[tuple[str, str]]:
-    from bench.scenario import scenario_to_dict
-
     def flat(prefix, v, out):
         if isinstance(v, dict):
             if not v:
@@ -231,8 +229,6 @@ def _breakdowns(m: dict) -> list[tuple[str, list[str], list[list]]]:
 
 def _camera_view_warning(d: Path) -> str | None:
     """Returns checks.json's warning that cameras see only part of the volume, or None."""
-    from bench.sensing.cameras import rig_view_warning
-    from bench.fileio import read_json
     if not (d / "checks.json").is_file():
         return None
     view = read_json(d / "checks.json", "checks file").get("camera_view")
@@ -247,8 +243,6 @@ def write_run_report(run_dir, finished_only: bool = True, figures: str = "all") 
     finished_only: refuse a run without its completion marker (``finish_run`` reports
     before writing it); figures: all, summary or none (``_run_figures.FIGURE_CHOICES``; what
     is left out is said in the report, ``voxbench report DIR`` draws everything)."""
-    from bench.fileio import atomic_write_text
-    from ._run_figures import draw_all
     run = load_run(run_dir, finished_only)
     figs = draw_all(run, run.dir, figures)
     m = run.metrics

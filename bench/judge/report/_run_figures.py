@@ -4,8 +4,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import cv2
 import numpy as np
 
+from bench.fileio import atomic_path
+from bench.judge.metrics import DIMENSIONS
+from bench.plotting import pyplot
 from bench.run_folder import FIGURE_CHOICES
 from tracker.body import ANGLE_NAMES, PART_NAMES, POINT_NAMES
 
@@ -27,18 +31,10 @@ PART_COLOURS = [
 _UNLABELED = "#b0b0b0"
 
 
-def _plt():
-    import matplotlib
-    matplotlib.use("Agg", force=True)
-    import matplotlib.pyplot as plt
-    return plt
-
-
 def _save(fig, path: Path) -> None:
-    from bench.fileio import atomic_path
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=90, bbox_inches="tight")
-    _plt().close(fig)
+    pyplot().close(fig)
 
 
 def _shade_unscored(ax, frames, scored) -> None:
@@ -65,7 +61,7 @@ def pick_frame(run) -> int:
 
 
 def fig_angles(run, path: Path) -> str:
-    plt = _plt()
+    plt = pyplot()
     fr = run.truth["frame"].to_numpy()
     fig, axes = plt.subplots(4, 4, figsize=(15, 10), sharex=True)
     for ax, name in zip(axes.ravel(), ANGLE_NAMES):
@@ -83,7 +79,7 @@ def fig_angles(run, path: Path) -> str:
 
 
 def fig_point_error(run, path: Path) -> str:
-    plt = _plt()
+    plt = pyplot()
     fr = run.frames["frame"].to_numpy()
     err = np.array([run.frames[f"err_{p}_mm"].to_numpy(float) for p in POINT_NAMES])
     fig, (a0, a1) = plt.subplots(2, 1, figsize=(12, 8), gridspec_kw={"height_ratios": [1, 2]}, sharex=True)
@@ -109,7 +105,7 @@ def fig_point_error(run, path: Path) -> str:
 
 
 def fig_sizes(run, path: Path) -> str:
-    plt = _plt()
+    plt = pyplot()
     fr = run.est["frame"].to_numpy()
     fig, ax = plt.subplots(figsize=(11, 5))
     ax.axhspan(0.95, 1.05, color="#e8f4e8", zorder=0, label="±5%")
@@ -133,8 +129,7 @@ def fig_sizes(run, path: Path) -> str:
 
 
 def fig_dimensions(run, path: Path) -> str:
-    plt = _plt()
-    from bench.judge.metrics import DIMENSIONS
+    plt = pyplot()
     fr = run.frames["frame"].to_numpy()
     fig, axes = plt.subplots(2, 5, figsize=(16, 6), sharex=True, sharey=True)
     styles = {"lambda0": ("#1f77b4", "-"), "lambda1": ("#ff7f0e", "--"), "lambda2": ("#2ca02c", "-")}
@@ -157,7 +152,7 @@ def fig_dimensions(run, path: Path) -> str:
 
 
 def fig_angle_errors(run, path: Path) -> str:
-    plt = _plt()
+    plt = pyplot()
     m = run.metrics
     mae = [m["joint_angle_mae_deg_per_angle"].get(a) for a in ANGLE_NAMES]
     rmse = [m["joint_angle_rmse_deg_per_angle"].get(a) for a in ANGLE_NAMES]
@@ -185,8 +180,7 @@ def fig_angle_errors(run, path: Path) -> str:
 
 
 def fig_camera(run, path: Path, frame: int) -> str:
-    import cv2
-    plt = _plt()
+    plt = pyplot()
     cam = run.camera(0)
     sil = run.silhouette(0, frame)
     fig, ax = plt.subplots(figsize=(8, 6))
@@ -225,7 +219,7 @@ def fig_camera(run, path: Path, frame: int) -> str:
 
 
 def fig_voxels(run, path: Path, frame: int) -> str:
-    plt = _plt()
+    plt = pyplot()
     pts, est_labels, true_labels = run.voxels(frame)
     fig = plt.figure(figsize=(13, 6.5))
     panels = [("tracker labels", est_labels), ("true labels", true_labels)]

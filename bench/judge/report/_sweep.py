@@ -6,8 +6,12 @@ import json
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 
 from bench.errors import InputError
+from bench.fileio import atomic_path, atomic_write_text, read_parquet
+from bench.judge.stats import bootstrap_ci
+from bench.plotting import pyplot
 from bench.run_folder import RESULTS_COLUMNS, RESULTS_TABLE, SWEEP_MANIFEST, format_value, read_manifest
 
 from ._html import esc, figure, html_table, md_escape, md_table, page
@@ -38,13 +42,6 @@ _TABLE_METRICS = ("mpjpe_mm", "joint_angle_mae_deg_observable", "joint_angle_mae
                   "lost_frames")
 
 
-def _plt():
-    import matplotlib
-    matplotlib.use("Agg", force=True)
-    import matplotlib.pyplot as plt
-    return plt
-
-
 def _is_numeric(values) -> bool:
     return all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values)
 
@@ -59,8 +56,7 @@ def _label(v) -> str:
 
 def _factor_figure(df, factor, values, line_factor, line_values, metrics, path: Path) -> str:
     """Draws every metric against factor, one line per value of line_factor (others averaged)."""
-    from bench.fileio import atomic_path
-    plt = _plt()
+    plt = pyplot()
     numeric = _is_numeric(values)
     xs = np.array(values, float) if numeric else np.arange(len(values))
     ncol = 3
@@ -69,7 +65,6 @@ def _factor_figure(df, factor, values, line_factor, line_values, metrics, path: 
     ok = df[df["status"] == "ok"]
     groups = [(None, ok)] if line_factor is None else [
         (lv, ok[ok[line_factor].map(_key) == _key(lv)]) for lv in line_values]
-    from bench.judge.stats import bootstrap_ci
     for ax, (col, label) in zip(axes.ravel(), metrics):
         drawn = False
         for lv, g in groups:
@@ -128,7 +123,6 @@ def _cell(mean, std, n, lo, hi) -> str:
 
 def _point_table(df) -> tuple[list[str], list[list]]:
     """Returns (header, rows) of the per-grid-point summary (results.parquet's _mean/_std/... columns)."""
-    import pandas as pd
     if not len(df) or "point" not in df:
         return ["point"], []
     cols = [c for c in _TABLE_METRICS if f"{c}_mean" in df.columns]
@@ -144,8 +138,6 @@ def _point_table(df) -> tuple[list[str], list[list]]:
 
 def write_sweep_report(sweep_dir) -> Path:
     """Writes report.html, report.md and the factor figures of a sweep folder; returns the HTML path."""
-    import pandas as pd
-    from bench.fileio import atomic_write_text, read_parquet
     d = Path(sweep_dir)
     if not (d / SWEEP_MANIFEST).is_file() or not (d / RESULTS_TABLE).is_file():
         raise InputError(f"{d} is not a sweep folder: missing {SWEEP_MANIFEST} or {RESULTS_TABLE}")

@@ -35,8 +35,10 @@ from typing import Mapping
 import numpy as np
 from scipy.interpolate import PchipInterpolator
 
+from bench.world.checks import box_corners
+from bench.world.humanoid import build_humanoid
 from bench.world.subject import Subject
-from tracker.body import ANGLE_NAMES, ANGLES, AXIS_INDEX, N_ANGLES, N_STATE, Q, T, angle_limits
+from tracker.body import ANGLE_NAMES, ANGLES, AXIS_INDEX, N_ANGLES, N_STATE, Q, T, angle_limits, zero_state
 from tracker.kinematics import joint_transforms
 
 __all__ = ["G", "SOLVER_HZ", "TOUCH_M", "MotionContext", "MotionSample", "angles_from", "Track", "smoothstep", "RootPath",
@@ -124,9 +126,6 @@ class Track:
 def foot_points(subject: Subject) -> dict[str, np.ndarray]:
     """Returns side -> (8, 3) corners of the humanoid's foot box in zero-configuration torso
     coordinates (the material points the contact solver keeps on the floor)."""
-    from bench.world.checks import box_corners
-    from bench.world.humanoid import build_humanoid
-    from tracker.body import zero_state
     h = build_humanoid(subject)
     h.set_state(zero_state())
     xpos, xmat = h.geom_poses()

@@ -15,10 +15,12 @@ from pathlib import Path
 
 import numpy as np
 
+from bench.errors import InputError
+from bench.world.bvh import clip_targets, read_bvh, retarget, subject_from_clip
 from tracker.body import ANGLES, Q, T
-from tracker.rotations import matrix_to_quat, yaw_pitch_roll_matrix
+from tracker.rotations import matrix_to_quat, quat_to_matrix, yaw_pitch_roll_matrix
 
-from . import register
+from ._registry import register
 from .base import MotionContext, MotionSample, foot_offsets, foot_points
 
 __all__ = ["BvhParams", "DEFAULT_CLIP", "resolve_clip", "bvh"]
@@ -55,13 +57,10 @@ def resolve_clip(clip: str, base_dir: Path) -> Path:
 @register("bvh", BvhParams)
 def bvh(p: BvhParams, ctx: MotionContext) -> MotionSample:
     """A real motion-capture clip (BVH), retargeted onto the humanoid within its joint limits."""
-    from bench.world.bvh import clip_targets, read_bvh, retarget, subject_from_clip
-    from tracker.rotations import quat_to_matrix
     path = resolve_clip(p.clip, ctx.base_dir)
     clip = read_bvh(path)
     duration = (len(clip.motion) - 1) * clip.frame_time
     if p.start_s >= duration and len(clip.motion) > 1:
-        from bench.errors import InputError
         raise InputError(f"motion.start_s must be before the clip's end ({duration:g} s: {len(clip.motion)} frames of "
                          f"{clip.frame_time:g} s), got {p.start_s:g} ({path}): the clip's last pose would be held "
                          f"for the whole run")

@@ -15,7 +15,7 @@ import numpy as np
 
 from tracker.rotations import matrix_to_quat, yaw_pitch_roll_matrix
 
-from . import register
+from ._registry import register
 from .base import (ANGLE_INDEX, MotionContext, MotionSample, Track, foot_offsets, solve_root, solver_grid,
                    states_from)
 

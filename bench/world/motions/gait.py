@@ -48,7 +48,7 @@ from bench.errors import InputError
 
 from tracker.rotations import matrix_to_quat, yaw_pitch_roll_matrix
 
-from . import register
+from ._registry import register
 from .base import (ANGLE_INDEX, MotionContext, MotionSample, foot_offsets, smoothstep, solve_root, solver_grid,
                    states_from)
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from bench.fileio import atomic_path
+from bench.plotting import pyplot
 from tracker.body import POINT_NAMES, angle_index
 
 __all__ = ["plot_angles", "plot_poses", "SEGMENTS"]
@@ -23,16 +24,9 @@ _GROUPS = (("neck", ("neck_flex", "neck_lat")),
            ("knees", ("l_knee_flex", "r_knee_flex")))
 
 
-def _plt():
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    return plt
-
-
 def plot_angles(seq, path) -> None:
     """Writes the 16 angles (degrees) against frame number, one panel per joint group."""
-    plt = _plt()
+    plt = pyplot()
     fig, axes = plt.subplots(len(_GROUPS), 1, figsize=(10, 11), sharex=True)
     frames = np.arange(len(seq.times))
     for ax, (title, names) in zip(axes, _GROUPS):
@@ -54,7 +48,7 @@ def plot_angles(seq, path) -> None:
 
 def plot_poses(seq, path, n_panels: int = 10) -> None:
     """Writes a contact sheet: the body at n_panels frames, seen from its side and front."""
-    plt = _plt()
+    plt = pyplot()
     n = len(seq.times)
     idx = np.unique(np.linspace(0, n - 1, min(n_panels, n)).round().astype(int))
     P = {name: seq.points[:, i] for i, name in enumerate(POINT_NAMES)}

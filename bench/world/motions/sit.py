@@ -16,10 +16,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from bench.errors import InputError
-
+from bench.world.humanoid import Seat
 from tracker.rotations import matrix_to_quat, yaw_pitch_roll_matrix
 
-from . import register
+from ._registry import register
 from .base import (ANGLE_INDEX, MotionContext, MotionSample, Track, foot_offsets, solve_root, solver_grid,
                    states_from)
 
@@ -83,7 +83,6 @@ def _curves(p: SitParams, seated_deg: float, t: np.ndarray):
 @register("sit", SitParams)
 def sit(p: SitParams, ctx: MotionContext) -> MotionSample:
     """Stand, sit down on a seat (hips and knees near 90°), stay, stand up."""
-    from bench.world.humanoid import Seat
     subj = ctx.subject
     h = p.seat_height_m or (subj.ankle_height_m + subj.body.length("l_calf") - subj.body.half("l_thigh")[0])
     seated = seated_angles_deg(subj, h)

@@ -8,7 +8,7 @@ import numpy as np
 
 from tracker.rotations import quat_from_euler, yaw_pitch_roll_matrix
 
-from . import register
+from ._registry import register
 from .acquisition import ACQUISITION_ANGLES_DEG
 from .base import MotionContext, MotionSample, angles_from, foot_offsets, states_from
 
