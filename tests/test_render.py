@@ -197,3 +197,28 @@ def test_rendered_parts_equal_an_analytic_ray_march(humanoid_pose):
         assert np.mean(got != first) * got.size / max((first >= 0).sum(), 1) < 0.005
         hand = (first == PART_NAMES.index("l_lower_arm")) | (first == PART_NAMES.index("r_lower_arm"))
         assert np.mean(got[hand] == first[hand]) > 0.97
+
+
+def test_a_cached_renderer_reused_for_another_subject_renders_as_a_fresh_one():
+    # the cache keys a scene by cameras, image size, variant and geom types/parts/visibility:
+    # after rendering a tall subject, the scene reused for a short one (other sizes, other
+    # pose) must give the same pixels as a scene built for the short one alone
+    from bench.sensing.render import cached_renderer
+    rig = make_rig(CamerasConfig(width=160, height=120, focal_px=105.0), BOUNDS)
+    poses = []
+    for height_mm, seed, tx in ((1900.0, 1, 0.2), (1500.0, 2, -0.3)):
+        subject = make_subject(SubjectConfig(height_mm=height_mm), seed=seed)
+        hum = build_humanoid(subject)
+        x = zero_state((tx, 0.1, subject.standing_tz()))
+        x[ANGLES] = np.random.default_rng(seed).uniform(-0.3, 0.3, len(ANGLE_NAMES))
+        hum.set_state(x)
+        poses.append((hum.geoms, *hum.geom_poses()))
+    (geoms_a, xpos_a, xmat_a), (geoms_b, xpos_b, xmat_b) = poses
+    first = cached_renderer(rig, 160, 120, geoms_a)
+    first.render(xpos_a, xmat_a)
+    again = cached_renderer(rig, 160, 120, geoms_b)
+    assert again is first                            # the same scene, not a new one
+    masks, parts = again.render(xpos_b, xmat_b)
+    fresh_masks, fresh_parts = Renderer(rig, 160, 120, geoms_b).render(xpos_b, xmat_b)
+    assert masks.any() and np.array_equal(masks, fresh_masks) and np.array_equal(parts, fresh_parts)
+    assert cached_renderer(rig, 160, 120, geoms_b, visible=[False] * len(geoms_b)) is not first

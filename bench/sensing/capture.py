@@ -32,7 +32,7 @@ from bench.plotting import pyplot
 from bench.progress import report
 from bench.run_folder import frame_file, silhouette_file, write_voxel_truth
 from bench.sensing.cameras import make_rig, perturb_rig, read_rig_files
-from bench.sensing.render import SEAT, Renderer
+from bench.sensing.render import SEAT, cached_renderer
 from bench.sensing.silhouettes import RenderedView, make_silhouette_model
 from bench.sensing.voxel_truth import voxel_truth
 from tracker.body import PART_NAMES
@@ -66,7 +66,8 @@ class CaptureFrame:
 class Capture:
     """The cameras, renderer, silhouette model and visual hull of one scenario's sequence.
 
-    Built once per sequence (the Mitsuba scene and the hull's lookups are made here);
+    Built once per sequence (the hull's lookups are made here, the Mitsuba scene is this process's
+    ``cached_renderer`` of the true cameras and the sequence's geoms);
     ``frames()`` then yields CaptureFrame in order. true_cameras render; tracker_cameras
     (the true ones with the scenario's seeded calibration error, unless given, e.g. as read
     back from the written files) carve. occluders : the occluder masks (C, H, W) bool handed
@@ -84,7 +85,8 @@ class Capture:
         self.tracker_cameras = list(tracker_cameras)
         geoms = seq.humanoid.geoms
         visible = [g.part != SEAT or seat_is_rendered(scenario, seq) for g in geoms]
-        self.renderer = Renderer(self.true_cameras, cc.width, cc.height, geoms, scenario.render.variant, visible)
+        self.renderer = cached_renderer(self.true_cameras, cc.width, cc.height, geoms, scenario.render.variant,
+                                        visible)
         self.silhouette_model = make_silhouette_model(scenario.silhouettes, scenario.seed, cc.count)
         if occluders is None and vc.occluder_masks:
             occluders = occluder_masks(scenario, seq, self.true_cameras)
@@ -124,7 +126,7 @@ def occluder_masks(scenario, seq, cameras) -> np.ndarray | None:
         return None
     geoms = seq.humanoid.geoms
     cc = scenario.cameras
-    r = Renderer(cameras, cc.width, cc.height, geoms, scenario.render.variant, [g.part == SEAT for g in geoms])
+    r = cached_renderer(cameras, cc.width, cc.height, geoms, scenario.render.variant, [g.part == SEAT for g in geoms])
     return r.render_occluders(seq.geom_xpos[0], seq.geom_xmat[0])
 
 

@@ -19,6 +19,11 @@ A pixel is silhouette when the first surface its centre ray meets belongs to the
 the seat (part "seat") occludes the person but is not silhouette.
 The capture pipeline that uses it (render, silhouettes, carve, voxel truth, files) is
 ``bench.sensing.capture``.
+
+A process keeps the few scenes it built last (``cached_renderer``): the scene depends on the
+cameras, the image size, the variant and the geoms' types, parts and visibility, not on their
+sizes or poses (both are in the ``to_world`` set every frame), so the runs of one sweep worker
+build it and trace its rays once, whatever their subjects and seeds.
 """
 
 from __future__ import annotations
@@ -32,7 +37,7 @@ from scipy.spatial import ConvexHull
 from tracker.body import PART_NAMES
 from tracker.cameras import Camera
 
-__all__ = ["Renderer", "choose_variant", "select_variant", "mitsuba_sensor", "SEAT"]
+__all__ = ["Renderer", "cached_renderer", "choose_variant", "select_variant", "mitsuba_sensor", "SEAT"]
 
 #: the part name of the occluding seat geom
 SEAT = "seat"
@@ -311,3 +316,36 @@ class Renderer:
             ids = np.stack([np.asarray(self._mi.render(self.scene, sensor=i, spp=1, seed=int(frame)))[..., 0]
                             for i in range(C)]).round().astype(np.int64).ravel()
         return ids
+
+
+#: scenes a process keeps (a run needs at most two: the person's and the seat's background plate)
+_CACHE_SIZE = 4
+_cache: dict[tuple, Renderer] = {}
+
+
+def _scene_key(cameras: Sequence[Camera], width: int, height: int, geoms, variant: str, visible) -> tuple:
+    """Returns what a Renderer's scene depends on: the cameras, the image size, the variant,
+    and per geom its type, part, visibility and whether a capsule has a cylinder."""
+    cams = tuple((c.K.tobytes(), c.dist.tobytes(), c.R_cam_world.tobytes(), c.t_cam_world.tobytes(),
+                  c.width, c.height) for c in cameras)
+    vis = (True,) * len(geoms) if visible is None else tuple(bool(v) for v in visible)
+    shapes = tuple((g.type, g.part, v, g.type == "capsule" and float(g.size[1]) > 0) for g, v in zip(geoms, vis))
+    return cams, int(width), int(height), variant, shapes
+
+
+def cached_renderer(cameras: Sequence[Camera], width: int, height: int, geoms, variant: str = "llvm_ad_rgb",
+                    visible: Sequence[bool] | None = None) -> Renderer:
+    """Returns a Renderer of these arguments (see Renderer), the one this process built last
+    for the same scene when there is one, with these geoms' sizes: only they and the poses
+    change between the runs of a sweep (the last ``_CACHE_SIZE`` scenes are kept)."""
+    geoms = tuple(geoms)
+    key = _scene_key(cameras, width, height, geoms, variant, visible)
+    r = _cache.pop(key, None)
+    if r is None:
+        r = Renderer(cameras, width, height, geoms, variant, visible)
+        while len(_cache) >= _CACHE_SIZE:
+            _cache.pop(next(iter(_cache)))
+    else:
+        r.geoms = geoms                 # the sizes; names, types and parts are the key's
+    _cache[key] = r                     # most recent last
+    return r
