@@ -31,9 +31,12 @@ PART_COLOURS = [
 _UNLABELED = "#b0b0b0"
 
 
-def _save(fig, path: Path) -> None:
+def _save(fig, path: Path, fixed_layout: bool = False) -> None:
+    """Writes fig, cropped to what it draws unless its layout is fixed (set by hand: the
+    summary figures, drawn in every sweep run, where cropping would draw the figure twice
+    more, ~60 % of its time)."""
     with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=90, bbox_inches="tight")
+        fig.savefig(tmp, dpi=90, bbox_inches=None if fixed_layout else "tight")
     pyplot().close(fig)
 
 
@@ -73,8 +76,8 @@ def fig_angles(run, path: Path) -> str:
     axes[0, 0].legend(fontsize=7)
     _label_panel_grid(axes, "deg")
     fig.suptitle("Joint angles, true and estimated, against frame (grey: not scored)")
-    fig.tight_layout()
-    _save(fig, path)
+    fig.subplots_adjust(left=0.045, right=0.99, bottom=0.06, top=0.92, wspace=0.22, hspace=0.28)
+    _save(fig, path, fixed_layout=True)
     return "Joint angles against frame number, true (black) and estimated (red dashed), as the paper's Fig. 14; grey: frames not scored (before scoring.from_frame)."
 
 
@@ -98,9 +101,9 @@ def fig_point_error(run, path: Path) -> str:
                    extent=(fr[0] - 0.5, fr[-1] + 0.5, len(POINT_NAMES) - 0.5, -0.5))
     a1.set_yticks(range(len(POINT_NAMES)), POINT_NAMES, fontsize=7)
     a1.set_xlabel("frame")
+    fig.subplots_adjust(left=0.09, right=0.98, bottom=0.07, top=0.95, hspace=0.12)
     fig.colorbar(im, ax=a1, label="error (mm)")
-    fig.tight_layout()
-    _save(fig, path)
+    _save(fig, path, fixed_layout=True)
     return "Per-point position error against frame: the mean over the 23 points and the torso centroid (top; grey: not scored) and every point (bottom)."
 
 

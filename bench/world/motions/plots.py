@@ -40,7 +40,8 @@ def plot_angles(seq, path) -> None:
         ax.grid(alpha=0.3)
     axes[-1].set_xlabel("frame")
     axes[0].set_title(f"{seq.kind}: joint angles ({len(frames)} frames; grey = acquisition pose)")
-    fig.tight_layout()
+    fig.subplots_adjust(left=0.09, right=0.98, bottom=0.05, top=0.96, hspace=0.1)     # fixed: tight_layout
+    # would draw the figure once more, ~40 % of its time, in every run
     with atomic_path(path) as tmp:          # the run folder's files are written atomically
         fig.savefig(tmp, dpi=90)
     plt.close(fig)
@@ -87,7 +88,7 @@ def plot_poses(seq, path, n_panels: int = 10) -> None:
                 ax.set_ylabel(f"z over world {label}", fontsize=8)
     fig.suptitle(f"{seq.kind}: body at {len(idx)} frames (blue = left, red = right; "
                  "top: seen along world -y, bottom: along world +x)", fontsize=9)
-    fig.tight_layout()
+    fig.subplots_adjust(left=0.03, right=0.99, bottom=0.01, top=0.88, wspace=0.05, hspace=0.05)   # fixed, as above
     with atomic_path(path) as tmp:          # the run folder's files are written atomically
         fig.savefig(tmp, dpi=90)
     plt.close(fig)
