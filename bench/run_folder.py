@@ -39,14 +39,14 @@ from typing import Any, Mapping, Optional
 import numpy as np
 
 from bench.errors import InputError
-from bench.fileio import atomic_path, atomic_write_text, check_out_dir, read_json, write_json_atomic
+from bench.fileio import atomic_path, atomic_write_text, check_out_dir, read_json, read_parquet, write_json_atomic
 from tracker.body import PART_NAMES, POINT_NAMES
 
 __all__ = ["read_metrics", "METRIC_TABLES", "FINISHED", "RUN_FILES", "RUN_FOLDERS", "RUN_PATTERNS", "MAX_NAME", "is_finished",
            "require_finished", "mark_finished", "prepare", "safe_name", "foreign_entries", "frame_file",
            "silhouette_file", "write_labels", "read_labels", "read_labels_checked", "write_voxel_truth", "read_voxel_truth", "point_columns", "points_of",
            "point_table", "write_body_files", "SWEEP_MANIFEST", "RESULTS_DIR", "RESULTS_TABLE", "RESULTS_COLUMNS",
-           "read_manifest", "read_records", "format_value", "FIGURE_CHOICES"]
+           "read_manifest", "read_records", "stage_seconds", "format_value", "FIGURE_CHOICES"]
 
 #: the completion marker, written last
 FINISHED = "finished.json"
@@ -313,6 +313,18 @@ def _check_record(rec: dict, path: Path) -> dict:
         raise InputError(f"run record {path}: an ok run must have metrics, got {rec.get('metrics')!r:.40}; "
                          f"delete the file and resume to run it again")
     return rec
+
+
+def stage_seconds(run_dir) -> Optional[float]:
+    """Returns the sum over a run's frames of its timed stages (estimates.parquet's ``ms_<stage>``
+    columns: ``bench.judge.metrics.TIMING_STAGES``), in s, or None when the table is missing or
+    damaged (a failed run)."""
+    try:
+        est = read_parquet(Path(run_dir) / "estimates.parquet", "estimates table")
+    except InputError:
+        return None
+    cols = [c for c in est.columns if c.startswith("ms_")]
+    return float(np.nansum(est[cols].to_numpy(float))) / 1e3 if cols else None
 
 
 def format_value(v: Any) -> str:

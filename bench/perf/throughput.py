@@ -2,13 +2,16 @@
 1.5 x the sum of its stage times).
 
 A small sweep of walking runs (``bench.sweep.run_sweep``, 2 local workers, the sweep's default
-``--figures summary``) is run as ``voxbench sweep`` runs it: each worker process pays its own
-imports and the renderer's JIT, as in a real sweep (so the fewer the frames, the larger the
-ratio). For each run, its wall time (the record's ``wall_s``: simulate, render, carve, track, score, the
-report and every file written) is set against the sum of its timed stages (the
-``estimates.parquet`` ``ms_*`` columns: simulate, render, carve, acquire, label, ekf, summed
-over the frames). The row is the median run's wall time, its target 1.5 x the median stage
-sum; the note gives the ratio (issue 12 measured about 2.5 x before ``--figures``).
+``--figures summary``) is run as ``voxbench sweep`` runs it: each worker process imports the
+bench once, before its first run starts, and builds the Mitsuba scene once
+(``bench.sensing.render.cached_renderer``), as in a real sweep; what stays per run (the tracker's
+visual-hull lookups, the report's figures, the truth and capture figures, every file written,
+the acquisition head finder) weighs more the fewer the frames. For each run, its wall time (the
+record's ``wall_s``: simulate, render, carve, track, score, the report and every file written)
+is set against the sum of its timed stages (``bench.run_folder.stage_seconds``: simulate,
+render, carve, acquire, label, ekf, summed over the frames). The row is the median run's wall
+time, its target 1.5 x the median stage sum; the note gives the ratio, and the median of the
+runs' own ratios, which the sweep report states too.
 """
 
 from __future__ import annotations
@@ -17,14 +20,13 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
-import pandas as pd
 
+from bench.judge.report._sweep import THROUGHPUT_TARGET
+from bench.run_folder import read_records, stage_seconds
 from bench.scenario import load_sweep
-from bench.sweep import read_records, run_sweep
+from bench.sweep import run_sweep
 
 __all__ = ["run"]
-
-TARGET_RATIO = 1.5
 
 
 def _sweep(base: Path, folder: Path, name: str, frames: int, seeds: int):
@@ -42,17 +44,16 @@ def run(quick: bool) -> list[dict]:
         out = tmp / "sweep"
         run_sweep(_sweep(base, tmp, "throughput", frames, seeds), out, workers=workers)
         for rec in read_records(out).values():
-            if rec["status"] != "ok":
-                continue
-            est = pd.read_parquet(out / rec["run_dir"] / "estimates.parquet")
-            ms = est[[c for c in est.columns if c.startswith("ms_") and c != "ms_head_acq"]].to_numpy(float)
-            walls.append(1e3 * float(rec["wall_s"]))
-            stages.append(float(np.nansum(ms)))
+            s = stage_seconds(out / rec["run_dir"]) if rec["status"] == "ok" else None
+            if s:
+                walls.append(1e3 * float(rec["wall_s"]))
+                stages.append(1e3 * s)
     if not walls:
         return [{"name": "throughput: sweep run wall time against its stage times", "median_ms": None,
                  "target_ms": None, "note": "every run failed"}]
     wall, stage = float(np.median(walls)), float(np.median(stages))
+    per_run = float(np.median(np.array(walls) / np.array(stages)))
     return [{"name": f"throughput: sweep run wall time, walk {frames} frames, {workers} workers",
-             "median_ms": wall, "target_ms": TARGET_RATIO * stage, "baseline": "the run's stage times summed",
+             "median_ms": wall, "target_ms": THROUGHPUT_TARGET * stage, "baseline": "the run's stage times summed",
              "baseline_ms": stage, "ratio": stage / wall,
-             "note": f"{wall / stage:.2f}x the stage sum ({len(walls)} runs)"}]
+             "note": f"{wall / stage:.2f}x the stage sum ({per_run:.2f}x per run, median; {len(walls)} runs)"}]

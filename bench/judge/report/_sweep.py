@@ -12,7 +12,7 @@ from bench.errors import InputError
 from bench.fileio import atomic_path, atomic_write_text, read_parquet
 from bench.judge.stats import bootstrap_ci
 from bench.plotting import pyplot
-from bench.run_folder import RESULTS_COLUMNS, RESULTS_TABLE, SWEEP_MANIFEST, format_value, read_manifest
+from bench.run_folder import RESULTS_COLUMNS, RESULTS_TABLE, SWEEP_MANIFEST, format_value, read_manifest, stage_seconds
 
 from ._html import esc, figure, html_table, md_escape, md_table, page
 
@@ -136,6 +136,28 @@ def _point_table(df) -> tuple[list[str], list[list]]:
     return ["point", "ok seeds", "seeds", *cols], rows
 
 
+#: the issue-12 target: in a sweep, a run's wall time at most this many times its timed stages
+THROUGHPUT_TARGET = 1.5
+
+
+def throughput_line(d: Path, df) -> str:
+    """Returns one sentence on where the runs' time went: the median over ok runs of wall time
+    (the record's ``wall_s``) over the sum of the timed stages (``stage_seconds``)."""
+    walls, stages = [], []
+    ok = df[df["status"] == "ok"] if "wall_s" in df else df.iloc[:0]
+    for _, r in ok.iterrows():
+        s = stage_seconds(d / r["run_dir"])
+        if s and pd.notna(r["wall_s"]):
+            walls.append(float(r["wall_s"]))
+            stages.append(s)
+    if not walls:
+        return "Throughput: no finished run with its timings."
+    ratio = np.median(np.array(walls) / np.array(stages))
+    return (f"Throughput: a run's wall time is a median {ratio:.2f} x the sum of its timed stages (simulate, render, "
+            f"carve, acquire, label, ekf; target at most {THROUGHPUT_TARGET:g} x): median wall {np.median(walls):.1f} s, "
+            f"median stages {np.median(stages):.1f} s, {sum(walls):.0f} s of runs in all ({len(walls)} ok runs).")
+
+
 def write_sweep_report(sweep_dir) -> Path:
     """Writes report.html, report.md and the factor figures of a sweep folder; returns the HTML path."""
     d = Path(sweep_dir)
@@ -168,6 +190,7 @@ def write_sweep_report(sweep_dir) -> Path:
     summary = (f"{n_runs // max(seeds, 1)} grid points x {seeds} seeds = {n_runs} runs, {len(df)} finished ({n_ok} ok, "
                f"{len(df) - n_ok} failed, {n_runs - len(df)} not run). Source: {man.get('source')}; base scenario: "
                f"{man.get('base')}.")
+    throughput = throughput_line(d, df)
     p_header, p_rows = _point_table(df)
     grid_rows = [[k, ", ".join(_label(x) for x in v)] for k, v in grid.items()]
     cols = [c for c in _TABLE_METRICS if c in df.columns]
@@ -182,7 +205,7 @@ def write_sweep_report(sweep_dir) -> Path:
         classes.append("failed" if r["status"] != "ok" else "")
         md_rows.append([r["label"], r["status"], *vals, r["error"]])
 
-    body = [f"<h1>{esc(title)}</h1>", f"<p>{esc(summary)}</p>", "<h2>Grid</h2>",
+    body = [f"<h1>{esc(title)}</h1>", f"<p>{esc(summary)}</p>", f"<p>{esc(throughput)}</p>", "<h2>Grid</h2>",
             html_table(["key", "values"], grid_rows), "<h2>Metrics against each factor</h2>"]
     body += [figure(n, c) for n, c in figs] or ["<p>No swept factor with more than one value, or no finished run.</p>"]
     body += ["<h2>Per grid point over its seeds</h2>", f"<p>{esc(POINT_TABLE_NOTE)}</p>",
@@ -190,7 +213,7 @@ def write_sweep_report(sweep_dir) -> Path:
     body += ["<h2>All runs</h2>", html_table(header, rows, classes, raw_cols=(0,))]
     atomic_write_text(d / "report.html", page(title, "\n".join(body)))
 
-    md = [f"# {md_escape(title)}", "", md_escape(summary), "", "## Grid", "", md_table(["key", "values"], grid_rows), "",
+    md = [f"# {md_escape(title)}", "", md_escape(summary), "", md_escape(throughput), "", "## Grid", "", md_table(["key", "values"], grid_rows), "",
           "## Metrics against each factor", ""]
     md += [f"![{c}]({n})\n\n*{c}*\n" for n, c in figs]
     md += ["## Per grid point over its seeds", "", POINT_TABLE_NOTE, "", md_table(p_header, p_rows), ""]
