@@ -161,3 +161,20 @@ def test_sweep_killed_midway_and_resumed_has_every_row_once(tmp_path):
     for h, rec in before.items():                                # finished runs were not redone
         assert calls.count(str(rec["grid"]["seed"])) == 1
     assert json.loads((out / SWEEP_MANIFEST).read_text())["name"] == "t<b>"
+
+
+def test_sweep_report_states_wall_time_over_the_timed_stages(tmp_path):
+    # run a: 2 s of stages in 4 s of wall (2x); run b: 3 s in 9 s (3x, its NaN ekf frame counts
+    # 0): the median of the ratios is 2.5x; a failed run and one without its estimates are left out
+    from bench.judge.report._sweep import throughput_line
+    stages = {"a": {"ms_render": [1000.0, 1000.0]},
+              "b": {"ms_render": [1000.0, 1000.0], "ms_ekf": [1000.0, float("nan")]}}
+    for name, cols in stages.items():
+        (tmp_path / name).mkdir()
+        pd.DataFrame({"frame": [0, 1], **cols}).to_parquet(tmp_path / name / "estimates.parquet")
+    df = pd.DataFrame({"run_dir": ["a", "b", "c", "d"], "status": ["ok", "ok", "failed", "ok"],
+                       "wall_s": [4.0, 9.0, 1.0, 5.0]})
+    line = throughput_line(tmp_path, df)
+    assert "median 2.50 x" in line and "median wall 6.5 s" in line and "median stages 2.5 s" in line
+    assert "(2 ok runs)" in line
+    assert "no finished run" in throughput_line(tmp_path, df.iloc[2:3])
