@@ -1,7 +1,7 @@
 """The learning length network (``length_error_model``): the prior once, each measured leaf
 with a persistent and a per-frame error.
 
-Subjects come from the bench's generator (``bench.subject``, segments varying 5 % from the
+Subjects come from the bench's generator (``bench.world.subject``, segments varying 5 % from the
 bench's table, which is not the tracker's), and their measurements are simulated with the
 error model the network is told: a persistent error per subject and leaf, drawn once, plus
 per-frame noise. (The withdrawn "±20 % in every frame" premise rewarded a network that ignores
@@ -16,7 +16,7 @@ import math
 import numpy as np
 
 from bench.scenario import SubjectConfig
-from bench.subject import make_subject
+from bench.world.subject import make_subject
 from tracker.bayes_net import SUM_LEAVES, LearningLengthNetwork, Measurement, length_network
 from tracker.config import TrackerConfig
 

@@ -8,9 +8,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from bench.geom_voxels import voxelize_geoms
+from bench.sensing.geom_voxels import voxelize_geoms
 from bench.scenario import MotionConfig, Scenario, SubjectConfig
-from bench.sequence import generate_sequence
+from bench.world.sequence import generate_sequence
 from tracker.body import PART_INDEX, POINT_INDEX, T
 from tracker.grid import VoxelGrid
 from tracker.labeling import LIMBS, _limb_reach
