@@ -1,8 +1,9 @@
 """The ``voxbench`` command line: one subcommand per module in ``bench.commands``.
 
 Each command module defines ``add_arguments(parser)`` and ``run(args) -> int``; its one-line
-help is in ``COMMANDS`` here, and only the module of the command given is imported, so
-``voxbench --help`` stays fast and each command pays only for what it uses.
+help is in ``COMMANDS`` here, and only the module of the command given is imported. A command
+module imports bench's library (mujoco, scipy, pandas, the tracker: seconds) inside ``run``,
+so ``voxbench --help`` and ``voxbench COMMAND --help`` stay fast.
 Bad input (``bench.errors.InputError``) is printed as one line and exits with status 2, and so
 is an OSError (a missing or unwritable file, a full disk), naming the file; anything else is
 an internal error, one line and status 1 (``VOXBENCH_DEBUG=1`` shows the traceback).

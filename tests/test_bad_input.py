@@ -133,10 +133,10 @@ def test_gate_refuses_a_binary_baseline_a_word_for_a_number_and_no_tolerances(fi
 
 def test_a_sweep_with_a_failed_run_exits_1(tmp_path, capsys, monkeypatch):
     # fake_run fails seed 2; the CLI's sweep must say so with its exit status
-    import bench.commands.sweep
+    import bench.sweep
     from test_sweep import _write_sweep, fake_run
-    real = bench.commands.sweep.run_sweep
-    monkeypatch.setattr(bench.commands.sweep, "run_sweep", lambda *a, **k: real(*a, **k, run_fn=fake_run))
+    real = bench.sweep.run_sweep
+    monkeypatch.setattr(bench.sweep, "run_sweep", lambda *a, **k: real(*a, **k, run_fn=fake_run))
     sw = _write_sweep(tmp_path, seeds=(1, 2))
     assert main(["sweep", str(sw), "--out", str(tmp_path / "o"), "--workers", "1"]) == 1
     assert "failed seed=2" in capsys.readouterr().out.replace(",voxels.size_mm=30", "")

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from bench.judge.export import export_run
-
 
 def add_arguments(p) -> None:
     p.add_argument("run_dir", metavar="RUN", help="a run folder (from voxbench run)")
@@ -12,6 +10,9 @@ def add_arguments(p) -> None:
 
 
 def run(args) -> int:
+    # bench's modules load when the command runs (mujoco, scipy, pandas, the tracker: seconds), not for --help
+    from bench.judge.export import export_run
+
     path = export_run(args.run_dir, args.format, args.out)
     print(f"wrote {path}")
     return 0

@@ -6,8 +6,6 @@ import json
 from pathlib import Path
 
 from bench.errors import InputError
-from bench.fileio import atomic_write_text
-from bench.judge.gate import compare, format_table, load_baseline, load_results, make_baseline
 
 
 def add_arguments(p) -> None:
@@ -19,6 +17,10 @@ def add_arguments(p) -> None:
 
 
 def run(args) -> int:
+    # bench's modules load when the command runs (mujoco, scipy, pandas, the tracker: seconds), not for --help
+    from bench.fileio import atomic_write_text
+    from bench.judge.gate import compare, format_table, load_baseline, load_results, make_baseline
+
     results = load_results(args.results)
     if not results:
         raise InputError(f"{args.results} holds no finished runs")

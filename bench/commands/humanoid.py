@@ -3,11 +3,6 @@
 from __future__ import annotations
 
 from bench.errors import InputError
-from bench.fileio import check_out_dir
-from bench.run_folder import write_body_files
-from bench.scenario import SubjectConfig, validate_dataclass
-from bench.world.humanoid import build_humanoid
-from bench.world.subject import make_subject
 
 
 def add_arguments(p) -> None:
@@ -19,6 +14,13 @@ def add_arguments(p) -> None:
 
 
 def run(args) -> int:
+    # bench's modules load when the command runs (mujoco, scipy, pandas, the tracker: seconds), not for --help
+    from bench.fileio import check_out_dir
+    from bench.run_folder import write_body_files
+    from bench.scenario import SubjectConfig, validate_dataclass
+    from bench.world.humanoid import build_humanoid
+    from bench.world.subject import make_subject
+
     if args.seed < 0:
         raise InputError(f"--seed must be a non-negative integer, got {args.seed}")
     check_out_dir(args.out)

@@ -5,8 +5,6 @@ from __future__ import annotations
 from pathlib import Path
 
 from bench.errors import InputError
-from bench.scenario import load_scenario, load_sweep
-from bench.world.motions import motion_kinds
 
 
 def add_arguments(p) -> None:
@@ -23,6 +21,10 @@ def _describe(path, load) -> str:
 
 
 def run(args) -> int:
+    # bench's modules load when the command runs (mujoco, scipy, pandas, the tracker: seconds), not for --help
+    from bench.scenario import load_scenario, load_sweep
+    from bench.world.motions import motion_kinds
+
     root = Path(args.dir)
     if not root.is_dir():
         raise InputError(f"--dir must be a folder of scenarios, got {root}")

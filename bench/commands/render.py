@@ -6,11 +6,6 @@ import sys
 from pathlib import Path
 
 from bench.commands.scenario_args import add_scenario_arguments, scenario_from_args
-from bench.progress import cli_progress
-from bench.run_folder import prepare
-from bench.sensing.cameras import rig_view, rig_view_warning
-from bench.sensing.capture import write_capture
-from bench.world.sequence import generate_sequence, write_truth
 
 
 def add_arguments(p) -> None:
@@ -18,6 +13,13 @@ def add_arguments(p) -> None:
 
 
 def run(args) -> int:
+    # bench's modules load when the command runs (mujoco, scipy, pandas, the tracker: seconds), not for --help
+    from bench.progress import cli_progress
+    from bench.run_folder import prepare
+    from bench.sensing.cameras import rig_view, rig_view_warning
+    from bench.sensing.capture import write_capture
+    from bench.world.sequence import generate_sequence, write_truth
+
     scenario = scenario_from_args(args)
     out = Path(args.out)
     prepare(out, clear=False)

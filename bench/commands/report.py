@@ -5,7 +5,6 @@ from __future__ import annotations
 from pathlib import Path
 
 from bench.errors import InputError
-from bench.judge.report import is_run_dir, is_sweep_dir, write_run_report, write_sweep_report
 
 
 def add_arguments(p) -> None:
@@ -13,6 +12,9 @@ def add_arguments(p) -> None:
 
 
 def run(args) -> int:
+    # bench's modules load when the command runs (mujoco, scipy, pandas, the tracker: seconds), not for --help
+    from bench.judge.report import is_run_dir, is_sweep_dir, write_run_report, write_sweep_report
+
     d = Path(args.folder)
     if not d.is_dir():
         raise InputError(f"expected a run or sweep folder, got {'a file' if d.exists() else 'nothing'}: {d}")

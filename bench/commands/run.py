@@ -5,9 +5,6 @@ from __future__ import annotations
 import sys
 
 from bench.commands.scenario_args import add_scenario_arguments, scenario_from_args
-from bench.progress import cli_progress
-from bench.runner import default_run_dir, run_scenario
-from bench.sensing.cameras import rig_view, rig_view_warning
 
 
 def add_arguments(p) -> None:
@@ -32,6 +29,11 @@ def _headline(m: dict) -> str:
 
 
 def run(args) -> int:
+    # bench's modules load when the command runs (mujoco, scipy, pandas, the tracker: seconds), not for --help
+    from bench.progress import cli_progress
+    from bench.runner import default_run_dir, run_scenario
+    from bench.sensing.cameras import rig_view, rig_view_warning
+
     scenario = scenario_from_args(args)
     out = args.out or default_run_dir(scenario)
     warning = rig_view_warning(rig_view(scenario.cameras, scenario.voxels.bounds))

@@ -5,8 +5,6 @@ from __future__ import annotations
 
 import argparse
 
-from bench.scenario import Scenario, load_scenario
-
 __all__ = ["add_scenario_arguments", "scenario_from_args"]
 
 
@@ -19,8 +17,10 @@ def add_scenario_arguments(p: argparse.ArgumentParser, out_required: bool = True
                    help="override a scenario key, e.g. --set cameras.count=8 (repeatable)")
 
 
-def scenario_from_args(args) -> Scenario:
-    """Returns the scenario named by args, with --frames and --set applied and validated."""
+def scenario_from_args(args):
+    """Returns the scenario (bench.scenario.Scenario) named by args, with --frames and --set
+    applied and validated."""
+    from bench.scenario import load_scenario    # as a command runs, not for --help (see bench.cli)
     sets = list(args.set)
     if args.frames is not None:
         sets.append(f"frames={args.frames}")

@@ -4,9 +4,6 @@ from __future__ import annotations
 
 from bench.commands.scenario_args import scenario_from_args
 from bench.errors import InputError
-from bench.reference import reference_markdown
-from bench.scenario import load_sweep, read_toml, scenario_hash, scenario_to_toml
-from tracker.config import SWITCHES
 
 
 def add_arguments(p) -> None:
@@ -19,6 +16,11 @@ def add_arguments(p) -> None:
 
 
 def run(args) -> int:
+    # bench's modules load when the command runs (mujoco, scipy, pandas, the tracker: seconds), not for --help
+    from bench.reference import reference_markdown
+    from bench.scenario import load_sweep, read_toml, scenario_hash, scenario_to_toml
+    from tracker.config import SWITCHES
+
     if args.reference:
         print(reference_markdown(), end="")
         return 0

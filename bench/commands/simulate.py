@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 from bench.commands.scenario_args import add_scenario_arguments, scenario_from_args
-from bench.run_folder import prepare
-from bench.world.sequence import generate_sequence, write_truth
 
 
 def add_arguments(p) -> None:
@@ -12,6 +10,10 @@ def add_arguments(p) -> None:
 
 
 def run(args) -> int:
+    # bench's modules load when the command runs (mujoco, scipy, pandas, the tracker: seconds), not for --help
+    from bench.run_folder import prepare
+    from bench.world.sequence import generate_sequence, write_truth
+
     scenario = scenario_from_args(args)
     prepare(args.out, clear=False)
     seq = generate_sequence(scenario)

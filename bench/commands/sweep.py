@@ -6,11 +6,6 @@ import re
 from pathlib import Path
 
 from bench.errors import InputError
-from bench.fileio import check_out_dir
-from bench.judge.report import write_sweep_report
-from bench.progress import cli_progress
-from bench.scenario import load_sweep
-from bench.sweep import default_sweep_dir, run_sweep
 
 
 def add_arguments(p) -> None:
@@ -29,6 +24,13 @@ def add_arguments(p) -> None:
 
 
 def run(args) -> int:
+    # bench's modules load when the command runs (mujoco, scipy, pandas, the tracker: seconds), not for --help
+    from bench.fileio import check_out_dir
+    from bench.judge.report import write_sweep_report
+    from bench.progress import cli_progress
+    from bench.scenario import load_sweep
+    from bench.sweep import default_sweep_dir, run_sweep
+
     if args.scheduler and args.executor != "dask":
         raise InputError("--scheduler needs --executor dask")
     if args.scheduler and not re.fullmatch(r"([a-z]+://)?[^\s/:]+:\d+/?", args.scheduler):
