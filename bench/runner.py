@@ -312,7 +312,7 @@ def run_scenario(scenario, out_dir=None, progress: Optional[Progress] = None, tr
     prepare(out)                                          # the previous run's files go, its marker first
     out.mkdir(parents=True, exist_ok=True)
     atomic_write_text(out / "scenario.toml", scenario_to_toml(scenario))
-    write_truth(seq, out)
+    write_truth(seq, out, plots=figures == "all")   # the truth plots are figures too
     report(progress, "simulate", 1, 1)
 
     capture = open_capture(scenario, seq, out)
@@ -340,7 +340,7 @@ def run_scenario(scenario, out_dir=None, progress: Optional[Progress] = None, tr
         write_capture_frame(out, f)
         labels = np.asarray(est.labels) if est is not None and est.labels is not None else np.full(len(f.truth), -1)
         write_labels(frame_file(out, "tracker_labels", f.frame), labels)
-        if f.frame == views_frame:
+        if f.frame == views_frame and figures == "all":
             with atomic_path(out / "views.png") as tmp:
                 plot_views(f, tmp)
         report(progress, "track", f.frame + 1, n)

@@ -44,6 +44,9 @@ def test_the_report_draws_what_was_asked_and_says_what_it_left_out(runs):
     assert _figs(runs / "all") == ALL
     assert _figs(runs / "summary") == set(SUMMARY_FIGURES)
     assert _figs(runs / "none") == set()
+    # the truth and camera plots are figures too: only --figures all draws them
+    assert {"angles.png", "poses.png", "views.png"} <= {p.name for p in (runs / "all").glob("*.png")}
+    assert not list((runs / "none").glob("*.png")) and not list((runs / "summary").glob("[!f]*.png"))
     for figures in ("summary", "none"):
         html = (runs / figures / "report.html").read_text()
         assert f"--figures {figures}" in html and "draws every figure" in html

@@ -194,17 +194,18 @@ def truth_frame(seq: Sequence):
     return pd.DataFrame(cols)
 
 
-def write_truth(seq: Sequence, out_dir) -> dict[str, Path]:
-    """Writes truth.parquet, checks.json, humanoid.xml, body.json, angles.png, poses.png into
-    out_dir; returns their paths by name."""
+def write_truth(seq: Sequence, out_dir, plots: bool = True) -> dict[str, Path]:
+    """Writes truth.parquet, checks.json, humanoid.xml, body.json and (plots) angles.png,
+    poses.png into out_dir; returns their paths by name."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     paths = {k: out / k for k in ("truth.parquet", "checks.json", "humanoid.xml", "body.json",
-                                  "angles.png", "poses.png")}
+                                  *(("angles.png", "poses.png") if plots else ()))}
     with atomic_path(paths["truth.parquet"]) as tmp:
         truth_frame(seq).to_parquet(tmp, index=False)
     atomic_write_text(paths["checks.json"], json.dumps(seq.checks, indent=2) + "\n")
     write_body_files(seq.humanoid, out)              # humanoid.xml, body.json as `voxbench humanoid`
-    plot_angles(seq, paths["angles.png"])
-    plot_poses(seq, paths["poses.png"])
+    if plots:
+        plot_angles(seq, paths["angles.png"])
+        plot_poses(seq, paths["poses.png"])
     return paths
