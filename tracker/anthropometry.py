@@ -24,8 +24,7 @@ ankle                0.039
 so head (neck joint to top) = 0.130, torso (hip to neck) = 0.340, thigh = 0.245,
 calf = 0.246, upper arm 0.186, forearm 0.146, hand 0.108, foot length 0.152, shoulder
 width 0.259, hip width 0.191 (all Winter). The model places the shoulder joints at
-±d_shoulder·λT1 (``BodyModel``, d_shoulder = 1.36), so the shoulder width fixes
-λT1 = 0.259 / (2·d_shoulder) H.
+±d_shoulder·λT1 (``BodyModel``), so the shoulder width fixes λT1 = 0.259 / (2·1.44) H.
 
 Widths (radii) are not in Winter's figure. They only size the first frame's templates (the
 tracker measures every width from the data, paper 4.2), so approximate values suffice:
@@ -69,7 +68,7 @@ RADIUS_FRACTION = MappingProxyType({
 })
 
 #: Torso half-depth (x) and half-width (y) as fractions of stature.
-TORSO_HALF_FRACTION = (0.25 / 2 / 1.756, 0.259 / (2 * BodyModel.__dataclass_fields__["d_shoulder"].default))
+TORSO_HALF_FRACTION = (0.25 / 2 / 1.756, 0.259 / (2 * 1.44))
 
 ANKLE_HEIGHT_FRACTION = 0.039          # Winter: ankle joint above the floor
 HAND_LENGTH_FRACTION = 0.108           # Winter: wrist to fingertip
