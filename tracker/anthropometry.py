@@ -68,6 +68,9 @@ RADIUS_FRACTION = MappingProxyType({
 })
 
 #: Torso half-depth (x) and half-width (y) as fractions of stature.
+#: (1.44 is not the model's d_shoulder = 1.36: with 1.36, a 6 % wider average torso template,
+#: the ci sweep regressed (sit MPJPE 21.3 -> 30.9 mm, dance acquisition 44 -> 78 mm); kept
+#: until acquisition's use of the average width is understood)
 TORSO_HALF_FRACTION = (0.25 / 2 / 1.756, 0.259 / (2 * 1.44))
 
 ANKLE_HEIGHT_FRACTION = 0.039          # Winter: ankle joint above the floor
