@@ -1,20 +1,25 @@
-"""Benchmark: the tracker at 25 mm voxels of a walk (targets: a tracking step, labeling +
-EKF, <= 10 ms; acquisition <= 200 ms).
+"""Benchmark: the tracker at 25 mm voxels (targets: a tracking step, labeling + EKF,
+<= 10 ms on every motion kind; acquisition <= 200 ms).
 
-The tracking step is timed frame by frame along the walk (the tracker's own ``timings_ms``
-label + ekf, medians over the frames); the baseline, measured in the same run, is the
-paper's earlier Mahalanobis labeling (``[tracker] labeling = "mahalanobis"``) on the same
-frames. Acquisition is timed on the first frame with a fresh tracker each call.
+The tracking step is timed frame by frame (the tracker's own ``timings_ms`` label + ekf,
+medians over the frames). On a walk voxelised from the geoms, the baseline measured in the
+same run is the paper's earlier Mahalanobis labeling (``[tracker] labeling = "mahalanobis"``)
+on the same frames. Then on each shipped motion scenario rendered and carved as a run does
+(the visual hull, ghost volume included: more voxels, and the labeling and limb repair work
+harder than on the geoms), 40 frames (15 with --quick). Acquisition is timed on the first
+frame with a fresh tracker each call.
 """
 
 from __future__ import annotations
 
 import time
+from pathlib import Path
 
 import numpy as np
 
 from bench.perf.timing import median_time
-from bench.scenario import MotionConfig, Scenario
+from bench.scenario import MotionConfig, Scenario, load_scenario
+from bench.sensing.capture import Capture
 from bench.sensing.geom_voxels import voxelize_geoms
 from bench.world.sequence import generate_sequence
 from tracker import Tracker, TrackerConfig
@@ -32,6 +37,15 @@ def _walk_grids(n: int, voxel_size: float):
         grids.append(voxelize_geoms(seq.humanoid.geoms, seq.geom_xpos[i], seq.geom_xmat[i], (lo, hi),
                                     voxel_size)[0])
     return grids
+
+
+#: the shipped scenario of each motion kind, timed on its rendered hull
+HULL_SCENARIOS = {"walk": "walking", "run": "running", "jump": "jumping", "sit": "sitting", "dance": "dancing"}
+
+
+def _hull_grids(name: str, n: int):
+    s = load_scenario(Path(__file__).resolve().parents[2] / "scenarios" / f"{name}.toml", [f"frames={n}"])
+    return [f.hull.grid for f in Capture(s, generate_sequence(s)).frames()]
 
 
 def _step_times(grids, labeling: str) -> tuple[float, float]:
@@ -55,7 +69,14 @@ def run(quick: bool) -> list[dict]:
     base, _ = _step_times(grids, "mahalanobis")
     acq = median_time(lambda: Tracker(TrackerConfig()).step(grids[0]), 5 if quick else 20, warmup=1)
     M = int(grids[0].occupancy.sum())
-    return [
+    hull_rows = []
+    for kind, name in HULL_SCENARIOS.items():
+        hg = _hull_grids(name, 15 if quick else 40)
+        step, whole = _step_times(hg, "paper")
+        hull_rows.append({"name": f"tracker: tracking step, {kind} (scenarios/{name}.toml), 25 mm hull",
+                          "median_ms": step, "target_ms": 10.0,
+                          "note": f"{int(np.median([g.occupancy.sum() for g in hg]))} voxels; whole step {whole:.1f} ms"})
+    return hull_rows + [
         {"name": "tracker: tracking step (labeling + EKF), walk, 25 mm", "median_ms": ours,
          "target_ms": 10.0, "baseline": "Mahalanobis labeling + EKF", "baseline_ms": base,
          "ratio": base / ours, "note": f"{M} voxels; whole step incl. lost test {ours_whole:.1f} ms"},
