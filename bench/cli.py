@@ -28,6 +28,9 @@ COMMANDS = {
         "simulate a scenario and render it: cameras, silhouettes, visual-hull voxels and their true labels"),
     "run": ("bench.commands.run",
         "run a scenario end to end: simulate, render, silhouettes, visual hull, tracker, score, report"),
+    "track": ("bench.commands.track",
+        "run the tracker again on a finished run's capture (its voxels), with [tracker] changed by --set, "
+        "into a new run folder, scored and reported"),
     "sweep": ("bench.commands.sweep",
         "run a sweep (the cartesian product of its [grid] over its base scenario, each point with its seeds) "
         "and write its report; exit 1 when a run failed"),

@@ -41,8 +41,9 @@ import numpy as np
 from bench.errors import InputError
 from bench.fileio import atomic_path, atomic_write_text, check_out_dir, read_json, read_parquet, write_json_atomic
 from tracker.body import PART_NAMES, POINT_NAMES
+from tracker.grid import VoxelGrid
 
-__all__ = ["read_metrics", "METRIC_TABLES", "FINISHED", "RUN_FILES", "RUN_FOLDERS", "RUN_PATTERNS", "MAX_NAME", "is_finished",
+__all__ = ["read_voxel_grid", "read_metrics", "METRIC_TABLES", "FINISHED", "RUN_FILES", "RUN_FOLDERS", "RUN_PATTERNS", "MAX_NAME", "is_finished",
            "require_finished", "mark_finished", "prepare", "safe_name", "foreign_entries", "frame_file",
            "silhouette_file", "write_labels", "read_labels", "read_labels_checked", "write_voxel_truth", "read_voxel_truth", "point_columns", "points_of",
            "point_table", "write_body_files", "SWEEP_MANIFEST", "RESULTS_DIR", "RESULTS_TABLE", "RESULTS_COLUMNS",
@@ -228,6 +229,15 @@ def read_labels_checked(path) -> Optional[np.ndarray]:
         return read_labels(path)
     except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as e:
         raise InputError(f"labels file {path} cannot be read: {type(e).__name__}: {e}") from None
+
+
+def read_voxel_grid(path):
+    """Returns the ``tracker.grid.VoxelGrid`` of a ``voxels/`` .npz; a missing or damaged file
+    raises InputError naming it."""
+    try:
+        return VoxelGrid.load(path)
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as e:
+        raise InputError(f"voxel file {path} cannot be read: {type(e).__name__}: {e}") from None
 
 
 # ----------------------------------------------------------------------------- point columns

@@ -42,7 +42,8 @@ from bench.judge.metrics import DIMENSIONS, ROTATION_JOINTS, TIMING_STAGES, comp
 from bench.judge.report import write_run_report
 from bench.progress import Progress, report
 from bench.run_folder import (FIGURE_CHOICES, FINISHED, frame_file, mark_finished, point_columns, point_table,
-                              points_of, prepare, read_labels_checked, require_finished, safe_name, write_labels)
+                              points_of, prepare, read_labels_checked, read_voxel_grid, require_finished, safe_name,
+                              write_labels)
 from bench.scenario import load_scenario, scenario_hash, scenario_to_toml
 from bench.sensing.cameras import rig_view
 from bench.sensing.capture import open_capture, plot_views, write_capture_frame
@@ -53,7 +54,7 @@ from tracker.head import UP, find_head
 from tracker.kinematics import points as model_points
 from tracker.voxels import VoxelSet
 
-__all__ = ["EstimateLog", "run_scenario", "default_run_dir", "score_run", "finish_run",
+__all__ = ["EstimateLog", "run_scenario", "retrack_run", "default_run_dir", "score_run", "finish_run",
            "estimates_table", "frames_table", "STAGES",
            "HEAD_FINDER_TABLE", "acquisition_head_centre"]
 
@@ -252,6 +253,30 @@ def _tracker_outputs(est, body_default) -> dict:
     }
 
 
+def _new_head_log(scenario) -> dict | None:
+    return {"head_acq_x": [], "head_acq_y": [], "head_acq_z": [], "ms_head_acq": []} \
+        if scenario.scoring.acquisition_head else None
+
+
+def _track_frame(tracker, grid, scenario, log: EstimateLog, head_acq: dict | None, ms: dict,
+                 body) -> tuple[object, np.ndarray]:
+    """Steps the tracker on one frame's grid and logs its outputs (ms: the capture's stage
+    times, the tracker's added) and the acquisition head finder's centre; returns (the body
+    model so far, the tracker's label per occupied voxel, -1 where it gave none)."""
+    est = tracker.step(grid)
+    for k in ("acquire", "label", "ekf"):
+        ms[k] = float(est.timings_ms.get(k, np.nan)) if est is not None else np.nan
+    body = est.body if est is not None and est.body is not None else body
+    log.append(**_tracker_outputs(est, body), n_voxels=int(grid.occupancy.sum()), ms=ms)
+    if head_acq is not None:
+        c, t_ms = acquisition_head_centre(grid, scenario.tracker)
+        for k, v in zip(("head_acq_x", "head_acq_y", "head_acq_z", "ms_head_acq"), (*c, t_ms)):
+            head_acq[k].append(float(v))
+    n = int(grid.occupancy.sum())
+    labels = np.asarray(est.labels) if est is not None and est.labels is not None else np.full(n, -1)
+    return body, labels
+
+
 def acquisition_head_centre(grid, config) -> tuple[np.ndarray, float]:
     """Returns (the centre (3,) the tracker's acquisition head finder gives on grid, NaN when
     it finds none; its time in ms): the spherical crust with the smallest and largest head
@@ -320,25 +345,15 @@ def run_scenario(scenario, out_dir=None, progress: Optional[Progress] = None, tr
     (out / "tracker_labels").mkdir(exist_ok=True)
 
     log = EstimateLog()
-    head_acq = {"head_acq_x": [], "head_acq_y": [], "head_acq_z": [], "ms_head_acq": []} \
-        if scenario.scoring.acquisition_head else None
+    head_acq = _new_head_log(scenario)
     body = None
     views_frame = n // 2
     report(progress, "track", 0, n)
     for f in capture.frames():
         grid = f.hull.grid
-        est = tracker.step(grid)
         ms = {"simulate": sim_ms, "render": f.ms["render"] + f.ms.get("silhouettes", 0.0), "carve": f.ms["carve"]}
-        for k in ("acquire", "label", "ekf"):
-            ms[k] = float(est.timings_ms.get(k, np.nan)) if est is not None else np.nan
-        body = est.body if est is not None and est.body is not None else body
-        log.append(**_tracker_outputs(est, body), n_voxels=int(grid.occupancy.sum()), ms=ms)
-        if head_acq is not None:
-            c, t_ms = acquisition_head_centre(grid, scenario.tracker)
-            for k, v in zip(("head_acq_x", "head_acq_y", "head_acq_z", "ms_head_acq"), (*c, t_ms)):
-                head_acq[k].append(float(v))
+        body, labels = _track_frame(tracker, grid, scenario, log, head_acq, ms, body)
         write_capture_frame(out, f)
-        labels = np.asarray(est.labels) if est is not None and est.labels is not None else np.full(len(f.truth), -1)
         write_labels(frame_file(out, "tracker_labels", f.frame), labels)
         if f.frame == views_frame and figures == "all":
             with atomic_path(out / "views.png") as tmp:
@@ -346,3 +361,56 @@ def run_scenario(scenario, out_dir=None, progress: Optional[Progress] = None, tr
         report(progress, "track", f.frame + 1, n)
 
     return finish_run(out, log, seq.times, head_acq=head_acq, figures=figures)
+
+
+# ----------------------------------------------------------------------------- re-tracking
+
+#: what a re-tracked run copies from its source: the capture (everything but the tracker's
+#: outputs and what is scored from them)
+CAPTURE_FILES = ("humanoid.xml", "body.json", "truth.parquet", "checks.json", "angles.png", "poses.png",
+                 "views.png")
+CAPTURE_FOLDERS = ("cameras", "silhouettes", "voxels", "voxel_truth")
+
+
+def retrack_run(run_dir, out_dir, sets: list[str] = (), tracker_factory=None, figures: str = "all") -> dict:
+    """Runs the tracker again on a finished run's capture (its voxels) into out_dir, with
+    ``[tracker]`` changed by ``sets`` (``tracker.KEY=VALUE``; nothing else may change, the
+    capture would no longer be what the scenario says), and scores and reports it as
+    ``run_scenario`` does; returns the metrics. The capture's files are copied, so out_dir is a
+    run folder of its own (``scenario.toml`` says the tracker it ran); the source is not
+    touched. With the same tracker the metrics are the source's (the tracker and the scoring
+    are deterministic; tested)."""
+    import shutil
+
+    src = require_finished(run_dir)
+    if figures not in FIGURE_CHOICES:
+        raise InputError(f"--figures must be one of {', '.join(FIGURE_CHOICES)}, got {figures!r}")
+    for kv in sets:
+        key = kv.split("=", 1)[0].strip()
+        if not key.startswith("tracker."):
+            raise InputError(f"--set {kv!r}: re-tracking may change tracker.* keys only (the capture is "
+                             f"fixed), got {key!r}")
+    scenario = load_scenario(src / "scenario.toml", list(sets))
+    out = Path(out_dir)
+    if out.resolve() == src.resolve():
+        raise InputError(f"--out must be another folder than the run re-tracked ({src})")
+    prepare(out)
+    out.mkdir(parents=True, exist_ok=True)
+    for name in CAPTURE_FILES:
+        if (src / name).is_file():
+            shutil.copy2(src / name, out / name)
+    for name in CAPTURE_FOLDERS:
+        if (src / name).is_dir():
+            shutil.copytree(src / name, out / name)
+    atomic_write_text(out / "scenario.toml", scenario_to_toml(scenario))
+    (out / "tracker_labels").mkdir(exist_ok=True)
+    old = read_parquet(src / "estimates.parquet", "estimates table", ["frame", "ms_simulate", "ms_render", "ms_carve"])
+    times = read_parquet(src / "truth.parquet", "truth table", ["time_s"])["time_s"].to_numpy(float)
+    tracker = (tracker_factory or Tracker)(scenario.tracker)
+    log, head_acq, body = EstimateLog(), _new_head_log(scenario), None
+    for i, fr in enumerate(old["frame"].to_numpy()):
+        grid = read_voxel_grid(frame_file(src, "voxels", int(fr)))
+        ms = {k: float(old[f"ms_{k}"].iloc[i]) for k in ("simulate", "render", "carve")}
+        body, labels = _track_frame(tracker, grid, scenario, log, head_acq, ms, body)
+        write_labels(frame_file(out, "tracker_labels", int(fr)), labels)
+    return finish_run(out, log, times, head_acq=head_acq, figures=figures)
