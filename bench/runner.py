@@ -187,6 +187,7 @@ def score_run(run_dir, finished_only: bool = True) -> tuple[dict, object]:
     if (d / HEAD_FINDER_TABLE).is_file():
         head_acq = read_parquet(d / HEAD_FINDER_TABLE, "head finder table", ["head_acq_x", "head_acq_y", "head_acq_z"],
                                 rows=len(est))[["head_acq_x", "head_acq_y", "head_acq_z"]].to_numpy(float)
+    acq_frames = _acquisition_frames(d)
     try:
         metrics, per = compute_metrics(
             body_true=body, x_true=truth[list(STATE_NAMES)].to_numpy(float), p_true=points_of(truth),
@@ -194,12 +195,24 @@ def score_run(run_dir, finished_only: bool = True) -> tuple[dict, object]:
             len_est=est[[f"len_{p}" for p in PART_NAMES]].to_numpy(float), lam_est=lam_est,
             modes=[str(m) for m in est["mode"].tolist()],
             head_est=est[["head_meas_x", "head_meas_y", "head_meas_z"]].to_numpy(float), head_acq=head_acq,
-            from_frame=scenario.scoring.from_frame,
+            from_frame=scenario.scoring.from_frame, acquisition_frames=acq_frames,
             true_labels=true_l if lf else None, est_labels=est_l if lf else None, label_frames=lf, timings=timings)
     except (TypeError, ValueError) as e:      # a column of strings where numbers belong
         raise InputError(f"the tables of {d} cannot be scored: {type(e).__name__}: {str(e).splitlines()[0][:200]}") \
             from None
     return metrics, frames_table(per, truth["time_s"].to_numpy(float))
+
+
+def _acquisition_frames(d: Path) -> int:
+    """Returns the leading frames of the run's sequence that hold the acquisition pose
+    (``checks.json``, written by ``bench.world.sequence``; 0 when it does not say)."""
+    if not (d / "checks.json").is_file():
+        return 0
+    v = read_json(d / "checks.json", "checks file").get("acquisition_frames", 0)
+    if not isinstance(v, int) or isinstance(v, bool) or v < 0:
+        raise InputError(f"checks file {d / 'checks.json'} key acquisition_frames must be a whole number >= 0, "
+                         f"got {v!r}")
+    return v
 
 
 def finish_run(run_dir, log: EstimateLog, times: np.ndarray, *, head_acq=None,

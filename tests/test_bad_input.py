@@ -108,6 +108,19 @@ def test_score_run_on_a_damaged_label_file(run_copy):
         score_run(run_copy)
 
 
+@pytest.mark.parametrize("content, want", [("[1, 2]", "must hold a JSON"), ('{"acquisition_frames": -3}', "acquisition_frames"),
+                                           ('{"acquisition_frames": "ten"}', "acquisition_frames"), ("{not json", "checks.json")])
+def test_score_run_and_track_on_a_damaged_checks_json(run_copy, tmp_path, capsys, content, want):
+    from bench.errors import InputError
+    from bench.runner import score_run
+    (run_copy / "checks.json").write_text(content)
+    with pytest.raises(InputError, match=want):
+        score_run(run_copy)
+    line = one_line(capsys, "track", main(["track", str(run_copy), "--out", str(tmp_path / "t")]))
+    assert "checks.json" in line or "checks file" in line
+    assert not (tmp_path / "t" / "finished.json").exists()
+
+
 # ----------------------------------------------------------------------------- the gate
 
 def test_gate_refuses_a_binary_baseline_a_word_for_a_number_and_no_tolerances(finished_run, tmp_path, capsys):

@@ -81,9 +81,11 @@ def test_metrics_agree_with_a_direct_recomputation(run_dir):
     assert m["scored_frames"] == len(est) - first
     assert m["mpjpe_mm"] == pytest.approx(float(err.mean()), rel=1e-9)
     assert m["lost_frames"] == modes.count("lost")
-    acq = est["mode"].isin(["acquiring", "refining"]).to_numpy()
+    # the acquisition phase: the frames the subject holds the acquisition pose (checks.json), frame 0 always
+    k = max(1, json.loads((run_dir / "checks.json").read_text())["acquisition_frames"])
     err_all = np.linalg.norm(points_of(est) - points_of(truth), axis=2) * 1000
-    assert m["acquisition_mpjpe_mm"] == pytest.approx(float(err_all[acq].mean()), rel=1e-9)
+    assert m["acquisition_frames"] == k
+    assert m["acquisition_mpjpe_mm"] == pytest.approx(float(err_all[:k].mean()), rel=1e-9)
 
 
 @pytest.mark.slow

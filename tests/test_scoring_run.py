@@ -69,9 +69,12 @@ def test_a_tracker_that_never_reports_tracking_is_scored_on_every_frame_from_fro
     err = 1000 * np.linalg.norm(_points(est)[2:] - _points(truth)[2:], axis=2)
     assert m["mpjpe_mm"] == pytest.approx(float(err.mean()), rel=1e-9)
     assert json.loads((d / "metrics.json").read_text())["mpjpe_mm"] == m["mpjpe_mm"]
-    # every frame was "refining", so the acquisition phase is the whole run, frame 0 included
+    # the acquisition phase is the bench's too: the frames the subject holds the acquisition pose
+    # (checks.json) and frame 0, not the frames the tracker calls refining (all of them here)
+    k = max(1, json.loads((d / "checks.json").read_text())["acquisition_frames"])
     err_all = 1000 * np.linalg.norm(_points(est) - _points(truth), axis=2)
-    assert m["acquisition_mpjpe_mm"] == pytest.approx(float(err_all.mean()), rel=1e-9)
+    assert m["acquisition_frames"] == k < len(est)
+    assert m["acquisition_mpjpe_mm"] == pytest.approx(float(err_all[:k].mean()), rel=1e-9)
 
 
 def test_frames_without_an_estimate_are_scored_with_the_last_one(runs):

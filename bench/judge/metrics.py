@@ -17,8 +17,11 @@ it returned nothing, or had no model yet) is scored with its last estimate
 (``hold_last_estimate``); scored frames before its first estimate have nothing to score and
 are counted in ``unestimated_frames`` (a tracker is not rewarded for saying nothing: the
 errors are means over the frames it could be scored on, and that count is gated). The
-acquisition phase is reported on its own (``acquisition_mpjpe_mm``: the frames reported
-``acquiring`` or ``refining``).
+acquisition phase is reported on its own (``acquisition_mpjpe_mm``: the frames in which the
+subject holds the acquisition pose, the sequence's ``acquisition_frames``, and frame 0 always;
+chosen by the bench, as the scored frames are: it used to be the frames the tracker reported
+``acquiring`` or ``refining``, so a tracker that stopped refining sooner was scored on fewer,
+harder frames).
 
 Every function here is pure; ``compute_metrics`` assembles ``metrics.json``.
 """
@@ -367,7 +370,7 @@ def mean_timings_ms(timings: Mapping[str, np.ndarray]) -> dict[str, float | None
 # ----------------------------------------------------------------------------- assembly
 
 def compute_metrics(*, body_true, x_true, p_true, x_est, p_est, len_est, modes,
-                    head_est, lam_est=None, head_acq=None, from_frame: int = 1,
+                    head_est, lam_est=None, head_acq=None, from_frame: int = 1, acquisition_frames: int = 0,
                     true_labels=None, est_labels=None, label_frames=None,
                     timings=None, body_est=None) -> tuple[dict, dict]:
     """Returns (metrics, per-frame errors) of one run.
@@ -379,6 +382,8 @@ def compute_metrics(*, body_true, x_true, p_true, x_est, p_est, len_est, modes,
     head_acq : (N, 3) the acquisition head finder's centre on every frame, run over the whole
     volume independently of tracking (NaN where it found none; None: not run).
     from_frame : the first scored frame (see the module docstring).
+    acquisition_frames : the leading frames in which the subject holds the acquisition pose
+        (the sequence's, ``checks.json``); ``acquisition_mpjpe_mm`` is over them, frame 0 always.
     true_labels, est_labels : per-occupied-voxel label arrays of the frames label_frames.
     timings : {stage: (N,) ms}. The per-frame dict holds (N,)/(N, k) arrays for frames.parquet.
     """
@@ -407,7 +412,7 @@ def compute_metrics(*, body_true, x_true, p_true, x_est, p_est, len_est, modes,
     rmse, rmse_per = joint_angle_rmse_deg(aerr, scored)
     final_size = serr[-1] if n else np.full(len(PART_NAMES), np.nan)
     final_dim = derr[-1] if n else np.full((len(PART_NAMES), 3), np.nan)
-    acq = np.array([m in ("acquiring", "refining") for m in modes], bool)
+    acq = np.arange(n) < max(1, int(acquisition_frames))
 
     label_acc_frame = np.full(n, np.nan)
     acc = None
