@@ -233,18 +233,17 @@ class LearningLengthNetwork:
     Height leaf are the paper network's (``LengthNetwork``); the measured leaves are the
     paper's four (ThM, CM, UAM, LAM) and, for a straight limb, the sums ``SUM_LEAVES``.
 
-    A measurement farther than ``gate`` standard deviations from the current posterior's
-    prediction of its leaf (the prediction's and the measurement's variances summed) is
-    rejected as a labeling failure (a forearm cut short by the torso, a limb grown into the
-    ghost volume) and not accumulated; the first measurement of a leaf is gated against the
-    prior alone.
+    A measurement farther than ``gate`` standard deviations from the posterior's prediction of
+    its leaf (the prediction's and the measurement's variances summed) is left out as a
+    labeling failure (a forearm cut short by the torso, a limb grown into the ghost volume);
+    every measurement is kept and tested again each frame (``update``), so one left out early
+    can come back and one let in early can be dropped.
     """
 
     def __init__(self, *, height_sigma_m: float, prior_cv: float, gate: float = 3.0):
         self._paper = LengthNetwork(measurement_cv=1.0, past_cv=1.0, height_sigma_m=height_sigma_m,
                                     prior_cv=prior_cv)
         self._prior_nodes = tuple(n for n in self._paper.net.nodes if n.name in (*HIDDEN, "Height"))
-        self.height_factor = self._paper.height_factor
         self.gate = float(gate)
         self.reset()
 

@@ -331,27 +331,17 @@ class Tracker:
         self.body = self.body.with_lengths(parts)
 
     def _measure_lengths(self, vs: VoxelSet, fl: FrameLabels) -> dict[str, float | None]:
-        s = vs.voxel_size
-        lam = self.body.lam_array
         acc: dict[str, list[float]] = {"UpperArm": [], "LowerArm": [], "Thigh": [], "Calf": []}
         cos_bent = np.cos(np.radians(BENT_DEG))
-        for limb, (up, low, *_r) in LIMBS.items():
+        for limb in LIMBS:
             fit = fl.limb_fit.get(limb)
-            if fit is None or fit[3] is None:
+            if fit is None or fit[3] is None or float(fit[1] @ fit[3]) > cos_bent:
                 continue
-            anchor, a_up, elbow, a_low = fit
-            if float(a_up @ a_low) > cos_bent:
+            L_up, ext = _bent_limb_extents(vs, fl, self.body, limb)
+            if ext is None or L_up <= 0.0:
                 continue
-            pts = vs.pts[fl.limb_masks[limb]]
-            L_up = _slab_extent(pts, anchor, a_up, max(lam[PART_INDEX[up]][0], s), s)
-            lower = vs.pts[fl.labels == PART_INDEX[low]]
-            if len(lower) < 3 or L_up <= 0.0:
-                continue
-            ext = float(np.max((lower - elbow) @ a_low)) + 0.5 * s
             nu, nl = ("UpperArm", "LowerArm") if "arm" in limb else ("Thigh", "Calf")
-            key, extra = (("lower_arm", anth.HAND_LENGTH_FRACTION) if "arm" in limb
-                          else ("calf", anth.ANKLE_HEIGHT_FRACTION))
-            f = anth.LENGTH_FRACTION[key]
+            f, extra = _lower_fractions(limb)
             acc[nu].append(L_up)
             acc[nl].append(ext * f / (f + extra))
         return {k: (float(np.mean(v)) if v else None) for k, v in acc.items()}
@@ -372,17 +362,15 @@ class Tracker:
         """
         s = vs.voxel_size
         H = self.height_m / (1.0 - anth.LENGTH_FRACTION["head"]) if self.height_m else anth.REFERENCE_STATURE_M
-        lam = self.body.lam_array
         cos_bent = np.cos(np.radians(BENT_DEG))
         out: list[Measurement] = []
-        for limb, (up, low, *_r) in LIMBS.items():
+        for limb in LIMBS:
             fit = fl.limb_fit.get(limb)
             if fit is None:
                 continue
-            anchor, a_up, elbow, a_low = fit
+            anchor, a_up, _elbow, a_low = fit
             arm = "arm" in limb
-            key, extra = ("lower_arm", anth.HAND_LENGTH_FRACTION) if arm else ("calf", anth.ANKLE_HEIGHT_FRACTION)
-            f = anth.LENGTH_FRACTION[key]
+            f, extra = _lower_fractions(limb)
             extra_sd = anth.LENGTH_CV * extra * H
             pts = vs.pts[fl.limb_masks[limb]]
             if len(pts) < 3:
@@ -391,12 +379,10 @@ class Tracker:
                 ext = float(np.max((pts - anchor) @ a_up)) + 0.5 * s
                 out.append(Measurement("ArmM" if arm else "LegM", ext, s, float(np.hypot(0.5 * s, extra_sd))))
                 continue
-            L_up = _slab_extent(pts, anchor, a_up, max(lam[PART_INDEX[up]][0], s), s)
-            lower = vs.pts[fl.labels == PART_INDEX[low]]
+            L_up, ext = _bent_limb_extents(vs, fl, self.body, limb)
             if L_up > 0.0:
                 out.append(Measurement("UAM" if arm else "ThM", L_up, s, 0.5 * s))
-            if len(lower) >= 3:
-                ext = float(np.max((lower - elbow) @ a_low)) + 0.5 * s
+            if ext is not None:
                 scale = f / (f + extra)
                 out.append(Measurement("LAM" if arm else "CM", ext * scale, s * scale,
                                        float(np.hypot(0.5 * s, extra_sd) * scale)))
@@ -419,6 +405,31 @@ class Tracker:
 
     def _broad_P(self) -> np.ndarray:
         return np.diag(np.concatenate([np.full(3, 0.1 ** 2), np.full(4, 0.2 ** 2), np.full(16, 0.5 ** 2)]))
+
+
+def _lower_fractions(limb: str) -> tuple[float, float]:
+    """Returns (the lower part's length, the hand or ankle height beyond it) as fractions of
+    stature (``anthropometry``): a lower extent reaches the fingertips or the sole."""
+    if "arm" in limb:
+        return anth.LENGTH_FRACTION["lower_arm"], anth.HAND_LENGTH_FRACTION
+    return anth.LENGTH_FRACTION["calf"], anth.ANKLE_HEIGHT_FRACTION
+
+
+def _bent_limb_extents(vs: VoxelSet, fl: FrameLabels, body: BodyModel, limb: str) -> tuple[float, float | None]:
+    """Returns (the upper part's slab extent along its fitted axis from the shoulder / hip, 0
+    when none; the lower part's voxels' extent along its axis from the elbow / knee + half a
+    voxel, hand or foot included, None with fewer than 3 of them) of a bent limb whose fit is
+    in ``fl.limb_fit`` (the measurement of the module docstring, shared by the paper's network
+    and the learning one)."""
+    up, low, *_j = LIMBS[limb]
+    anchor, a_up, elbow, a_low = fl.limb_fit[limb]
+    s = vs.voxel_size
+    pts = vs.pts[fl.limb_masks[limb]]
+    L_up = _slab_extent(pts, anchor, a_up, max(body.lam_array[PART_INDEX[up]][0], s), s)
+    lower = vs.pts[fl.labels == PART_INDEX[low]]
+    if len(lower) < 3:
+        return L_up, None
+    return L_up, float(np.max((lower - elbow) @ a_low)) + 0.5 * s
 
 
 def _limb_support(body: BodyModel, x: np.ndarray, pidx: np.ndarray, vs: VoxelSet, n: int = 4) -> float:
