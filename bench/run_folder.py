@@ -47,7 +47,8 @@ __all__ = ["read_voxel_grid", "read_metrics", "METRIC_TABLES", "FINISHED", "RUN_
            "require_finished", "mark_finished", "prepare", "safe_name", "foreign_entries", "frame_file",
            "silhouette_file", "write_labels", "read_labels", "read_labels_checked", "write_voxel_truth", "read_voxel_truth", "point_columns", "points_of",
            "point_table", "write_body_files", "SWEEP_MANIFEST", "RESULTS_DIR", "RESULTS_TABLE", "RESULTS_COLUMNS",
-           "read_manifest", "read_records", "stage_seconds", "format_value", "FIGURE_CHOICES"]
+           "read_manifest", "read_records", "stage_seconds", "format_value", "FIGURE_CHOICES",
+           "check_figures"]
 
 #: the completion marker, written last
 FINISHED = "finished.json"
@@ -62,6 +63,12 @@ RUN_PATTERNS = ("fig_*.png", ".*")
 #: what a run's ``--figures`` may ask for in its report: every figure, the summary
 #: (``bench.judge.report._run_figures.SUMMARY_FIGURES``), none (``voxbench report DIR`` draws all)
 FIGURE_CHOICES = ("all", "summary", "none")
+
+
+def check_figures(figures: str) -> None:
+    """Raises InputError (one line) unless figures is one of ``FIGURE_CHOICES``."""
+    if figures not in FIGURE_CHOICES:
+        raise InputError(f"--figures must be one of {', '.join(FIGURE_CHOICES)}, got {figures!r}")
 #: longest scenario name (a folder name is at most 255 bytes; the hash and a margin follow it)
 MAX_NAME = 120
 

@@ -28,6 +28,7 @@ are deleted (the completion marker first) before the new run writes its first fi
 
 from __future__ import annotations
 
+import shutil
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -41,7 +42,7 @@ from bench.fileio import atomic_path, atomic_write_text, read_json, read_parquet
 from bench.judge.metrics import DIMENSIONS, ROTATION_JOINTS, TIMING_STAGES, compute_metrics
 from bench.judge.report import write_run_report
 from bench.progress import Progress, report
-from bench.run_folder import (FIGURE_CHOICES, FINISHED, frame_file, mark_finished, point_columns, point_table,
+from bench.run_folder import (FINISHED, check_figures, frame_file, mark_finished, point_columns, point_table,
                               points_of, prepare, read_labels_checked, read_voxel_grid, require_finished, safe_name,
                               write_labels)
 from bench.scenario import load_scenario, scenario_hash, scenario_to_toml
@@ -330,8 +331,7 @@ def run_scenario(scenario, out_dir=None, progress: Optional[Progress] = None, tr
     None for a frame it has no estimate for. figures: the report's figures, all, summary or
     none (``bench.judge.report``; ``voxbench report DIR`` draws every figure later).
     """
-    if figures not in FIGURE_CHOICES:
-        raise InputError(f"--figures must be one of {', '.join(FIGURE_CHOICES)}, got {figures!r}")
+    check_figures(figures)
     if scenario.scoring.from_frame >= scenario.frames:
         # only a scored run needs a frame to score: render and simulate take any frame count
         where = f" ({scenario.source})" if scenario.source else ""
@@ -393,11 +393,8 @@ def retrack_run(run_dir, out_dir, sets: list[str] = (), tracker_factory=None, fi
     run folder of its own (``scenario.toml`` says the tracker it ran); the source is not
     touched. With the same tracker the metrics are the source's (the tracker and the scoring
     are deterministic; tested)."""
-    import shutil
-
     src = require_finished(run_dir)
-    if figures not in FIGURE_CHOICES:
-        raise InputError(f"--figures must be one of {', '.join(FIGURE_CHOICES)}, got {figures!r}")
+    check_figures(figures)
     for kv in sets:
         key = kv.split("=", 1)[0].strip()
         if not key.startswith("tracker."):

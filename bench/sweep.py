@@ -45,7 +45,7 @@ from bench.judge.metrics import scalar_metrics
 from bench.judge.stats import summary_columns
 from bench.progress import Progress, report
 # the sweep folder's layout is bench.run_folder's; re-exported here for the sweep's users
-from bench.run_folder import (FIGURE_CHOICES, RESULTS_COLUMNS, RESULTS_DIR, RESULTS_TABLE, SWEEP_MANIFEST, format_value,
+from bench.run_folder import (RESULTS_COLUMNS, RESULTS_DIR, RESULTS_TABLE, SWEEP_MANIFEST, check_figures, format_value,
                               read_manifest, read_records, safe_name)
 from bench.runner import run_scenario
 from bench.scenario import scenario_from_dict, scenario_hash, scenario_to_toml
@@ -198,8 +198,7 @@ def run_sweep(sweep, out_dir, *, executor: str = "local", workers: int | None = 
     """
     if executor not in ("local", "dask"):
         raise InputError(f"--executor must be local or dask, got {executor!r}")
-    if figures not in FIGURE_CHOICES:
-        raise InputError(f"--figures must be one of {', '.join(FIGURE_CHOICES)}, got {figures!r}")
+    check_figures(figures)
     if run_fn is None:
         run_fn = functools.partial(_default_run_fn, figures=figures)       # picklable
     if workers is not None and workers < 1:
