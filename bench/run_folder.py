@@ -48,13 +48,15 @@ __all__ = ["read_voxel_grid", "read_metrics", "METRIC_TABLES", "FINISHED", "RUN_
            "silhouette_file", "write_labels", "read_labels", "read_labels_checked", "write_voxel_truth", "read_voxel_truth", "point_columns", "points_of",
            "point_table", "write_body_files", "SWEEP_MANIFEST", "RESULTS_DIR", "RESULTS_TABLE", "RESULTS_COLUMNS",
            "read_manifest", "read_records", "stage_seconds", "format_value", "FIGURE_CHOICES",
-           "check_figures"]
+           "check_figures", "HEAD_FINDER_TABLE"]
 
 #: the completion marker, written last
 FINISHED = "finished.json"
+#: per frame the acquisition head finder's centre and time (``bench.runner``)
+HEAD_FINDER_TABLE = "head_finder.parquet"
 #: the files a run (and render, simulate, export's default output) writes at the top of its folder
 RUN_FILES = ("scenario.toml", "humanoid.xml", "body.json", "truth.parquet", "checks.json", "angles.png",
-             "poses.png", "views.png", "estimates.parquet", "head_finder.parquet", "frames.parquet",
+             "poses.png", "views.png", "estimates.parquet", HEAD_FINDER_TABLE, "frames.parquet",
              "metrics.json", "report.html", "report.md", "points.csv", "points.c3d", "points.trc", FINISHED)
 #: the folders it writes (each wholly its own)
 RUN_FOLDERS = ("cameras", "silhouettes", "voxels", "voxel_truth", "tracker_labels")
@@ -333,15 +335,27 @@ def _check_record(rec: dict, path: Path) -> dict:
 
 
 def stage_seconds(run_dir) -> Optional[float]:
-    """Returns the sum over a run's frames of its timed stages (estimates.parquet's ``ms_<stage>``
-    columns: ``bench.judge.metrics.TIMING_STAGES``), in s, or None when the table is missing or
-    damaged (a failed run)."""
+    """Returns the sum over a run's frames of its timed stages, in s: estimates.parquet's
+    ``ms_<stage>`` columns (``bench.judge.metrics.TIMING_STAGES``) and, where the run has one,
+    the acquisition head finder's ``ms_head_acq`` (the paper's finder, run on every frame for
+    ``head_found_rate_acquisition``); None when the estimates table is missing or damaged (a
+    failed run)."""
+    run_dir = Path(run_dir)
     try:
-        est = read_parquet(Path(run_dir) / "estimates.parquet", "estimates table")
+        est = read_parquet(run_dir / "estimates.parquet", "estimates table")
     except InputError:
         return None
     cols = [c for c in est.columns if c.startswith("ms_")]
-    return float(np.nansum(est[cols].to_numpy(float))) / 1e3 if cols else None
+    if not cols:
+        return None
+    total = float(np.nansum(est[cols].to_numpy(float)))
+    if (run_dir / HEAD_FINDER_TABLE).is_file():
+        try:
+            head = read_parquet(run_dir / HEAD_FINDER_TABLE, "head finder table", ["ms_head_acq"])
+            total += float(np.nansum(head["ms_head_acq"].to_numpy(float)))
+        except InputError:
+            pass                                # a damaged table: its time is not known, so not counted
+    return total / 1e3
 
 
 def format_value(v: Any) -> str:

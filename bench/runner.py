@@ -42,7 +42,7 @@ from bench.fileio import atomic_path, atomic_write_text, read_json, read_parquet
 from bench.judge.metrics import DIMENSIONS, ROTATION_JOINTS, TIMING_STAGES, compute_metrics
 from bench.judge.report import write_run_report
 from bench.progress import Progress, report
-from bench.run_folder import (FINISHED, check_figures, frame_file, mark_finished, point_columns, point_table,
+from bench.run_folder import (FINISHED, HEAD_FINDER_TABLE, check_figures, frame_file, mark_finished, point_columns, point_table,
                               points_of, prepare, read_labels_checked, read_voxel_grid, require_finished, safe_name,
                               write_labels)
 from bench.scenario import load_scenario, scenario_hash, scenario_to_toml
@@ -61,8 +61,6 @@ __all__ = ["EstimateLog", "run_scenario", "retrack_run", "default_run_dir", "sco
 
 #: stages timed per frame (ms); simulate is the sequence's generation time divided by its frames
 STAGES = TIMING_STAGES
-#: the acquisition head finder's centre per frame (see the module docstring)
-HEAD_FINDER_TABLE = "head_finder.parquet"
 
 
 def default_run_dir(scenario) -> Path:

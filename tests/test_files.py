@@ -302,3 +302,26 @@ def test_a_name_becomes_one_folder_inside_the_runs_folder(name, folder):
     d = default_run_dir(dataclasses.replace(Scenario(), name=name))
     assert d.parent == Path("reports") / "runs" and d.name.startswith(folder + "-")
     assert Path(os.path.normpath(d)).parent == Path("reports") / "runs"
+
+
+# ----------------------------------------------------------------------------- voxel files
+
+def test_a_voxel_file_round_trips_packed_and_an_unpacked_one_from_earlier_versions_still_reads(tmp_path):
+    import numpy as np
+    from bench.run_folder import read_voxel_grid
+    from tracker.grid import VoxelGrid
+
+    rng = np.random.default_rng(3)
+    occ = rng.random((13, 7, 5)) < 0.3                    # 455 voxels: not a whole number of bytes
+    grid = VoxelGrid(occ, np.array([-1.0, 0.5, 0.0]), 0.025)
+    grid.save(tmp_path / "packed.npz")
+    back = read_voxel_grid(tmp_path / "packed.npz")
+    np.testing.assert_array_equal(back.occupancy, occ)
+    np.testing.assert_array_equal(back.origin, grid.origin)
+    assert back.voxel_size == grid.voxel_size
+    np.savez_compressed(tmp_path / "old.npz", occupancy=occ, origin=grid.origin, voxel_size=grid.voxel_size)
+    np.testing.assert_array_equal(read_voxel_grid(tmp_path / "old.npz").occupancy, occ)
+    np.savez_compressed(tmp_path / "short.npz", occupancy_bits=np.packbits(occ)[:-2], shape=np.array(occ.shape),
+                        origin=grid.origin, voxel_size=grid.voxel_size)
+    with pytest.raises(InputError, match="short.npz"):
+        read_voxel_grid(tmp_path / "short.npz")

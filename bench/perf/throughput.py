@@ -4,12 +4,14 @@
 A small sweep of walking runs (``bench.sweep.run_sweep``, 2 local workers, the sweep's default
 ``--figures summary``) is run as ``voxbench sweep`` runs it: each worker process imports the
 bench once, before its first run starts, and builds the Mitsuba scene once
-(``bench.sensing.render.cached_renderer``), as in a real sweep; what stays per run (the tracker's
-visual-hull lookups, the report's figures, the truth and capture figures, every file written,
-the acquisition head finder) weighs more the fewer the frames. For each run, its wall time (the
+(``bench.sensing.render.cached_renderer``) and the visual hull's lookup tables once per rig
+(``bench.sensing.capture.hull_from_tracker_cameras``), as in a real sweep; what stays per run
+(the report's summary figures, every file written, the voxel truth) weighs more the fewer the
+frames. For each run, its wall time (the
 record's ``wall_s``: simulate, render, carve, track, score, the report and every file written)
 is set against the sum of its timed stages (``bench.run_folder.stage_seconds``: simulate,
-render, carve, acquire, label, ekf, summed over the frames). The row is the median run's wall
+render, carve, acquire, label, ekf and the acquisition head finder that scores
+``head_found_rate_acquisition``, summed over the frames). The row is the median run's wall
 time, its target 1.5 x the median stage sum; the note gives the ratio, and the median of the
 runs' own ratios, which the sweep report states too.
 """

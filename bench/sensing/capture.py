@@ -18,6 +18,8 @@ hides in any camera.
 
 from __future__ import annotations
 
+import dataclasses
+import hashlib
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -130,14 +132,43 @@ def occluder_masks(scenario, seq, cameras) -> np.ndarray | None:
     return r.render_occluders(seq.geom_xpos[0], seq.geom_xmat[0])
 
 
+#: the visual hulls this process built last (``hull_from_tracker_cameras``), by what defines them
+_HULLS: dict[bytes, VisualHull] = {}
+_HULL_CACHE_SIZE = 2
+
+
+def _hull_key(cameras, voxels_cfg, occluders) -> bytes:
+    """Returns a digest of everything a VisualHull's lookup tables depend on: each camera's
+    calibration and image size, the bounds, the voxel size, min_views and the occluder masks."""
+    h = hashlib.sha1()
+    for c in cameras:
+        for f in dataclasses.fields(c):                 # K, distortion, pose, image size
+            h.update(f.name.encode() + np.ascontiguousarray(getattr(c, f.name), np.float64).tobytes())
+    h.update(np.asarray(voxels_cfg.bounds, np.float64).tobytes())
+    h.update(np.float64(voxels_cfg.size_mm).tobytes() + np.int64(voxels_cfg.min_views).tobytes())
+    if occluders is not None:
+        occ = np.ascontiguousarray(occluders, bool)
+        h.update(repr(occ.shape).encode() + np.packbits(occ).tobytes())
+    return h.digest()
+
+
 def hull_from_tracker_cameras(cameras, voxels_cfg, occluders=None):
     """Returns the tracker's VisualHull for ``[voxels]`` with the occluder masks (C, H, W) bool or
-    None (bad input raises bench InputError)."""
+    None (bad input raises bench InputError). A process keeps the last few it built: their
+    lookup tables (about a second to build at 25 mm) depend only on the rig, the grid and the
+    masks, which the runs of a sweep worker mostly share, and carving does not change them."""
+    key = _hull_key(cameras, voxels_cfg, occluders)
+    if key in _HULLS:
+        return _HULLS[key]
     try:
-        return VisualHull(cameras, voxels_cfg.bounds, voxels_cfg.size_mm * 1e-3, voxels_cfg.min_views or None,
+        hull = VisualHull(cameras, voxels_cfg.bounds, voxels_cfg.size_mm * 1e-3, voxels_cfg.min_views or None,
                           occluders=occluders)
     except TrackerInputError as e:
         raise InputError(f"{e} ([voxels] / cameras)") from None
+    while len(_HULLS) >= _HULL_CACHE_SIZE:
+        _HULLS.pop(next(iter(_HULLS)))
+    _HULLS[key] = hull
+    return hull
 
 
 def open_capture(scenario, seq, out_dir) -> Capture:

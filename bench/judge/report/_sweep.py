@@ -154,7 +154,7 @@ def throughput_line(d: Path, df) -> str:
         return "Throughput: no finished run with its timings."
     ratio = np.median(np.array(walls) / np.array(stages))
     return (f"Throughput: a run's wall time is a median {ratio:.2f} x the sum of its timed stages (simulate, render, "
-            f"carve, acquire, label, ekf; target at most {THROUGHPUT_TARGET:g} x): median wall {np.median(walls):.1f} s, "
+            f"carve, acquire, label, ekf, the acquisition head finder; target at most {THROUGHPUT_TARGET:g} x): median wall {np.median(walls):.1f} s, "
             f"median stages {np.median(stages):.1f} s, {sum(walls):.0f} s of runs in all ({len(walls)} ok runs).")
 
 
