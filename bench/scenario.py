@@ -132,6 +132,10 @@ class VoxelsConfig:
     min_views: int = field(default=0, metadata=_r(0, 16))
     #: carve with the static seat's per-camera image masks (occluded pixels do not carve; false: naive)
     occluder_masks: bool = True
+    #: remove specks from each silhouette before carving (tracker.silhouettes): foreground
+    #: components and enclosed holes smaller than one voxel's footprint in that camera
+    #: (false: carve the silhouettes as given)
+    remove_specks: bool = True
 
 
 @dataclass(frozen=True)

@@ -373,3 +373,18 @@ def test_slip_check_follows_the_motion_between_slow_frames():
     assert slow.checks["stance_slip"]["max_step_slip_m"] < SLIP_MAX_M
     assert slow.checks["stance_slip"]["max_step_slip_m"] == pytest.approx(
         fast.checks["stance_slip"]["max_step_slip_m"], abs=1e-3)
+
+
+@pytest.mark.parametrize("posture", ["head_bow", "elbow_fold", "arm_at_side", "feet_together"])
+def test_each_hard_posture_reaches_its_angles_and_passes_the_physical_checks(posture):
+    from bench.world.motions.posture import POSTURES_DEG
+    seq = _seq("posture", frames=80, posture=posture)
+    assert seq.checks["passed"], {k: v for k, v in seq.checks.items() if k != "capture_volume"}
+    for name, deg in POSTURES_DEG[posture].items():
+        a = np.degrees(seq.states[:, IDX[name]])
+        assert np.min(np.abs(a - deg)) < 0.5, (name, deg)                   # reached and held
+        assert np.sum(np.abs(a - deg) < 0.5) >= 5
+    # feet on the floor throughout: the lowest point of the body's geoms at z = 0 (1 mm)
+    body = [k for k, g in enumerate(seq.humanoid.geoms) if g.part != "seat"]
+    low = geom_lowest_z([seq.humanoid.geoms[k] for k in body], seq.geom_xpos[:, body], seq.geom_xmat[:, body])
+    np.testing.assert_allclose(low.min(axis=1), 0.0, atol=1e-3)

@@ -12,6 +12,7 @@ from bench.scenario import VoxelsConfig
 from bench.run_folder import frame_file, read_voxel_truth, silhouette_file
 from tracker.cameras import read_rig
 from tracker.grid import VoxelGrid
+from tracker.silhouettes import clean_silhouettes, speck_areas
 from tracker.visual_hull import VisualHull, read_occluder_masks
 
 
@@ -34,7 +35,9 @@ def test_render_writes_what_the_tracker_can_recarve(tmp_path):
         assert sils.dtype == np.uint8 and set(np.unique(sils)) <= {0, 255}
         grid = VoxelGrid.load(frame_file(out, "voxels", frame))
         assert grid.voxel_size == pytest.approx(0.04)
-        again = VisualHull(cams, VoxelsConfig().bounds, 0.04).carve(sils > 0)
+        # the carve median-filters the written silhouettes first ([voxels] median_filter)
+        kernels = speck_areas(cams, 0.04, VoxelsConfig().bounds)
+        again = VisualHull(cams, VoxelsConfig().bounds, 0.04).carve(clean_silhouettes(sils > 0, kernels))
         np.testing.assert_array_equal(again.grid.occupancy, grid.occupancy)
         idx, labels = read_voxel_truth(frame_file(out, "voxel_truth", frame))
         np.testing.assert_array_equal(idx, grid.occupied_indices())
@@ -62,5 +65,6 @@ def test_sitting_with_occluder_masks_is_labelled_and_recarvable(tmp_path):
     frame = 20
     sils = np.stack([cv2.imread(str(silhouette_file(out, c, frame)), cv2.IMREAD_UNCHANGED)
                      for c in range(6)]) > 0
-    again = VisualHull(cams, VoxelsConfig().bounds, 0.025, occluders=masks).carve(sils)
+    kernels = speck_areas(cams, 0.025, VoxelsConfig().bounds)
+    again = VisualHull(cams, VoxelsConfig().bounds, 0.025, occluders=masks).carve(clean_silhouettes(sils, kernels))
     np.testing.assert_array_equal(again.grid.occupancy, VoxelGrid.load(frame_file(out, "voxels", frame)).occupancy)

@@ -40,6 +40,7 @@ from bench.sensing.voxel_truth import voxel_truth
 from tracker.body import PART_NAMES
 from tracker.cameras import Camera, write_rig
 from tracker.errors import TrackerInputError
+from tracker.silhouettes import clean_silhouettes, speck_areas
 from tracker.visual_hull import OCCLUDER_FOLDER, VisualHull, read_occluder_masks, write_occluder_masks
 
 __all__ = ["Capture", "CaptureFrame", "write_capture", "open_capture", "write_capture_frame",
@@ -94,6 +95,8 @@ class Capture:
             occluders = occluder_masks(scenario, seq, self.true_cameras)
         self.occluders = occluders
         self.hull = hull_from_tracker_cameras(self.tracker_cameras, vc, occluders)
+        self.speck_areas = speck_areas(self.tracker_cameras, vc.size_mm * 1e-3, vc.bounds) \
+            if vc.remove_specks else None
 
     def frames(self, indices: Iterable[int] | None = None) -> Iterator[CaptureFrame]:
         """Yields the CaptureFrame of each frame index (default: all, in order)."""
@@ -105,7 +108,7 @@ class Capture:
             t1 = time.perf_counter()
             sil = self.silhouette_model(i, view)
             t2 = time.perf_counter()
-            hull = self.hull.carve(sil)
+            hull = self.hull.carve(sil if self.speck_areas is None else clean_silhouettes(sil, self.speck_areas))
             t3 = time.perf_counter()
             truth = voxel_truth(hull.grid, seq.humanoid.geoms, seq.geom_xpos[i], seq.geom_xmat[i])
             t4 = time.perf_counter()

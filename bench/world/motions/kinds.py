@@ -1,3 +1,3 @@
 """Imports every motion kind module so that each registers itself."""
 
-from . import static, gait, jump, sit, dance, bvh_clip  # noqa: F401
+from . import static, gait, jump, sit, dance, bvh_clip, posture  # noqa: F401
