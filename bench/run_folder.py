@@ -45,7 +45,7 @@ from tracker.grid import VoxelGrid
 
 __all__ = ["read_voxel_grid", "read_metrics", "METRIC_TABLES", "FINISHED", "RUN_FILES", "RUN_FOLDERS", "RUN_PATTERNS", "MAX_NAME", "is_finished",
            "require_finished", "mark_finished", "prepare", "safe_name", "foreign_entries", "frame_file",
-           "silhouette_file", "write_labels", "read_labels", "read_labels_checked", "write_voxel_truth", "read_voxel_truth", "point_columns", "points_of",
+           "silhouette_file", "image_file", "SILHOUETTE_SCORES", "write_labels", "read_labels", "read_labels_checked", "write_voxel_truth", "read_voxel_truth", "point_columns", "points_of",
            "point_table", "write_body_files", "SWEEP_MANIFEST", "RESULTS_DIR", "RESULTS_TABLE", "RESULTS_COLUMNS",
            "read_manifest", "read_records", "stage_seconds", "format_value", "FIGURE_CHOICES",
            "check_figures"]
@@ -55,9 +55,13 @@ FINISHED = "finished.json"
 #: the files a run (and render, simulate, export's default output) writes at the top of its folder
 RUN_FILES = ("scenario.toml", "humanoid.xml", "body.json", "truth.parquet", "checks.json", "angles.png",
              "poses.png", "views.png", "estimates.parquet", "head_finder.parquet", "frames.parquet",
-             "metrics.json", "report.html", "report.md", "points.csv", "points.c3d", "points.trc", FINISHED)
+             "metrics.json", "report.html", "report.md", "points.csv", "points.c3d", "points.trc", FINISHED,
+             "silhouette_scores.parquet")
 #: the folders it writes (each wholly its own)
-RUN_FOLDERS = ("cameras", "silhouettes", "voxels", "voxel_truth", "tracker_labels")
+RUN_FOLDERS = ("cameras", "silhouettes", "voxels", "voxel_truth", "tracker_labels", "images")
+#: per camera and frame the handed silhouettes' IoU, false-positive and false-negative rates
+#: against the exact ones (bench.sensing.capture.write_silhouette_scores)
+SILHOUETTE_SCORES = "silhouette_scores.parquet"
 #: name patterns of its other files: the report's figures, hidden temporary files
 RUN_PATTERNS = ("fig_*.png", ".*")
 #: what a run's ``--figures`` may ask for in its report: every figure, the summary
@@ -197,6 +201,14 @@ def frame_file(run_dir, folder: str, frame: int) -> Path:
 def silhouette_file(run_dir, cam: int, frame: int) -> Path:
     """Returns ``run_dir/silhouettes/cam<cam>/<frame:05d>.png``."""
     return Path(run_dir) / "silhouettes" / f"cam{int(cam)}" / f"{int(frame):05d}.png"
+
+
+def image_file(run_dir, cam: int, frame: int | None) -> Path:
+    """Returns ``run_dir/images/cam<cam>/<frame:05d>.png`` (the colour studio's 8-bit sRGB image),
+    or for frame None ``run_dir/images/empty/cam<cam>.png`` (the empty studio at time 0)."""
+    if frame is None:
+        return Path(run_dir) / "images" / "empty" / f"cam{int(cam)}.png"
+    return Path(run_dir) / "images" / f"cam{int(cam)}" / f"{int(frame):05d}.png"
 
 
 def write_labels(path, labels: np.ndarray) -> None:

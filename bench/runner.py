@@ -42,12 +42,13 @@ from bench.fileio import atomic_path, atomic_write_text, read_json, read_parquet
 from bench.judge.metrics import DIMENSIONS, ROTATION_JOINTS, TIMING_STAGES, compute_metrics
 from bench.judge.report import write_run_report
 from bench.progress import Progress, report
-from bench.run_folder import (FINISHED, check_figures, frame_file, mark_finished, point_columns, point_table,
-                              points_of, prepare, read_labels_checked, read_voxel_grid, require_finished, safe_name,
+from bench.run_folder import (FINISHED, SILHOUETTE_SCORES, check_figures, frame_file, mark_finished, point_columns,
+                              point_table, points_of, prepare, read_labels_checked, read_voxel_grid, require_finished, safe_name,
                               write_labels)
 from bench.scenario import load_scenario, scenario_hash, scenario_to_toml
 from bench.sensing.cameras import rig_view
-from bench.sensing.capture import open_capture, plot_views, write_capture_frame
+from bench.sensing.capture import ScoreLog, open_capture, plot_views, write_capture_frame
+from bench.sensing.studio import check_colour
 from bench.world.sequence import generate_sequence, write_truth
 from tracker import Tracker
 from tracker.body import ANGLE_NAMES, PART_NAMES, POINT_NAMES, STATE_NAMES, BodyModel
@@ -201,7 +202,27 @@ def score_run(run_dir, finished_only: bool = True) -> tuple[dict, object]:
     except (TypeError, ValueError) as e:      # a column of strings where numbers belong
         raise InputError(f"the tables of {d} cannot be scored: {type(e).__name__}: {str(e).splitlines()[0][:200]}") \
             from None
+    metrics.update(silhouette_metrics(d))
     return metrics, frames_table(per, truth["time_s"].to_numpy(float))
+
+
+def silhouette_metrics(d: Path) -> dict:
+    """Returns the silhouettes handed to the tracker against the exact ones, over every camera
+    and frame of ``silhouette_scores.parquet``: ``silhouette_iou`` (mean), ``silhouette_iou_min``,
+    ``silhouette_fp_rate`` and ``silhouette_fn_rate`` (means); null when the run has no such
+    table (one made before it existed) or no camera saw the person."""
+    keys = ("silhouette_iou", "silhouette_iou_min", "silhouette_fp_rate", "silhouette_fn_rate")
+    if not (d / SILHOUETTE_SCORES).is_file():
+        return dict.fromkeys(keys)
+    t = read_parquet(d / SILHOUETTE_SCORES, "silhouette scores table", ["frame", "camera", "iou", "fp_rate", "fn_rate"])
+    try:
+        iou, fp, fn = (t[k].to_numpy(float) for k in ("iou", "fp_rate", "fn_rate"))
+    except (TypeError, ValueError) as e:
+        raise InputError(f"silhouette scores table {d / SILHOUETTE_SCORES} cannot be read as numbers: {e}") from None
+    finite = lambda a: a[np.isfinite(a)]
+    mean = lambda a: float(np.mean(finite(a))) if finite(a).size else None
+    return {"silhouette_iou": mean(iou), "silhouette_iou_min": float(np.min(finite(iou))) if finite(iou).size else None,
+            "silhouette_fp_rate": mean(fp), "silhouette_fn_rate": mean(fn)}
 
 
 def _acquisition_frames(d: Path) -> int:
@@ -339,6 +360,7 @@ def run_scenario(scenario, out_dir=None, progress: Optional[Progress] = None, tr
                          f"frame), got {scenario.scoring.from_frame}{where}")
     out = Path(out_dir) if out_dir is not None else default_run_dir(scenario)
     prepare(out, clear=False)                             # refuse a folder it may not own, before any work
+    check_colour(scenario)                                # and a studio this machine cannot render
     report(progress, "simulate", 0, 1)
     t0 = time.perf_counter()
     seq = generate_sequence(scenario)
@@ -358,20 +380,24 @@ def run_scenario(scenario, out_dir=None, progress: Optional[Progress] = None, tr
     (out / "tracker_labels").mkdir(exist_ok=True)
 
     log = EstimateLog()
+    scores = ScoreLog()
     head_acq = _new_head_log(scenario)
     body = None
     views_frame = n // 2
     report(progress, "track", 0, n)
     for f in capture.frames():
         grid = f.hull.grid
-        ms = {"simulate": sim_ms, "render": f.ms["render"] + f.ms.get("silhouettes", 0.0), "carve": f.ms["carve"]}
+        ms = {"simulate": sim_ms, "render": f.ms["render"] + f.ms.get("colour", 0.0) + f.ms.get("silhouettes", 0.0),
+              "carve": f.ms["carve"]}
         body, labels = _track_frame(tracker, grid, scenario, log, head_acq, ms, body)
         write_capture_frame(out, f)
+        scores.add(f)
         write_labels(frame_file(out, "tracker_labels", f.frame), labels)
         if f.frame == views_frame and figures == "all":
             with atomic_path(out / "views.png") as tmp:
                 plot_views(f, tmp)
         report(progress, "track", f.frame + 1, n)
+    scores.write(out)
 
     return finish_run(out, log, seq.times, head_acq=head_acq, figures=figures)
 
@@ -381,8 +407,8 @@ def run_scenario(scenario, out_dir=None, progress: Optional[Progress] = None, tr
 #: what a re-tracked run copies from its source: the capture (everything but the tracker's
 #: outputs and what is scored from them)
 CAPTURE_FILES = ("humanoid.xml", "body.json", "truth.parquet", "checks.json", "angles.png", "poses.png",
-                 "views.png")
-CAPTURE_FOLDERS = ("cameras", "silhouettes", "voxels", "voxel_truth")
+                 "views.png", SILHOUETTE_SCORES)
+CAPTURE_FOLDERS = ("cameras", "silhouettes", "voxels", "voxel_truth", "images")
 
 
 def retrack_run(run_dir, out_dir, sets: list[str] = (), tracker_factory=None, figures: str = "all") -> dict:

@@ -36,7 +36,7 @@ from tracker.config import TrackerConfig
 
 __all__ = [
     "ScenarioError", "Scenario", "SubjectConfig", "MotionConfig", "CamerasConfig",
-    "SilhouettesConfig", "VoxelsConfig", "RenderConfig", "ScoringConfig", "Sweep",
+    "SilhouettesConfig", "VoxelsConfig", "RenderConfig", "StudioConfig", "DEFAULT_CLOTHING", "ScoringConfig", "Sweep",
     "load_scenario", "scenario_from_dict", "scenario_to_dict", "scenario_to_toml",
     "scenario_hash", "parse_set", "load_sweep", "validate_dataclass", "read_toml", "apply_overrides",
 ]
@@ -105,8 +105,9 @@ class CamerasConfig:
 class SilhouettesConfig:
     """How the silhouettes handed to the tracker are made from the rendered masks."""
 
-    #: exact: the rendered mask; noisy: with the seeded noise below
-    mode: str = field(default="exact", metadata={"choices": ("exact", "noisy")})
+    #: exact: the rendered mask; noisy: with the seeded noise below; bgsub: background subtraction
+    #: of the studio's colour images ([studio]; needs libLLVM 19, README "Colour sensing")
+    mode: str = field(default="exact", metadata={"choices": ("exact", "noisy", "bgsub")})
     #: noisy: boundary erosion/dilation of up to this many pixels
     boundary_px: int = field(default=0, metadata=_r(0, 50))
     #: noisy: fraction of pixels flipped (salt and pepper)
@@ -117,6 +118,23 @@ class SilhouettesConfig:
     #: noisy: drop this body part from the silhouette of camera `drop_camera` ("" = none)
     drop_part: str = ""
     drop_camera: int = field(default=0, metadata=_r(0, 15))
+    # --- bgsub (issue 15): OpenCV's subtractor primed on the empty studio, then morphology
+    #: bgsub: cv2.createBackgroundSubtractorMOG2 or ...KNN
+    bgsub_method: str = field(default="mog2", metadata={"choices": ("mog2", "knn")})
+    #: bgsub: mark shadows (pixels darker than the background, same chroma) as background
+    bgsub_shadows: bool = True
+    #: bgsub: MOG2's varThreshold (squared Mahalanobis distance) or KNN's dist2Threshold;
+    #: 0: OpenCV's default (16, 400)
+    bgsub_threshold: float = field(default=0.0, metadata=_r(0.0, 10000.0))
+    #: bgsub: a shadow is at least this fraction of the background's brightness (OpenCV's tau)
+    bgsub_shadow_ratio: float = field(default=0.5, metadata=_r(0.0, 1.0))
+    #: bgsub: the model's learning rate per frame after priming (0: frozen)
+    bgsub_learning_rate: float = field(default=0.0, metadata=_r(0.0, 1.0))
+    #: bgsub: empty-studio frames (fresh sensor noise each) the model is primed on
+    bgsub_prime_frames: int = field(default=10, metadata=_r(1, 500))
+    #: bgsub: radius (px) of the opening (removes specks) and of the closing (fills gaps); 0: none
+    bgsub_open_px: int = field(default=1, metadata=_r(0, 20))
+    bgsub_close_px: int = field(default=0, metadata=_r(0, 20))
 
 
 @dataclass(frozen=True)
@@ -143,6 +161,48 @@ class RenderConfig:
                          metadata={"choices": ("llvm_ad_rgb", "cuda_ad_rgb", "scalar_rgb")})
     #: render the seat of a sitting motion (an occluder)
     show_seat: bool = True
+
+
+#: the studio's default clothing colour (linear RGB reflectance) per part
+DEFAULT_CLOTHING = {"torso": (0.10, 0.25, 0.60), "head": (0.70, 0.50, 0.38),
+                    "l_upper_arm": (0.10, 0.25, 0.60), "r_upper_arm": (0.10, 0.25, 0.60),
+                    "l_lower_arm": (0.70, 0.50, 0.38), "r_lower_arm": (0.70, 0.50, 0.38),
+                    "l_thigh": (0.30, 0.08, 0.06), "r_thigh": (0.30, 0.08, 0.06),
+                    "l_calf": (0.30, 0.08, 0.06), "r_calf": (0.30, 0.08, 0.06)}
+
+
+@dataclass(frozen=True)
+class StudioConfig:
+    """The colour studio Mitsuba renders (bench.sensing.studio): images/cam<i>/<frame>.png, and
+    the input of silhouettes.mode = "bgsub". Colours are linear RGB reflectances in [0, 1]."""
+
+    #: render the colour images even when silhouettes.mode is not bgsub (bgsub always renders them)
+    images: bool = False
+    #: Mitsuba integrator: direct (one bounce, fast) or path (max_depth 3)
+    integrator: str = field(default="direct", metadata={"choices": ("direct", "path")})
+    #: samples per pixel
+    spp: int = field(default=2, metadata=_r(1, 1024))
+    #: clothing colour per part (parts not named keep DEFAULT_CLOTHING)
+    clothing: dict[str, tuple[float, ...]] = field(default_factory=dict)
+    #: the floor's two checker colours and the checker square's edge (m)
+    floor_colours: tuple[tuple[float, ...], ...] = ((0.45, 0.45, 0.42), (0.30, 0.30, 0.28))
+    floor_tile_m: float = field(default=0.5, metadata=_r(0.01, 10.0))
+    #: the four walls' two checker colours, their square's edge (m), their distance from the
+    #: volume's centre (m) and height (m)
+    wall_colours: tuple[tuple[float, ...], ...] = ((0.55, 0.52, 0.45), (0.50, 0.47, 0.40))
+    wall_tile_m: float = field(default=0.25, metadata=_r(0.01, 10.0))
+    wall_distance_m: float = field(default=6.0, metadata=_r(0.5, 100.0))
+    wall_height_m: float = field(default=4.0, metadata=_r(0.5, 100.0))
+    #: the point light casting the shadows: position (m) and intensity (W/sr, Mitsuba units)
+    light_position: tuple[float, ...] = (1.0, -0.8, 3.6)
+    light_intensity: float = field(default=20.0, metadata=_r(0.0, 1e6))
+    #: uniform ambient radiance, unoccluded (lights the shadows: on the floor below the light
+    #: about as much as the point light does, so a shadow keeps about half its brightness)
+    ambient: float = field(default=0.6, metadata=_r(0.0, 100.0))
+    #: slow illumination change: the point light's intensity times 1 + this * t (t in s)
+    illumination_change_per_s: float = field(default=0.0, metadata=_r(-0.5, 0.5))
+    #: sensor noise: standard deviation of seeded Gaussian noise added to the 8-bit values
+    noise_std: float = field(default=2.0, metadata=_r(0.0, 100.0))
 
 
 @dataclass(frozen=True)
@@ -177,6 +237,7 @@ class Scenario:
     silhouettes: SilhouettesConfig = field(default_factory=SilhouettesConfig)
     voxels: VoxelsConfig = field(default_factory=VoxelsConfig)
     render: RenderConfig = field(default_factory=RenderConfig)
+    studio: StudioConfig = field(default_factory=StudioConfig)
     tracker: TrackerConfig = field(default_factory=TrackerConfig)
     scoring: ScoringConfig = field(default_factory=ScoringConfig)
     #: the file it was loaded from (not part of the resolved scenario)
@@ -322,6 +383,23 @@ def _check_silhouettes(s: Scenario, where: str) -> None:
                             f"{sc.drop_camera} ({where})")
 
 
+def _check_studio(s: Scenario, where: str) -> None:
+    st = s.studio
+    for k, rgb in st.clothing.items():
+        if k not in PART_NAMES:
+            raise ScenarioError(f"studio.clothing.{k} is not a part; expected one of {list(PART_NAMES)} ({where})")
+        if len(rgb) != 3 or not all(0.0 <= v <= 1.0 for v in rgb):
+            raise ScenarioError(f"studio.clothing.{k} must be [r, g, b] in [0, 1], got {_describe(list(rgb))} "
+                                f"({where})")
+    for key in ("floor_colours", "wall_colours"):
+        rows = getattr(st, key)
+        if len(rows) != 2 or any(len(r) != 3 or not all(0.0 <= v <= 1.0 for v in r) for r in rows):
+            raise ScenarioError(f"studio.{key} must be two colours [[r, g, b], [r, g, b]] in [0, 1], got "
+                                f"{_describe(rows)} ({where})")
+    if len(st.light_position) != 3:
+        raise ScenarioError(f"studio.light_position must be [x, y, z], got {_describe(st.light_position)} ({where})")
+
+
 def _check_rig(s: Scenario, where: str) -> None:
     """Refuses a rig with a camera inside the capture volume or with part of the volume behind
     a camera: it cannot see the volume, and the hull (every camera must see a voxel) would
@@ -371,6 +449,7 @@ def _check_cross(s: Scenario, where: str) -> None:
                             f"{t.head_min_diameter_m} >= {t.head_max_diameter_m} ({where})")
     _check_subject(s, where)
     _check_silhouettes(s, where)
+    _check_studio(s, where)
     _check_rig(s, where)
 
 

@@ -48,6 +48,7 @@ from bench.progress import Progress, report
 from bench.run_folder import (RESULTS_COLUMNS, RESULTS_DIR, RESULTS_TABLE, SWEEP_MANIFEST, check_figures, format_value,
                               read_manifest, read_records, safe_name)
 from bench.runner import run_scenario
+from bench.sensing.llvm import prepare_environment
 from bench.scenario import scenario_from_dict, scenario_hash, scenario_to_toml
 
 __all__ = ["SweepTask", "plan_sweep", "run_sweep", "execute_task", "read_records", "read_manifest",
@@ -176,6 +177,7 @@ def _manifest(sweep, tasks) -> dict:
 
 def _init_local_worker(threads: int) -> None:
     # Each process gets its share of the cores for Dr.Jit's thread pool.
+    prepare_environment()   # the libLLVM Dr.Jit loads is chosen before it is imported (bench.sensing.llvm)
     try:
         import drjit       # here, not at the top: only the workers render, and drjit is slow to import
         drjit.set_thread_count(threads)

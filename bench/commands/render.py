@@ -18,11 +18,13 @@ def run(args) -> int:
     from bench.run_folder import prepare
     from bench.sensing.cameras import rig_view, rig_view_warning
     from bench.sensing.capture import write_capture
+    from bench.sensing.studio import check_colour
     from bench.world.sequence import generate_sequence, write_truth
 
     scenario = scenario_from_args(args)
     out = Path(args.out)
     prepare(out, clear=False)
+    check_colour(scenario)
     seq = generate_sequence(scenario)
     seq.checks["camera_view"] = rig_view(scenario.cameras, scenario.voxels.bounds)
     warning = rig_view_warning(seq.checks["camera_view"])

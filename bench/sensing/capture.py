@@ -14,6 +14,14 @@ the true cameras (``occluder_masks``), writes the masks as ``cameras/occluders/c
 them to the visual hull (tracker.visual_hull: occluded pixels do not carve, the seat's own
 hull is removed). With false the hull is carved naively: the seat carves away whatever it
 hides in any camera.
+
+Colour (``[studio]``, bench.sensing.studio): when the scenario renders the studio (``studio.images``
+or ``silhouettes.mode = "bgsub"``), each frame is also rendered in colour by the true cameras
+(``CaptureFrame.view.images``, written as ``images/cam<i>/<frame>.png``), and the empty studio
+(the seat, when rendered, but no person) once per sequence, written as ``images/empty/cam<i>.png``:
+the background plates the bgsub model is primed on (``studio.spp`` render, each priming frame
+with its own sensor noise). The ray-cast masks stay the exact reference: every frame's
+handed silhouettes are scored against them (``CaptureFrame.scores``, ``silhouette_scores.parquet``).
 """
 
 from __future__ import annotations
@@ -25,22 +33,24 @@ from typing import Iterable, Iterator, Sequence
 
 import cv2
 import numpy as np
+import pandas as pd
 
 from bench.errors import InputError
 from bench.fileio import atomic_path
 from bench.plotting import pyplot
 from bench.progress import report
-from bench.run_folder import frame_file, silhouette_file, write_voxel_truth
-from bench.sensing.cameras import make_rig, perturb_rig, read_rig_files
+from bench.run_folder import SILHOUETTE_SCORES, frame_file, image_file, silhouette_file, write_voxel_truth
+from bench.sensing.cameras import make_rig, perturb_rig, read_rig_files, volume_center
 from bench.sensing.render import SEAT, cached_renderer
-from bench.sensing.silhouettes import RenderedView, make_silhouette_model
+from bench.sensing.silhouettes import RenderedView, make_silhouette_model, silhouette_scores
+from bench.sensing.studio import StudioRenderer, studio_renders
 from bench.sensing.voxel_truth import voxel_truth
 from tracker.body import PART_NAMES
 from tracker.cameras import Camera, write_rig
 from tracker.errors import TrackerInputError
 from tracker.visual_hull import OCCLUDER_FOLDER, VisualHull, read_occluder_masks, write_occluder_masks
 
-__all__ = ["Capture", "CaptureFrame", "write_capture", "open_capture", "write_capture_frame",
+__all__ = ["Capture", "CaptureFrame", "write_capture", "open_capture", "write_capture_frame", "ScoreLog",
            "hull_from_tracker_cameras", "occluder_masks", "seat_is_rendered", "plot_views"]
 
 
@@ -52,7 +62,9 @@ class CaptureFrame:
     bool, as handed to the tracker; hull : tracker.visual_hull.HullResult carved with the
     tracker's cameras; truth : (M,) int8 part label of each occupied voxel (-1 inside no geom),
     in ``hull.grid.occupied_indices()`` order; ms : wall time of each stage (render,
-    silhouettes, carve, truth) in ms.
+    colour when the studio is rendered, silhouettes, carve, truth) in ms; scores : the
+    silhouettes against the exact masks (bench.sensing.silhouettes.silhouette_scores: per camera
+    iou, fp_rate, fn_rate).
     """
 
     frame: int
@@ -61,6 +73,7 @@ class CaptureFrame:
     hull: object
     truth: np.ndarray
     ms: dict
+    scores: dict | None = None
 
 
 class Capture:
@@ -88,6 +101,19 @@ class Capture:
         self.renderer = cached_renderer(self.true_cameras, cc.width, cc.height, geoms, scenario.render.variant,
                                         visible)
         self.silhouette_model = make_silhouette_model(scenario.silhouettes, scenario.seed, cc.count)
+        self.studio = self.empty_studio = None
+        if studio_renders(scenario):
+            centre = volume_center(vc.bounds)
+            self.studio = StudioRenderer(self.true_cameras, cc.width, cc.height, geoms, scenario.studio, centre,
+                                         scenario.seed, scenario.render.variant, visible)
+            empty = StudioRenderer(self.true_cameras, cc.width, cc.height, geoms, scenario.studio, centre,
+                                   scenario.seed, scenario.render.variant, visible, person=False)
+            primes = hasattr(self.silhouette_model, "prime")
+            plates = list(empty.plates(scenario.silhouettes.bgsub_prime_frames if primes else 1,
+                                       seq.geom_xpos[0], seq.geom_xmat[0]))
+            if primes:
+                self.silhouette_model.prime(plates)
+            self.empty_studio = plates[0]            # (C, H, W, 3) uint8: the first priming frame
         if occluders is None and vc.occluder_masks:
             occluders = occluder_masks(scenario, seq, self.true_cameras)
         self.occluders = occluders
@@ -99,7 +125,10 @@ class Capture:
         for i in (range(len(seq.times)) if indices is None else indices):
             t0 = time.perf_counter()
             masks, part_ids = self.renderer.render(seq.geom_xpos[i], seq.geom_xmat[i], frame=i)
-            view = RenderedView(masks, part_ids)
+            tc = time.perf_counter()
+            images = (None if self.studio is None
+                      else self.studio.render(seq.geom_xpos[i], seq.geom_xmat[i], i, float(seq.times[i])))
+            view = RenderedView(masks, part_ids, images)
             t1 = time.perf_counter()
             sil = self.silhouette_model(i, view)
             t2 = time.perf_counter()
@@ -107,9 +136,11 @@ class Capture:
             t3 = time.perf_counter()
             truth = voxel_truth(hull.grid, seq.humanoid.geoms, seq.geom_xpos[i], seq.geom_xmat[i])
             t4 = time.perf_counter()
-            ms = {"render": 1e3 * (t1 - t0), "silhouettes": 1e3 * (t2 - t1), "carve": 1e3 * (t3 - t2),
+            ms = {"render": 1e3 * (tc - t0), "silhouettes": 1e3 * (t2 - t1), "carve": 1e3 * (t3 - t2),
                   "truth": 1e3 * (t4 - t3)}
-            yield CaptureFrame(i, view, sil, hull, truth, ms)
+            if images is not None:
+                ms["colour"] = 1e3 * (t1 - tc)
+            yield CaptureFrame(i, view, sil, hull, truth, ms, silhouette_scores(masks, sil))
 
 
 def seat_is_rendered(scenario, seq) -> bool:
@@ -148,6 +179,7 @@ def open_capture(scenario, seq, out_dir) -> Capture:
     latter as read back from the files, as a real system would have them. With a rendered seat
     and ``[voxels] occluder_masks``, cameras/occluders/cam<i>.png are the seat's masks seen
     alone by the true cameras, read back the same way (stale ones from an earlier run are removed).
+    When the studio is rendered, images/empty/cam<i>.png is the empty studio (a priming frame).
     """
     out = Path(out_dir)
     cc = scenario.cameras
@@ -175,21 +207,54 @@ def open_capture(scenario, seq, out_dir) -> Capture:
         raise InputError(str(e)) from None
     if occluders is None:
         occluders = np.zeros((len(cams), cc.height, cc.width), bool)    # none: Capture must not render them
-    return Capture(scenario, seq, tracker_cameras=cams, occluders=occluders)
+    capture = Capture(scenario, seq, tracker_cameras=cams, occluders=occluders)
+    if capture.empty_studio is not None:
+        for c in range(cc.count):
+            image_file(out, c, 0).parent.mkdir(parents=True, exist_ok=True)
+            image_file(out, c, None).parent.mkdir(parents=True, exist_ok=True)
+            _write_png(image_file(out, c, None), capture.empty_studio[c][..., ::-1])
+    return capture
+
+
+def _write_png(path, img: np.ndarray) -> None:
+    with atomic_path(path) as tmp:
+        if not cv2.imwrite(str(tmp), img):
+            raise OSError(f"could not write {tmp}")
 
 
 def write_capture_frame(out_dir, f: CaptureFrame) -> None:
-    """Writes one frame's silhouettes/cam<i>/<frame>.png (0/255), voxels/<frame>.npz
-    (tracker.grid.VoxelGrid) and voxel_truth/<frame>.npz (bench.sensing.voxel_truth), atomically."""
+    """Writes one frame's silhouettes/cam<i>/<frame>.png (0/255), images/cam<i>/<frame>.png
+    (8-bit sRGB, when the studio is rendered), voxels/<frame>.npz (tracker.grid.VoxelGrid) and
+    voxel_truth/<frame>.npz (bench.sensing.voxel_truth), atomically."""
     out = Path(out_dir)
     for c in range(len(f.silhouettes)):
-        with atomic_path(silhouette_file(out, c, f.frame)) as tmp:
-            if not cv2.imwrite(str(tmp), f.silhouettes[c].astype(np.uint8) * 255):
-                raise OSError(f"could not write {tmp}")
+        _write_png(silhouette_file(out, c, f.frame), f.silhouettes[c].astype(np.uint8) * 255)
+    if f.view.images is not None:
+        for c, img in enumerate(f.view.images):
+            _write_png(image_file(out, c, f.frame), img[..., ::-1])       # OpenCV writes BGR
     with atomic_path(frame_file(out, "voxels", f.frame)) as tmp:
         with open(tmp, "wb") as fh:
             f.hull.grid.save(fh)
     write_voxel_truth(frame_file(out, "voxel_truth", f.frame), f.hull.grid, f.truth)
+
+
+class ScoreLog:
+    """The per camera and frame silhouette scores of a capture (CaptureFrame.scores), written
+    as ``silhouette_scores.parquet``: columns frame, camera, iou, fp_rate, fn_rate."""
+
+    def __init__(self):
+        self.rows: list[dict] = []
+
+    def add(self, f: CaptureFrame) -> None:
+        if f.scores is not None:
+            for c in range(len(f.scores["iou"])):
+                self.rows.append({"frame": int(f.frame), "camera": c,
+                                  **{k: float(v[c]) for k, v in f.scores.items()}})
+
+    def write(self, out_dir) -> None:
+        with atomic_path(Path(out_dir) / SILHOUETTE_SCORES) as tmp:
+            pd.DataFrame(self.rows, columns=["frame", "camera", "iou", "fp_rate", "fn_rate"]).to_parquet(
+                tmp, index=False)
 
 
 def write_capture(scenario, seq, out_dir, progress=None, views_frame: int | None = None) -> dict:
@@ -202,50 +267,73 @@ def write_capture(scenario, seq, out_dir, progress=None, views_frame: int | None
     capture = open_capture(scenario, seq, out)
     n = len(seq.times)
     views_frame = n // 2 if views_frame is None else views_frame
-    ms = {k: [] for k in ("render", "silhouettes", "carve", "truth")}
+    ms = {k: [] for k in ("render", "colour", "silhouettes", "carve", "truth")}
+    scores = ScoreLog()
     report(progress, "render", 0, n)
     for f in capture.frames():
         write_capture_frame(out, f)
+        scores.add(f)
         if f.frame == views_frame:
             with atomic_path(out / "views.png") as tmp:
                 plot_views(f, tmp)
         for k, v in f.ms.items():
             ms[k].append(v)
         report(progress, "render", f.frame + 1, n)
+    scores.write(out)
     return {"frames": n, "variant": capture.renderer.variant,
             "median_ms": {k: float(np.median(v)) for k, v in ms.items() if v}}
 
 
+def _person_crop(mask: np.ndarray):
+    """Returns (row centre, col centre, half height) of a square-ish crop around the rendered
+    person (not the noise) with a margin, keeping the image's aspect; None when it is not seen."""
+    rr, cc_ = np.nonzero(mask)
+    if not rr.size:
+        return None
+    H, W = mask.shape
+    half = max(np.ptp(rr), np.ptp(cc_) * H / W) / 2 + 0.08 * H
+    return (rr.min() + rr.max()) / 2, (cc_.min() + cc_.max()) / 2, half, H / W
+
+
+def _crop_axes(ax, crop, title: str) -> None:
+    if crop is not None:
+        r0, q0, half, aspect = crop
+        ax.set_ylim(r0 + half, r0 - half)
+        ax.set_xlim(q0 - half / aspect, q0 + half / aspect)
+    ax.set_title(title, fontsize=9)
+    ax.set_xticks([])
+    ax.set_yticks([])
+
+
 def plot_views(f: CaptureFrame, path) -> None:
     """Draws one frame: each camera's silhouette (person pixels coloured by part where the
-    renderer saw them) side by side, and a 3D view of the hull's voxels coloured by truth label."""
+    renderer saw them) side by side, the studio's colour images below them when rendered, and a
+    3D view of the hull's voxels coloured by truth label."""
     plt = pyplot()
     C = f.silhouettes.shape[0]
     cols = min(C, 4)
-    rows = -(-C // cols)
+    sil_rows = -(-C // cols)
+    colour = f.view.images is not None
+    rows = 2 * sil_rows if colour else sil_rows
     palette = np.array(plt.get_cmap("tab10").colors)
     palette[7] = (0.0, 0.0, 0.5)                  # tab10's grey would read as "no geom"
     fig = plt.figure(figsize=(3.2 * cols + 6, 2.6 * rows + 0.6))
     gs = fig.add_gridspec(rows, cols + 2)
     for c in range(C):
         ax = fig.add_subplot(gs[c // cols, c % cols])
+        crop = _person_crop(f.view.masks[c])
         img = np.ones(f.silhouettes[c].shape + (3,))
         part = f.view.part_ids[c]
         sil = f.silhouettes[c]
         img[sil] = 0.25
         seen = sil & (part >= 0)
         img[seen] = palette[part[seen] % 10]
-        rr, cc_ = np.nonzero(f.view.masks[c])       # crop to the rendered person, not to the noise
-        H, W = sil.shape
         ax.imshow(img, interpolation="nearest")
-        if rr.size:     # crop to the person with a margin, keeping the image's aspect
-            half = max(np.ptp(rr), np.ptp(cc_) * H / W) / 2 + 0.08 * H
-            r0, q0 = (rr.min() + rr.max()) / 2, (cc_.min() + cc_.max()) / 2
-            ax.set_ylim(r0 + half, r0 - half)
-            ax.set_xlim(q0 - half * W / H, q0 + half * W / H)
-        ax.set_title(f"camera {c} (cropped)", fontsize=9)
-        ax.set_xticks([])
-        ax.set_yticks([])
+        _crop_axes(ax, crop, f"camera {c} (cropped)")
+        if colour:
+            ax = fig.add_subplot(gs[sil_rows + c // cols, c % cols])
+            ax.imshow(f.view.images[c], interpolation="nearest")
+            _crop_axes(ax, crop, f"camera {c}: colour image")
     ax = fig.add_subplot(gs[:, cols:], projection="3d")
     g = f.hull.grid
     pts = g.occupied_points()
@@ -269,7 +357,8 @@ def plot_views(f: CaptureFrame, path) -> None:
                for i, p in enumerate(PART_NAMES)]
     fig.legend(handles=handles, loc="lower center", ncol=10, fontsize=8, frameon=False)
     fig.suptitle(f"frame {f.frame}: silhouettes as handed to the tracker, coloured by the part the renderer saw "
-                 f"(dark grey: silhouette where the renderer saw no person)",
+                 f"(dark grey: silhouette where the renderer saw no person)"
+                 + ("; below them the studio's colour images" if colour else ""),
                  fontsize=10)
     fig.savefig(path, dpi=90)
     plt.close(fig)

@@ -34,6 +34,7 @@ from typing import Sequence
 import numpy as np
 from scipy.spatial import ConvexHull
 
+from bench.sensing.llvm import prepare_environment
 from tracker.body import PART_NAMES
 from tracker.cameras import Camera
 
@@ -46,7 +47,9 @@ _PART_INDEX = {p: i for i, p in enumerate(PART_NAMES)}
 
 def _mitsuba():
     """Returns the modules (mitsuba, drjit)."""
-    # imported on first use: they take ~1 s to import and only rendering needs them
+    # imported on first use: they take ~1 s to import and only rendering needs them; the
+    # libLLVM Dr.Jit loads is chosen before (colour needs >= 19, bench.sensing.llvm)
+    prepare_environment()
     import drjit
     import mitsuba
     return mitsuba, drjit
@@ -151,14 +154,15 @@ def _shape_transforms(gtype: str, size, xpos: np.ndarray, xmat: np.ndarray) -> l
     raise ValueError(f"unsupported geom type {gtype!r}")
 
 
-def _unit_sphere_mesh(n: int = 2000):
+def _unit_sphere_mesh(n: int = 2000, bsdf: dict | None = None):
     """Returns a Mitsuba triangle mesh of the unit sphere (n vertices on a Fibonacci lattice).
 
     Ellipsoids are instances of this mesh, not of Mitsuba's analytic ``sphere``: a scaled
     analytic sphere is intersected in its local frame in float32 on the AD variants, and a
     thin one far from the camera (a hand, 1.6 cm thick at 4.5 m: ~280 radii away) loses
     whole pixels to cancellation (speckled silhouettes). Triangle tests do not. The
-    facets' largest radial error is below 0.1% of the radius.
+    facets' largest radial error is below 0.1% of the radius. bsdf: its material (a plugin
+    dict; the colour studio's clothing), Mitsuba's default diffuse when None.
     """
     mi, _ = _mitsuba()
     i = np.arange(n) + 0.5
@@ -169,7 +173,10 @@ def _unit_sphere_mesh(n: int = 2000):
     normal = np.cross(P[F[:, 1]] - P[F[:, 0]], P[F[:, 2]] - P[F[:, 0]])
     inward = (normal * P[F].mean(1)).sum(1) < 0
     F[inward] = F[inward][:, ::-1]
-    mesh = mi.Mesh("unit_sphere", len(P), len(F))
+    props = mi.Properties()
+    if bsdf is not None:
+        props["bsdf"] = mi.load_dict(bsdf)
+    mesh = mi.Mesh("unit_sphere", len(P), len(F), props)
     params = mi.traverse(mesh)
     # the buffers' own types: dynamic arrays on every variant, scalar_rgb included
     params["vertex_positions"] = type(params["vertex_positions"])(P.ravel().astype(np.float32))
@@ -178,15 +185,28 @@ def _unit_sphere_mesh(n: int = 2000):
     return mesh
 
 
-def _geom_objects(name: str, gtype: str, size) -> dict:
-    """Returns the scene-dict entries (key -> plugin dict) of one geom, in _shape_transforms order."""
+def set_geom_transforms(mi, params, geoms, keys, xpos: np.ndarray, xmat: np.ndarray) -> None:
+    """Sets params[<key>.to_world] of every geom's objects (keys: per geom its objects' keys,
+    empty for a geom left out of the scene) to the geoms posed at xpos (G, 3), xmat (G, 3, 3);
+    the caller calls params.update()."""
+    for gi, g in enumerate(geoms):
+        if keys[gi]:
+            for k, T in zip(keys[gi], _shape_transforms(g.type, g.size, xpos[gi], xmat[gi])):
+                params[f"{k}.to_world"] = mi.Transform4f(T.tolist())   # 4x faster than from numpy
+
+
+def _geom_objects(name: str, gtype: str, size, bsdf: dict | None = None) -> dict:
+    """Returns the scene-dict entries (key -> plugin dict) of one geom, in _shape_transforms order;
+    bsdf: every object's material (a plugin dict), Mitsuba's default when None."""
+    mat = {} if bsdf is None else {"bsdf": bsdf}
     if gtype == "sphere":
-        return {f"{name}__0": {"type": "sphere"}}
+        return {f"{name}__0": {"type": "sphere", **mat}}
     if gtype == "capsule":
-        out = {f"{name}__0": {"type": "cylinder"}} if size[1] > 0 else {}
-        out.update({f"{name}__{len(out)}": {"type": "sphere"}, f"{name}__{len(out) + 1}": {"type": "sphere"}})
+        out = {f"{name}__0": {"type": "cylinder", **mat}} if size[1] > 0 else {}
+        out.update({f"{name}__{len(out)}": {"type": "sphere", **mat},
+                    f"{name}__{len(out) + 1}": {"type": "sphere", **mat}})
         return out
-    inner = _unit_sphere_mesh() if gtype == "ellipsoid" else {"type": "cube"}
+    inner = _unit_sphere_mesh(bsdf=bsdf) if gtype == "ellipsoid" else {"type": "cube", **mat}
     return {f"{name}__group": {"type": "shapegroup", "inner": inner},
             f"{name}__0": {"type": "instance", "shapegroup": {"type": "ref", "id": f"{name}__group"}}}
 
@@ -282,11 +302,7 @@ class Renderer:
         xmat = np.asarray(xmat, float).reshape(-1, 3, 3)
         if xpos.shape != (len(self.geoms), 3) or xmat.shape[0] != len(self.geoms):
             raise ValueError(f"expected poses of {len(self.geoms)} geoms, got xpos {xpos.shape}, xmat {xmat.shape}")
-        for gi, g in enumerate(self.geoms):
-            keys = self._keys[gi]
-            if keys:
-                for k, T in zip(keys, _shape_transforms(g.type, g.size, xpos[gi], xmat[gi])):
-                    self.params[f"{k}.to_world"] = mi.Transform4f(T.tolist())   # 4x faster than from numpy
+        set_geom_transforms(mi, self.params, self.geoms, self._keys, xpos, xmat)
         self.params.update()
 
     def render(self, xpos: np.ndarray, xmat: np.ndarray, frame: int = 0) -> tuple[np.ndarray, np.ndarray]:
