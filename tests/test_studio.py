@@ -1,0 +1,255 @@
+"""The colour studio (bench.sensing.studio), the libLLVM it needs (bench.sensing.llvm) and
+background subtraction (silhouettes.mode = "bgsub"), cross-checked against the ray-cast
+silhouettes, which stay the exact reference."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from bench.errors import InputError
+from bench.scenario import ScenarioError, load_scenario
+from bench.sensing import llvm
+from bench.sensing.silhouettes import BackgroundSubtraction, silhouette_scores
+
+REPO = Path(__file__).resolve().parents[1]
+WALK = REPO / "scenarios" / "walking.toml"
+HAS_COLOUR = llvm.find_libllvm() is not None
+needs_colour = pytest.mark.skipif(not HAS_COLOUR, reason="colour rendering needs libLLVM >= 19 (apt-get install "
+                                                         "libllvm19)")
+#: frames past the acquisition pose, where the subject walks
+FRAMES = (14, 17)
+
+
+# ----------------------------------------------------------------------------- libLLVM
+
+def test_llvm_version_from_file_names():
+    assert llvm.llvm_major("/usr/lib/x86_64-linux-gnu/libLLVM.so.19.1") == 19
+    assert llvm.llvm_major("/usr/lib/x86_64-linux-gnu/libLLVM-15.so.1") == 15
+    assert llvm.llvm_major("/usr/lib/llvm-20/lib/libLLVM.so") == 20
+    assert llvm.llvm_major("/opt/libLLVM.so") is None
+
+
+def test_find_libllvm_picks_the_newest_suitable(tmp_path):
+    for name in ("libLLVM-14.so.1", "libLLVM-15.so", "libLLVM.so.19.1", "libLLVM-19.so", "libLLVM.so.21.1"):
+        (tmp_path / name).write_bytes(b"")
+    pats = (str(tmp_path / "libLLVM*.so*"),)
+    assert llvm.find_libllvm(19, pats) == str(tmp_path / "libLLVM.so.21.1")
+    assert llvm.find_libllvm(22, pats) is None
+    (tmp_path / "libLLVM.so.21.1").unlink()
+    assert llvm.find_libllvm(19, pats) == str(tmp_path / "libLLVM-19.so")     # the shorter name of 19
+
+
+def test_require_colour_refuses_an_old_libllvm(monkeypatch):
+    monkeypatch.setenv("DRJIT_LIBLLVM_PATH", "/usr/lib/x86_64-linux-gnu/libLLVM-15.so.1")
+    with pytest.raises(InputError, match="libllvm19"):
+        llvm.require_colour()
+
+
+def _run_cli(args, env_extra, cwd):
+    env = {**os.environ, "PYTHONPATH": str(REPO), "MPLBACKEND": "Agg", **env_extra}
+    return subprocess.run([sys.executable, "-m", "bench", *args], capture_output=True, text=True, env=env, cwd=cwd,
+                          timeout=600)
+
+
+OLD_LLVM = next((p for p in ("/usr/lib/x86_64-linux-gnu/libLLVM-15.so.1", "/usr/lib/x86_64-linux-gnu/libLLVM-14.so.1")
+                 if os.path.isfile(p)), None)
+
+
+@pytest.mark.skipif(OLD_LLVM is None, reason="no libLLVM 14/15 here to stand for a machine without 19")
+def test_without_libllvm19_raycast_runs_and_colour_is_one_line(tmp_path):
+    """A machine whose Dr.Jit loads libLLVM 15 (DRJIT_LIBLLVM_PATH): the default ray-cast
+    render works, a bgsub render stops with one line saying what to install (exit 2)."""
+    small = ["--set", "frames=2", "--set", "cameras.width=64", "--set", "cameras.height=48",
+             "--set", "cameras.focal_px=42", "--set", "voxels.size_mm=100"]
+    env = {"DRJIT_LIBLLVM_PATH": OLD_LLVM}
+    ok = _run_cli(["render", str(WALK), "--out", str(tmp_path / "exact"), *small], env, tmp_path)
+    assert ok.returncode == 0, ok.stderr[-2000:]
+    assert (tmp_path / "exact" / "silhouettes" / "cam0" / "00001.png").is_file()
+    bad = _run_cli(["render", str(WALK), "--out", str(tmp_path / "bgsub"), *small, "--set", "silhouettes.mode=bgsub"],
+                   env, tmp_path)
+    assert bad.returncode == 2
+    lines = [ln for ln in bad.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1 and "apt-get install -y libllvm19" in lines[0], bad.stderr
+    assert not (tmp_path / "bgsub" / "images").exists()
+
+
+# ----------------------------------------------------------------------------- keys
+
+@pytest.mark.parametrize("item, match", [
+    ("studio.clothing.tail=[0.1, 0.1, 0.1]", "studio.clothing.tail is not a part"),
+    ("studio.clothing.torso=[0.1, 2.0, 0.1]", r"studio.clothing.torso must be \[r, g, b\] in \[0, 1\]"),
+    ("studio.wall_colours=[[0.1, 0.1, 0.1]]", "studio.wall_colours must be two colours"),
+    ("studio.spp=0", r"studio.spp must be in \[1, 1024\]"),
+    ("studio.integrator=\"bidir\"", "studio.integrator must be one of"),
+    ("silhouettes.bgsub_method=\"gmg\"", "silhouettes.bgsub_method must be one of"),
+    ("studio.light_position=[1.0, 2.0]", r"studio.light_position must be \[x, y, z\]"),
+])
+def test_bad_studio_keys_are_one_line(item, match):
+    with pytest.raises(ScenarioError, match=match):
+        load_scenario(WALK, [item])
+
+
+# ----------------------------------------------------------------------------- the studio
+
+@pytest.fixture(scope="module")
+def studio():
+    """The default walking scenario's rig at 640 x 480, the studio renderer, the empty-studio
+    renderer, and per frame of FRAMES the exact masks, part ids, colour images."""
+    if not HAS_COLOUR:
+        pytest.skip("colour rendering needs libLLVM >= 19")
+    from bench.sensing.cameras import make_rig, volume_center
+    from bench.sensing.render import cached_renderer
+    from bench.sensing.studio import StudioRenderer
+    from bench.world.sequence import generate_sequence
+    s = load_scenario(WALK, ["frames=18"])
+    seq = generate_sequence(s)
+    cc = s.cameras
+    rig = make_rig(cc, s.voxels.bounds)
+    geoms = seq.humanoid.geoms
+    centre = volume_center(s.voxels.bounds)
+    exact = cached_renderer(rig, cc.width, cc.height, geoms)
+    r = StudioRenderer(rig, cc.width, cc.height, geoms, s.studio, centre, s.seed)
+    empty = StudioRenderer(rig, cc.width, cc.height, geoms, s.studio, centre, s.seed, person=False)
+    frames = {}
+    for f in FRAMES:
+        masks, parts = exact.render(seq.geom_xpos[f], seq.geom_xmat[f])
+        frames[f] = (masks, parts, r.render(seq.geom_xpos[f], seq.geom_xmat[f], f, seq.times[f]))
+    return dict(s=s, seq=seq, rig=rig, r=r, empty=empty, frames=frames, centre=centre)
+
+
+def _bgsub(st, **keys):
+    s = st["s"]
+    cfg = dataclasses.replace(s.silhouettes, mode="bgsub", **keys)
+    m = BackgroundSubtraction(cfg, len(st["rig"]))
+    m.prime(st["empty"].plates(cfg.bgsub_prime_frames, st["seq"].geom_xpos[0], st["seq"].geom_xmat[0]))
+    return m
+
+
+@needs_colour
+def test_studio_images_are_srgb_and_deterministic(studio):
+    f = FRAMES[0]
+    masks, _, img = studio["frames"][f]
+    assert img.dtype == np.uint8 and img.shape == (6, 480, 640, 3)
+    seq = studio["seq"]
+    again = studio["r"].render(seq.geom_xpos[f], seq.geom_xmat[f], f, seq.times[f])
+    assert np.array_equal(img, again)
+    # the person is where the ray caster says: the images differ from the empty studio there
+    plate = next(studio["empty"].plates(1, seq.geom_xpos[0], seq.geom_xmat[0])).astype(int)
+    diff = np.abs(img.astype(int) - plate).max(axis=-1)
+    assert np.median(diff[masks]) > 20 > np.median(diff[~masks])
+
+
+@needs_colour
+def test_bgsub_on_a_clean_studio_matches_the_exact_silhouettes(studio):
+    m = _bgsub(studio)
+    ious, fns = [], []
+    for f in FRAMES:
+        masks, _, img = studio["frames"][f]
+        sc = silhouette_scores(masks, m.segment(img))
+        ious += list(sc["iou"])
+        fns += list(sc["fn_rate"])
+    assert np.mean(ious) >= 0.95, ious
+    assert np.mean(fns) < 0.05
+
+
+def _shadow_region(st, f):
+    """Pixels outside the person that the person darkens (its shadow), from noise-free linear
+    renders of the scene with and without the person: an independent measurement of the shadow."""
+    seq, r, e = st["seq"], st["r"], st["empty"]
+    r.render(seq.geom_xpos[f], seq.geom_xmat[f], f, seq.times[f])          # pose the person
+    with_person = np.stack([r.render_linear(c, f) for c in range(len(st["rig"]))]).mean(-1)
+    list(e.plates(1, seq.geom_xpos[0], seq.geom_xmat[0]))                  # pose the empty studio
+    without = np.stack([e.render_linear(c, f) for c in range(len(st["rig"]))]).mean(-1)
+    masks = st["frames"][f][0]
+    return (with_person < 0.7 * without) & ~masks
+
+
+@needs_colour
+def test_floor_shadow_is_in_the_silhouette_without_shadow_detection(studio):
+    f = FRAMES[0]
+    masks, _, img = studio["frames"][f]
+    shadow = _shadow_region(studio, f)
+    assert shadow.sum() > 500                       # the point light casts a shadow on the floor
+    on = _bgsub(studio, bgsub_shadows=True).segment(img)
+    off = _bgsub(studio, bgsub_shadows=False).segment(img)
+    share_on, share_off = on[shadow].mean(), off[shadow].mean()
+    assert share_off > 0.8 and share_on < 0.1, (share_on, share_off)
+    iou_on = np.nanmean(silhouette_scores(masks, on)["iou"])
+    iou_off = np.nanmean(silhouette_scores(masks, off)["iou"])
+    assert iou_off < iou_on - 0.2
+
+
+@needs_colour
+def test_camouflage_torso_like_the_wall_is_lost(studio):
+    """The torso in the wall's colour: background subtraction misses much of it, and not the
+    rest of the body (the same frame, the same rig)."""
+    from bench.sensing.studio import StudioRenderer
+    from tracker.body import PART_NAMES
+    s, seq = studio["s"], studio["seq"]
+    wall = s.studio.wall_colours[0]
+    camo = dataclasses.replace(s.studio, clothing={"torso": wall, "l_upper_arm": wall, "r_upper_arm": wall})
+    r = StudioRenderer(studio["rig"], s.cameras.width, s.cameras.height, seq.humanoid.geoms, camo, studio["centre"],
+                       s.seed)
+    f = FRAMES[0]
+    masks, parts, img = studio["frames"][f]
+    img_camo = r.render(seq.geom_xpos[f], seq.geom_xmat[f], f, seq.times[f])
+    torso = parts == PART_NAMES.index("torso")
+    legs = np.isin(parts, [PART_NAMES.index(p) for p in ("l_thigh", "r_thigh", "l_calf", "r_calf")])
+    plain = _bgsub(studio).segment(img)
+    hidden = _bgsub(studio).segment(img_camo)
+    miss = lambda sil, region: 1.0 - sil[region].mean()
+    assert miss(plain, torso) < 0.05
+    assert miss(hidden, torso) > 0.3, miss(hidden, torso)
+    assert abs(miss(hidden, legs) - miss(plain, legs)) < 0.05
+
+
+@needs_colour
+def test_illumination_change_brightens_the_lit_floor(studio):
+    """illumination_change_per_s scales the point light: the lit floor's linear radiance grows
+    by the predicted part (its ambient share stays)."""
+    from bench.sensing.studio import StudioRenderer
+    s, seq = studio["s"], studio["seq"]
+    st = dataclasses.replace(s.studio, illumination_change_per_s=0.2, noise_std=0.0, ambient=0.0)
+    e = StudioRenderer(studio["rig"], s.cameras.width, s.cameras.height, seq.humanoid.geoms, st, studio["centre"],
+                       s.seed, person=False)
+    at0 = next(e.plates(1, seq.geom_xpos[0], seq.geom_xmat[0], time_s=0.0))
+    lin0 = e.render_linear(0, 0)
+    list(e.plates(1, seq.geom_xpos[0], seq.geom_xmat[0], time_s=2.5))
+    lin1 = e.render_linear(0, 0)
+    lit = lin0.mean(-1) > 0.05
+    assert lit.mean() > 0.3 and at0.dtype == np.uint8
+    assert np.allclose(lin1[lit] / lin0[lit], 1.5, rtol=0.02)
+
+
+# ----------------------------------------------------------------------------- end to end
+
+@pytest.mark.slow
+@needs_colour
+def test_walking_with_bgsub_runs_and_is_scored_beside_exact(tmp_path):
+    from bench.runner import run_scenario
+    small = {"frames": 10, "cameras.width": 320, "cameras.height": 240, "cameras.focal_px": 210.0, "studio.spp": 1}
+    runs = {}
+    for mode in ("exact", "bgsub"):
+        s = load_scenario(WALK, overrides={**small, "silhouettes.mode": mode})
+        runs[mode] = run_scenario(s, tmp_path / mode, figures="none")
+    ex, bg = runs["exact"], runs["bgsub"]
+    print(f"MPJPE exact {ex['mpjpe_mm']:.1f} mm, bgsub {bg['mpjpe_mm']:.1f} mm; bgsub silhouette IoU mean "
+          f"{bg['silhouette_iou']:.3f}, min {bg['silhouette_iou_min']:.3f}")
+    assert ex["silhouette_iou"] == 1.0 and ex["silhouette_iou_min"] == 1.0 and ex["silhouette_fp_rate"] == 0.0
+    assert 0.6 < bg["silhouette_iou_min"] <= bg["silhouette_iou"] < 1.0
+    assert np.isfinite(bg["mpjpe_mm"]) and np.isfinite(ex["mpjpe_mm"])
+    d = tmp_path / "bgsub"
+    assert (d / "images" / "cam5" / "00009.png").is_file() and (d / "images" / "empty" / "cam0.png").is_file()
+    metrics = json.loads((d / "metrics.json").read_text())
+    assert metrics["silhouette_iou"] == bg["silhouette_iou"]
+    import pandas as pd
+    t = pd.read_parquet(d / "silhouette_scores.parquet")
+    assert len(t) == 10 * 6 and np.isclose(t["iou"].mean(), bg["silhouette_iou"])
