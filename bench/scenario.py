@@ -132,8 +132,9 @@ class SilhouettesConfig:
     bgsub_learning_rate: float = field(default=0.0, metadata=_r(0.0, 1.0))
     #: bgsub: empty-studio frames (fresh sensor noise each) the model is primed on
     bgsub_prime_frames: int = field(default=10, metadata=_r(1, 500))
-    #: bgsub: radius (px) of the opening (removes specks) and of the closing (fills gaps); 0: none
+    #: bgsub: radius (px) of the opening (removes specks); 0: none
     bgsub_open_px: int = field(default=1, metadata=_r(0, 20))
+    #: bgsub: radius (px) of the closing after it (fills gaps, and those between arm and torso); 0: none
     bgsub_close_px: int = field(default=0, metadata=_r(0, 20))
 
 
@@ -184,17 +185,21 @@ class StudioConfig:
     spp: int = field(default=2, metadata=_r(1, 1024))
     #: clothing colour per part (parts not named keep DEFAULT_CLOTHING)
     clothing: dict[str, tuple[float, ...]] = field(default_factory=dict)
-    #: the floor's two checker colours and the checker square's edge (m)
+    #: the floor's two checker colours [[r, g, b], [r, g, b]]
     floor_colours: tuple[tuple[float, ...], ...] = ((0.45, 0.45, 0.42), (0.30, 0.30, 0.28))
+    #: the edge of the floor's checker squares (m)
     floor_tile_m: float = field(default=0.5, metadata=_r(0.01, 10.0))
-    #: the four walls' two checker colours, their square's edge (m), their distance from the
-    #: volume's centre (m) and height (m)
+    #: the four walls' two checker colours [[r, g, b], [r, g, b]]
     wall_colours: tuple[tuple[float, ...], ...] = ((0.55, 0.52, 0.45), (0.50, 0.47, 0.40))
+    #: the edge of the walls' checker squares (m)
     wall_tile_m: float = field(default=0.25, metadata=_r(0.01, 10.0))
+    #: the walls' distance from the capture volume's centre (m; behind the cameras)
     wall_distance_m: float = field(default=6.0, metadata=_r(0.5, 100.0))
+    #: the walls' height (m)
     wall_height_m: float = field(default=4.0, metadata=_r(0.5, 100.0))
-    #: the point light casting the shadows: position (m) and intensity (W/sr, Mitsuba units)
+    #: the position (m) of the point light casting the shadows
     light_position: tuple[float, ...] = (1.0, -0.8, 3.6)
+    #: its intensity (W/sr, Mitsuba units)
     light_intensity: float = field(default=20.0, metadata=_r(0.0, 1e6))
     #: uniform ambient radiance, unoccluded (lights the shadows: on the floor below the light
     #: about as much as the point light does, so a shadow keeps about half its brightness)
