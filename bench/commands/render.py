@@ -35,6 +35,8 @@ def run(args) -> int:
     summary = write_capture(scenario, seq, out, progress=cli_progress())
     ms = summary["median_ms"]
     print(f"{out}: {summary['frames']} frames, {scenario.cameras.count} cameras ({summary['variant']}); "
-          f"median per frame: render {ms['render']:.1f} ms, carve {ms['carve']:.1f} ms, "
+          f"median per frame: render {ms['render']:.1f} ms, "
+          + (f"colour {ms['colour']:.0f} ms, silhouettes {ms['silhouettes']:.1f} ms, " if "colour" in ms else "")
+          + f"carve {ms['carve']:.1f} ms, "
           f"truth labels {ms['truth']:.1f} ms")
     return 0

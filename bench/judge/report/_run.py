@@ -12,7 +12,8 @@ import numpy as np
 
 from bench.errors import InputError
 from bench.fileio import atomic_write_text, read_json, read_parquet
-from bench.run_folder import frame_file, read_labels_checked, read_metrics, require_finished, silhouette_file
+from bench.run_folder import (frame_file, image_file, read_labels_checked, read_metrics, require_finished,
+                              silhouette_file)
 from bench.scenario import load_scenario, scenario_to_dict
 from bench.sensing.cameras import rig_view_warning
 from tracker import config as tc
@@ -152,6 +153,13 @@ class RunData:
         """Returns the silhouette image camera cam gave the tracker at frame, or None."""
         p = silhouette_file(self.dir, cam, frame)
         return cv2.imread(str(p), cv2.IMREAD_GRAYSCALE) if p.is_file() else None
+
+    def image(self, cam: int, frame: int):
+        """Returns the colour studio's image (H, W, 3) uint8 RGB of camera cam at frame, or None
+        (a run without the studio)."""
+        p = image_file(self.dir, cam, frame)
+        img = cv2.imread(str(p), cv2.IMREAD_COLOR) if p.is_file() else None
+        return None if img is None else img[..., ::-1]
 
     def voxels(self, frame: int):
         """Returns (occupied voxel centres (M, 3), tracker labels (M,), true labels (M,)) of frame;

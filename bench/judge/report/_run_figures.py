@@ -186,8 +186,13 @@ def fig_camera(run, path: Path, frame: int) -> str:
     plt = pyplot()
     cam = run.camera(0)
     sil = run.silhouette(0, frame)
+    colour = run.image(0, frame)
     fig, ax = plt.subplots(figsize=(8, 6))
-    if sil is not None:
+    if colour is not None:          # the studio's image, the silhouette as its outline
+        ax.imshow(colour, interpolation="nearest")
+        if sil is not None and (sil > 0).any():
+            ax.contour(sil > 0, levels=[0.5], colors="yellow", linewidths=0.8)
+    elif sil is not None:
         ax.imshow(sil > 0, cmap="Greys", vmin=0, vmax=2.5, interpolation="nearest")
     else:
         ax.imshow(np.zeros((cam.height, cam.width)), cmap="Greys", vmin=0, vmax=1)
@@ -217,7 +222,9 @@ def fig_camera(run, path: Path, frame: int) -> str:
     ax.set_axis_off()
     fig.tight_layout()
     _save(fig, path)
-    return (f"Frame {frame} seen by camera 0: the silhouette the tracker received (grey) with the estimated (red) and "
+    seen_as = ("the colour studio's image with the outline (yellow) of the silhouette the tracker received"
+               if colour is not None else "the silhouette the tracker received (grey)")
+    return (f"Frame {frame} seen by camera 0: {seen_as} with the estimated (red) and "
             f"true (green) models projected through the camera file (cv2.projectPoints).")
 
 

@@ -32,6 +32,7 @@ SWEEP_METRICS = (
     ("size_accurate_frame", "lengths within 5% (frame)"),
     ("head_found_rate_acquisition", "head found, acquisition finder"),
     ("label_accuracy", "label accuracy"),
+    ("silhouette_iou", "silhouette IoU vs exact"),
     ("lost_frames", "lost frames"),
     ("timing_ms.ekf", "EKF time (ms/frame)"),
 )
