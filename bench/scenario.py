@@ -126,6 +126,9 @@ class SilhouettesConfig:
     #: bgsub: MOG2's varThreshold (squared Mahalanobis distance) or KNN's dist2Threshold;
     #: 0: OpenCV's default (16, 400)
     bgsub_threshold: float = field(default=0.0, metadata=_r(0.0, 10000.0))
+    #: bgsub: MOG2's Gaussians per pixel (OpenCV's default 5); the primed studio is static, and
+    #: one fits it (measured: the same IoU as 5, in about half the time)
+    bgsub_mixtures: int = field(default=1, metadata=_r(1, 10))
     #: bgsub: a shadow is at least this fraction of the background's brightness (OpenCV's tau)
     bgsub_shadow_ratio: float = field(default=0.5, metadata=_r(0.0, 1.0))
     #: bgsub: the model's learning rate per frame after priming (0: frozen)

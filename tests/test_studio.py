@@ -81,6 +81,25 @@ def test_without_libllvm19_raycast_runs_and_colour_is_one_line(tmp_path):
     assert not (tmp_path / "bgsub" / "images").exists()
 
 
+# ----------------------------------------------------------------------------- scores
+
+def test_silhouette_scores_are_the_set_definitions():
+    rng = np.random.default_rng(3)
+    exact = rng.random((4, 30, 40)) < 0.2
+    sil = rng.random((4, 30, 40)) < 0.2
+    exact[1] = False                       # nothing to see: no false-negative rate
+    exact[2] = sil[2] = False              # nothing seen either: no IoU
+    sil[3] = exact[3]                      # perfect
+    sc = silhouette_scores(exact, sil)
+    for c in range(4):
+        e, s = exact[c], sil[c]
+        union = (e | s).sum()
+        assert np.isclose(sc["iou"][c], (e & s).sum() / union if union else np.nan, equal_nan=True)
+        assert np.isclose(sc["fp_rate"][c], (s & ~e).sum() / (~e).sum())
+        assert np.isclose(sc["fn_rate"][c], (e & ~s).sum() / e.sum() if e.any() else np.nan, equal_nan=True)
+    assert sc["iou"][3] == 1.0 and sc["fp_rate"][3] == 0.0 and sc["fn_rate"][3] == 0.0
+
+
 # ----------------------------------------------------------------------------- keys
 
 @pytest.mark.parametrize("item, match", [
@@ -122,14 +141,15 @@ def studio():
     for f in FRAMES:
         masks, parts = exact.render(seq.geom_xpos[f], seq.geom_xmat[f])
         frames[f] = (masks, parts, r.render(seq.geom_xpos[f], seq.geom_xmat[f], f, seq.times[f]))
-    return dict(s=s, seq=seq, rig=rig, r=r, empty=empty, frames=frames, centre=centre)
+    plates = list(empty.plates(s.silhouettes.bgsub_prime_frames, seq.geom_xpos[0], seq.geom_xmat[0]))
+    return dict(s=s, seq=seq, rig=rig, r=r, empty=empty, frames=frames, centre=centre, plates=plates)
 
 
 def _bgsub(st, **keys):
     s = st["s"]
     cfg = dataclasses.replace(s.silhouettes, mode="bgsub", **keys)
     m = BackgroundSubtraction(cfg, len(st["rig"]))
-    m.prime(st["empty"].plates(cfg.bgsub_prime_frames, st["seq"].geom_xpos[0], st["seq"].geom_xmat[0]))
+    m.prime(st["plates"])
     return m
 
 
@@ -142,7 +162,7 @@ def test_studio_images_are_srgb_and_deterministic(studio):
     again = studio["r"].render(seq.geom_xpos[f], seq.geom_xmat[f], f, seq.times[f])
     assert np.array_equal(img, again)
     # the person is where the ray caster says: the images differ from the empty studio there
-    plate = next(studio["empty"].plates(1, seq.geom_xpos[0], seq.geom_xmat[0])).astype(int)
+    plate = studio["plates"][0].astype(int)
     diff = np.abs(img.astype(int) - plate).max(axis=-1)
     assert np.median(diff[masks]) > 20 > np.median(diff[~masks])
 
@@ -164,9 +184,9 @@ def _shadow_region(st, f):
     """Pixels outside the person that the person darkens (its shadow), from noise-free linear
     renders of the scene with and without the person: an independent measurement of the shadow."""
     seq, r, e = st["seq"], st["r"], st["empty"]
-    r.render(seq.geom_xpos[f], seq.geom_xmat[f], f, seq.times[f])          # pose the person
+    r.pose(seq.geom_xpos[f], seq.geom_xmat[f], seq.times[f])
     with_person = np.stack([r.render_linear(c, f) for c in range(len(st["rig"]))]).mean(-1)
-    list(e.plates(1, seq.geom_xpos[0], seq.geom_xmat[0]))                  # pose the empty studio
+    e.pose(seq.geom_xpos[0], seq.geom_xmat[0], seq.times[f])
     without = np.stack([e.render_linear(c, f) for c in range(len(st["rig"]))]).mean(-1)
     masks = st["frames"][f][0]
     return (with_person < 0.7 * without) & ~masks
@@ -218,14 +238,14 @@ def test_illumination_change_brightens_the_lit_floor(studio):
     from bench.sensing.studio import StudioRenderer
     s, seq = studio["s"], studio["seq"]
     st = dataclasses.replace(s.studio, illumination_change_per_s=0.2, noise_std=0.0, ambient=0.0)
-    e = StudioRenderer(studio["rig"], s.cameras.width, s.cameras.height, seq.humanoid.geoms, st, studio["centre"],
-                       s.seed, person=False)
-    at0 = next(e.plates(1, seq.geom_xpos[0], seq.geom_xmat[0], time_s=0.0))
+    e = StudioRenderer(studio["rig"][:1], s.cameras.width, s.cameras.height, seq.humanoid.geoms, st,
+                       studio["centre"], s.seed, person=False)
+    e.pose(seq.geom_xpos[0], seq.geom_xmat[0], 0.0)
     lin0 = e.render_linear(0, 0)
-    list(e.plates(1, seq.geom_xpos[0], seq.geom_xmat[0], time_s=2.5))
+    e.pose(seq.geom_xpos[0], seq.geom_xmat[0], 2.5)
     lin1 = e.render_linear(0, 0)
     lit = lin0.mean(-1) > 0.05
-    assert lit.mean() > 0.3 and at0.dtype == np.uint8
+    assert lit.mean() > 0.3
     assert np.allclose(lin1[lit] / lin0[lit], 1.5, rtol=0.02)
 
 

@@ -39,7 +39,7 @@ def run(args) -> int:
         failed += ok == "NO"
         base = ""
         if r.get("baseline_ms") is not None:
-            base = f"{r['baseline']}: {_fmt(r['baseline_ms'])} ({r['ratio']:.1f}x)"
+            base = f"{r['baseline']}: {_fmt(r['baseline_ms'])} ({r['ratio']:.3g}x)"
         elif r.get("note"):
             base = r["note"]
         print(f"{r['name'][:60]:60s} {_fmt(r['median_ms']):>11s} {_fmt(tgt):>11s} {ok:>4s}  {base}")

@@ -96,7 +96,8 @@ class NoisySilhouettes:
 
 class BackgroundSubtraction:
     """Silhouettes from the colour images by one OpenCV background subtractor per camera
-    (``cv2.createBackgroundSubtractorMOG2`` or ``...KNN``, ``bgsub_method``), then an opening
+    (``cv2.createBackgroundSubtractorMOG2`` with ``bgsub_mixtures`` Gaussians per pixel, or
+    ``...KNN``, ``bgsub_method``), then an opening
     and a closing with discs of ``bgsub_open_px`` / ``bgsub_close_px``.
 
     ``prime(frames)`` trains it on the empty studio (each frame (C, H, W, 3) uint8, e.g. the
@@ -113,7 +114,10 @@ class BackgroundSubtraction:
         thr = float(cfg.bgsub_threshold)
         hist = max(1, int(cfg.bgsub_prime_frames))
         if cfg.bgsub_method == "mog2":
-            make = lambda: cv2.createBackgroundSubtractorMOG2(hist, thr or 16.0, bool(cfg.bgsub_shadows))
+            def make():
+                m = cv2.createBackgroundSubtractorMOG2(hist, thr or 16.0, bool(cfg.bgsub_shadows))
+                m.setNMixtures(int(cfg.bgsub_mixtures))
+                return m
         elif cfg.bgsub_method == "knn":
             make = lambda: cv2.createBackgroundSubtractorKNN(hist, thr or 400.0, bool(cfg.bgsub_shadows))
         else:
@@ -166,15 +170,15 @@ def silhouette_scores(exact: np.ndarray, sil: np.ndarray) -> dict[str, np.ndarra
     ``fn_rate`` (exact pixels missed over the exact silhouette's pixels; NaN when it is empty)."""
     exact = np.asarray(exact, bool)
     sil = np.asarray(sil, bool)
-    ax = (1, 2)
-    inter = (exact & sil).sum(ax).astype(float)
-    union = (exact | sil).sum(ax).astype(float)
-    pos = exact.sum(ax).astype(float)
-    neg = (~exact).sum(ax).astype(float)
+    n = exact.shape[1] * exact.shape[2]
+    count = lambda m: np.count_nonzero(m.reshape(len(m), -1), axis=1).astype(float)
+    pos, found = count(exact), count(sil)
+    inter = count(exact & sil)
+    union, neg = pos + found - inter, n - pos
     with np.errstate(invalid="ignore", divide="ignore"):
         return {"iou": np.where(union > 0, inter / union, np.nan),
-                "fp_rate": np.where(neg > 0, (sil & ~exact).sum(ax) / neg, np.nan),
-                "fn_rate": np.where(pos > 0, (exact & ~sil).sum(ax) / pos, np.nan)}
+                "fp_rate": np.where(neg > 0, (found - inter) / neg, np.nan),
+                "fn_rate": np.where(pos > 0, (pos - inter) / pos, np.nan)}
 
 
 #: mode name -> factory(cfg, seed, n_cameras)

@@ -155,15 +155,14 @@ class StudioRenderer:
     def render(self, xpos: np.ndarray, xmat: np.ndarray, frame: int, time_s: float) -> np.ndarray:
         """Returns (C, H, W, 3) uint8 sRGB images of the geoms posed at xpos (G, 3), xmat
         (G, 3, 3) at time time_s (the illumination change), with frame's sensor noise."""
-        mi = self._mi
-        if any(self._keys):
-            xpos = np.asarray(xpos, float)
-            xmat = np.asarray(xmat, float).reshape(-1, 3, 3)
-            set_geom_transforms(mi, self.params, self.geoms, self._keys, xpos, xmat)
-        self._set_light(time_s)
+        self.pose(xpos, xmat, time_s)
         return self.noisy(np.stack([self.render_linear(i, frame) for i in range(self.n_cameras)]), 1, frame)
 
-    def _set_light(self, time_s: float) -> None:
+    def pose(self, xpos: np.ndarray, xmat: np.ndarray, time_s: float) -> None:
+        """Moves the geoms to xpos (G, 3), xmat (G, 3, 3) and sets the light of time time_s (s)."""
+        if any(self._keys):
+            set_geom_transforms(self._mi, self.params, self.geoms, self._keys, np.asarray(xpos, float),
+                                np.asarray(xmat, float).reshape(-1, 3, 3))
         gain = max(0.0, 1.0 + self.studio.illumination_change_per_s * float(time_s))
         self.params[self._light_key] = type(self.params[self._light_key])(self.studio.light_intensity * gain)
         self.params.update()
@@ -172,10 +171,7 @@ class StudioRenderer:
         """Yields n frames (C, H, W, 3) uint8 of the scene posed at xpos, xmat (the seat; an
         empty studio has no person) at time_s: one render, each frame with its own sensor
         noise (the frames a background model is primed on)."""
-        if any(self._keys):
-            set_geom_transforms(self._mi, self.params, self.geoms, self._keys, np.asarray(xpos, float),
-                                np.asarray(xmat, float).reshape(-1, 3, 3))
-        self._set_light(time_s)
+        self.pose(xpos, xmat, time_s)
         linear = np.stack([self.render_linear(i, 0) for i in range(self.n_cameras)])
         for k in range(int(n)):
             yield self.noisy(linear, 2, k)
