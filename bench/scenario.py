@@ -28,7 +28,7 @@ import numpy as np
 
 from bench.errors import InputError
 from bench.run_folder import MAX_NAME
-from bench.sensing.cameras import make_rig, volume_corners
+from bench.sensing.cameras import make_rig, volume_center, volume_corners
 from bench.world.motions import motion_kinds, params_class
 from bench.world.subject import LENGTH_KEYS
 from tracker.body import PART_NAMES
@@ -406,6 +406,14 @@ def _check_studio(s: Scenario, where: str) -> None:
                                 f"{_describe(rows)} ({where})")
     if len(st.light_position) != 3:
         raise ScenarioError(f"studio.light_position must be [x, y, z], got {_describe(st.light_position)} ({where})")
+    if st.images or s.silhouettes.mode == "bgsub":
+        # the walls stand around the volume's centre: a camera outside them sees a wall's back
+        centre = volume_center(s.voxels.bounds)
+        for i, cam in enumerate(make_rig(s.cameras, s.voxels.bounds)):
+            if np.max(np.abs(cam.center[:2] - centre[:2])) >= st.wall_distance_m:
+                raise ScenarioError(f"camera {i} (at {np.round(cam.center, 3).tolist()} m) stands outside the "
+                                    f"studio's walls (studio.wall_distance_m = {st.wall_distance_m} from the "
+                                    f"volume's centre): move the walls out or the camera in ({where})")
 
 
 def _check_rig(s: Scenario, where: str) -> None:

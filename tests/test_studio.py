@@ -110,10 +110,11 @@ def test_silhouette_scores_are_the_set_definitions():
     ("studio.integrator=\"bidir\"", "studio.integrator must be one of"),
     ("silhouettes.bgsub_method=\"gmg\"", "silhouettes.bgsub_method must be one of"),
     ("studio.light_position=[1.0, 2.0]", r"studio.light_position must be \[x, y, z\]"),
+    ("studio.images=true\0studio.wall_distance_m=4.0", "camera 0 .* stands outside the studio's walls"),
 ])
 def test_bad_studio_keys_are_one_line(item, match):
     with pytest.raises(ScenarioError, match=match):
-        load_scenario(WALK, [item])
+        load_scenario(WALK, item.split("\0"))
 
 
 # ----------------------------------------------------------------------------- the studio
