@@ -4,8 +4,8 @@ Mitsuba's colour integrators (``path``, ``direct``) on ``llvm_ad_rgb`` abort the
 in LLVM code generation with Debian's libLLVM 14/15 ("Cannot select: fminimum"); with libLLVM 19
 they run (``../shared/TECH-NOTES.md``). Ray casting runs on either. Dr.Jit reads
 ``DRJIT_LIBLLVM_PATH`` once, when it is imported: setting it afterwards has no effect. So the
-one place that imports Mitsuba (``bench.sensing.render._mitsuba``) calls ``prepare_environment``
-first, which points the variable at the newest libLLVM >= 19 it finds (unless the user has set it):
+places that import Dr.Jit (``bench.sensing.render.mitsuba_modules``, the sweep's worker
+initialiser) call ``prepare_environment`` first, which points the variable at the newest libLLVM >= 19 it finds (unless the user has set it):
 one process can then render both the ray-cast silhouettes and colour. ``require_colour`` is
 called before any colour rendering and raises InputError with one line saying what to install
 when the library this process loads (or will load) is older or was not found.

@@ -38,14 +38,15 @@ from bench.sensing.llvm import prepare_environment
 from tracker.body import PART_NAMES
 from tracker.cameras import Camera
 
-__all__ = ["Renderer", "cached_renderer", "choose_variant", "select_variant", "mitsuba_sensor", "SEAT"]
+__all__ = ["Renderer", "cached_renderer", "choose_variant", "select_variant", "mitsuba_sensor", "mitsuba_modules",
+           "geom_objects", "set_geom_transforms", "SEAT"]
 
 #: the part name of the occluding seat geom
 SEAT = "seat"
 _PART_INDEX = {p: i for i, p in enumerate(PART_NAMES)}
 
 
-def _mitsuba():
+def mitsuba_modules():
     """Returns the modules (mitsuba, drjit)."""
     # imported on first use: they take ~1 s to import and only rendering needs them; the
     # libLLVM Dr.Jit loads is chosen before (colour needs >= 19, bench.sensing.llvm)
@@ -78,7 +79,7 @@ def choose_variant(requested: str, has_llvm: bool, has_cuda: bool) -> tuple[str,
 def select_variant(requested: str = "llvm_ad_rgb") -> str:
     """Returns the variant to use on this machine (choose_variant with probed backends),
     warning (warnings.warn) when it is not the requested one."""
-    mi, dr = _mitsuba()
+    mi, dr = mitsuba_modules()
     avail = set(mi.variants())
 
     def has(backend, variant):
@@ -104,7 +105,7 @@ def mitsuba_sensor(cam: Camera) -> dict:
     looks along +z with +x left and +y up). A box filter and a non-jittered 1-sample
     stratified sampler put each pixel's one sample at its centre.
     """
-    mi, _ = _mitsuba()
+    mi, _ = mitsuba_modules()
     K, W, H = cam.K, cam.width, cam.height
     if np.any(cam.dist != 0):
         raise ValueError("the renderer needs undistorted cameras (distortion_coefficients all zero)")
@@ -137,7 +138,7 @@ def _affine(M: np.ndarray, p: np.ndarray) -> np.ndarray:
 
 
 def _shape_transforms(gtype: str, size, xpos: np.ndarray, xmat: np.ndarray) -> list[np.ndarray]:
-    """Returns the 4x4 to_world of each Mitsuba object of one posed geom (see _geom_objects)."""
+    """Returns the 4x4 to_world of each Mitsuba object of one posed geom (see geom_objects)."""
     s = np.asarray(size, float)
     if gtype == "sphere":
         return [_affine(np.eye(3) * s[0], xpos)]
@@ -164,7 +165,7 @@ def _unit_sphere_mesh(n: int = 2000, bsdf: dict | None = None):
     facets' largest radial error is below 0.1% of the radius. bsdf: its material (a plugin
     dict; the colour studio's clothing), Mitsuba's default diffuse when None.
     """
-    mi, _ = _mitsuba()
+    mi, _ = mitsuba_modules()
     i = np.arange(n) + 0.5
     phi = np.arccos(1 - 2 * i / n)
     theta = np.pi * (1 + 5 ** 0.5) * i
@@ -195,7 +196,7 @@ def set_geom_transforms(mi, params, geoms, keys, xpos: np.ndarray, xmat: np.ndar
                 params[f"{k}.to_world"] = mi.Transform4f(T.tolist())   # 4x faster than from numpy
 
 
-def _geom_objects(name: str, gtype: str, size, bsdf: dict | None = None) -> dict:
+def geom_objects(name: str, gtype: str, size, bsdf: dict | None = None) -> dict:
     """Returns the scene-dict entries (key -> plugin dict) of one geom, in _shape_transforms order;
     bsdf: every object's material (a plugin dict), Mitsuba's default when None."""
     mat = {} if bsdf is None else {"bsdf": bsdf}
@@ -221,7 +222,7 @@ class Renderer:
 
     def __init__(self, cameras: Sequence[Camera], width: int, height: int, geoms, variant: str = "llvm_ad_rgb",
                  visible: Sequence[bool] | None = None):
-        mi, dr = _mitsuba()
+        mi, dr = mitsuba_modules()
         if len(cameras) == 0:
             raise ValueError("the renderer needs at least one camera, got none")
         for i, c in enumerate(cameras):
@@ -246,7 +247,7 @@ class Renderer:
                 self._keys.append([])
                 continue
             name = f"g{gi}"
-            objs = _geom_objects(name, g.type, g.size)
+            objs = geom_objects(name, g.type, g.size)
             scene.update(objs)
             keys = [k for k in objs if not k.endswith("__group")]
             self._keys.append(keys)

@@ -34,7 +34,7 @@ import numpy as np
 from bench.errors import InputError
 from bench.scenario import DEFAULT_CLOTHING
 from bench.sensing.llvm import require_colour
-from bench.sensing.render import (SEAT, _geom_objects, _mitsuba, mitsuba_sensor, select_variant,
+from bench.sensing.render import (SEAT, geom_objects, mitsuba_modules, mitsuba_sensor, select_variant,
                                   set_geom_transforms)
 from tracker.cameras import Camera
 
@@ -53,7 +53,7 @@ def check_colour(scenario) -> None:
     """Raises InputError (one line: what to install) when the scenario renders the studio and
     this machine cannot: call it before a run writes anything."""
     if studio_renders(scenario):
-        _mitsuba()          # first: the libLLVM is chosen before drjit is imported
+        mitsuba_modules()          # first: the libLLVM is chosen before drjit is imported
         if select_variant(scenario.render.variant) == "llvm_ad_rgb":
             require_colour()
 
@@ -76,7 +76,7 @@ def _checker(colours, edge_m: float, extent_m: tuple[float, float]) -> dict:
     su, sv = (2 * e / (2 * edge_m) for e in extent_m)
     tex = {"type": "checkerboard", "color0": {"type": "rgb", "value": [float(v) for v in colours[0]]},
            "color1": {"type": "rgb", "value": [float(v) for v in colours[1]]}}
-    mi, _ = _mitsuba()
+    mi, _ = mitsuba_modules()
     tex["to_uv"] = mi.ScalarTransform4f().scale([su, sv, 1.0])
     return {"type": "twosided", "bsdf": {"type": "diffuse", "reflectance": tex}}
 
@@ -93,7 +93,7 @@ class StudioRenderer:
 
     def __init__(self, cameras: Sequence[Camera], width: int, height: int, geoms, studio, centre, seed: int,
                  variant: str = "llvm_ad_rgb", visible: Sequence[bool] | None = None, person: bool = True):
-        mi, dr = _mitsuba()
+        mi, dr = mitsuba_modules()
         self.variant = select_variant(variant)
         if self.variant == "llvm_ad_rgb":
             require_colour()
@@ -129,7 +129,7 @@ class StudioRenderer:
                 self._keys.append([])
                 continue
             colour = SEAT_COLOUR if g.part == SEAT else clothing[g.part]
-            objs = _geom_objects(f"g{gi}", g.type, g.size, _diffuse(colour))
+            objs = geom_objects(f"g{gi}", g.type, g.size, _diffuse(colour))
             scene.update(objs)
             self._keys.append([k for k in objs if not k.endswith("__group")])
         for i, cam in enumerate(cameras):
