@@ -88,7 +88,8 @@ class StudioRenderer:
     humanoid's GeomInfo; visible : (G,) bool, geoms in the scene (a hidden seat); studio :
     bench.scenario.StudioConfig; centre : (3,) the point the walls stand around (the volume's
     centre); seed : the scenario seed (Monte Carlo sampling and sensor noise); variant : the
-    requested Mitsuba variant (render.variant).
+    requested Mitsuba variant (render.variant); person : False leaves every geom but the seat
+    out (the empty studio).
     """
 
     def __init__(self, cameras: Sequence[Camera], width: int, height: int, geoms, studio, centre, seed: int,
@@ -104,7 +105,7 @@ class StudioRenderer:
         self.geoms = tuple(geoms)
         vis = np.ones(len(self.geoms), bool) if visible is None else np.asarray(visible, bool)
         if not person:
-            vis &= np.array([g.part == SEAT for g in self.geoms], bool)
+            vis = vis & np.array([g.part == SEAT for g in self.geoms], bool)
         clothing = {**DEFAULT_CLOTHING, **studio.clothing}
         c = np.asarray(centre, float)
         D, Hw = float(studio.wall_distance_m), float(studio.wall_height_m)
