@@ -11,7 +11,7 @@ from bench.perf import MODULES
 
 def add_arguments(p) -> None:
     p.add_argument("--only", action="append", default=[], metavar="AREA",
-                   help="run only this area (kinematics, motions, render, hull, tracker, scoring, throughput); repeatable")
+                   help="run only this area (kinematics, motions, render, studio, hull, tracker, scoring, throughput); repeatable")
     p.add_argument("--quick", action="store_true", help="fewer repetitions")
     p.add_argument("--json", metavar="FILE", help="also write the rows as JSON")
 
@@ -39,7 +39,7 @@ def run(args) -> int:
         failed += ok == "NO"
         base = ""
         if r.get("baseline_ms") is not None:
-            base = f"{r['baseline']}: {_fmt(r['baseline_ms'])} ({r['ratio']:.1f}x)"
+            base = f"{r['baseline']}: {_fmt(r['baseline_ms'])} ({r['ratio']:.3g}x)"
         elif r.get("note"):
             base = r["note"]
         print(f"{r['name'][:60]:60s} {_fmt(r['median_ms']):>11s} {_fmt(tgt):>11s} {ok:>4s}  {base}")
