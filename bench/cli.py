@@ -31,6 +31,14 @@ COMMANDS = {
     "track": ("bench.commands.track",
         "run the tracker again on a finished run's capture (its voxels), with [tracker] changed by --set, "
         "into a new run folder, scored and reported"),
+    # -- bring your own tracker (issue 16): a capture on disk, any estimates file scored, a leaderboard
+    "capture": ("bench.commands.capture",
+        "write a scenario's capture for a tracker in any language (DIR/capture: cameras, silhouettes, voxels, "
+        "fps, volume) with its truth beside it (DIR/truth)"),
+    "score": ("bench.commands.score",
+        "score an estimates file (.parquet or .csv) against a capture's or run's truth: metrics, report"),
+    "compare": ("bench.commands.compare",
+        "rank the trackers of sweeps and runs: leaderboard.html and leaderboard.md with intervals over seeds"),
     "sweep": ("bench.commands.sweep",
         "run a sweep (the cartesian product of its [grid] over its base scenario, each point with its seeds) "
         "and write its report; exit 1 when a run failed"),

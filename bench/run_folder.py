@@ -45,7 +45,7 @@ from tracker.grid import VoxelGrid
 
 __all__ = ["read_voxel_grid", "read_metrics", "METRIC_TABLES", "FINISHED", "RUN_FILES", "RUN_FOLDERS", "RUN_PATTERNS", "MAX_NAME", "is_finished",
            "require_finished", "mark_finished", "prepare", "safe_name", "foreign_entries", "frame_file",
-           "silhouette_file", "write_labels", "read_labels", "read_labels_checked", "write_voxel_truth", "read_voxel_truth", "point_columns", "points_of",
+           "silhouette_file", "read_silhouettes", "write_labels", "read_labels", "read_labels_checked", "write_voxel_truth", "read_voxel_truth", "point_columns", "points_of",
            "point_table", "write_body_files", "SWEEP_MANIFEST", "RESULTS_DIR", "RESULTS_TABLE", "RESULTS_COLUMNS",
            "read_manifest", "read_records", "stage_seconds", "format_value", "FIGURE_CHOICES",
            "check_figures"]
@@ -197,6 +197,21 @@ def frame_file(run_dir, folder: str, frame: int) -> Path:
 def silhouette_file(run_dir, cam: int, frame: int) -> Path:
     """Returns ``run_dir/silhouettes/cam<cam>/<frame:05d>.png``."""
     return Path(run_dir) / "silhouettes" / f"cam{int(cam)}" / f"{int(frame):05d}.png"
+
+
+def read_silhouettes(run_dir, cameras: int, frame: int) -> np.ndarray:
+    """Returns the (C, H, W) bool silhouettes of frame (``silhouette_file``); a missing or
+    unreadable image raises InputError naming it."""
+    import cv2      # here: only a re-track reads images back, and cv2 is slow to import
+
+    out = []
+    for c in range(int(cameras)):
+        p = silhouette_file(run_dir, c, frame)
+        img = cv2.imread(str(p), cv2.IMREAD_GRAYSCALE) if p.is_file() else None
+        if img is None:
+            raise InputError(f"silhouette {p} is missing or not an image")
+        out.append(img > 127)
+    return np.array(out, bool)
 
 
 def write_labels(path, labels: np.ndarray) -> None:

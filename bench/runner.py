@@ -43,19 +43,20 @@ from bench.judge.metrics import DIMENSIONS, ROTATION_JOINTS, TIMING_STAGES, comp
 from bench.judge.report import write_run_report
 from bench.progress import Progress, report
 from bench.run_folder import (FINISHED, check_figures, frame_file, mark_finished, point_columns, point_table,
-                              points_of, prepare, read_labels_checked, read_voxel_grid, require_finished, safe_name,
-                              write_labels)
+                              points_of, prepare, read_labels_checked, read_silhouettes, read_voxel_grid,
+                              require_finished, safe_name, write_labels)
 from bench.scenario import load_scenario, scenario_hash, scenario_to_toml
-from bench.sensing.cameras import rig_view
+from bench.sensing.cameras import read_rig_files, rig_view
 from bench.sensing.capture import open_capture, plot_views, write_capture_frame
 from bench.world.sequence import generate_sequence, write_truth
-from tracker import Tracker
+from bench.estimates import GROUPS, reported_groups
+from bench.plugins import MODES, Estimate, Frame, ModelTrackerAdapter, impl_name, make_tracker, volume_of
 from tracker.body import ANGLE_NAMES, PART_NAMES, POINT_NAMES, STATE_NAMES, BodyModel
 from tracker.head import UP, find_head
-from tracker.kinematics import points as model_points
 from tracker.voxels import VoxelSet
 
 __all__ = ["EstimateLog", "run_scenario", "retrack_run", "default_run_dir", "score_run", "finish_run",
+           "score_and_report", "estimate_arrays",
            "estimates_table", "frames_table", "STAGES",
            "HEAD_FINDER_TABLE", "acquisition_head_centre"]
 
@@ -75,7 +76,9 @@ def default_run_dir(scenario) -> Path:
 
 @dataclass
 class EstimateLog:
-    """What the tracker reported, frame by frame (append one frame at a time)."""
+    """What the tracker reported, frame by frame (append one frame at a time). ``reported``
+    holds the column groups (``bench.estimates.GROUPS``) it gave on at least one frame: only
+    those are written to estimates.parquet, so its columns say what was reported."""
 
     x: list = field(default_factory=list)             # (23,) each
     points: list = field(default_factory=list)        # (23, 3) model points
@@ -86,6 +89,7 @@ class EstimateLog:
     head_meas: list = field(default_factory=list)     # (3,) or NaN
     n_voxels: list = field(default_factory=list)
     ms: dict = field(default_factory=lambda: {s: [] for s in STAGES})
+    reported: set = field(default_factory=lambda: set(GROUPS) - {"labels"})
 
     def append(self, *, x, points, lengths, lam, mode, head_found, head_meas, n_voxels, ms: dict) -> None:
         self.x.append(np.asarray(x, float))
@@ -99,26 +103,56 @@ class EstimateLog:
         for s in STAGES:
             self.ms[s].append(float(ms.get(s, np.nan)))
 
+    def append_estimate(self, est, *, n_voxels: int, ms: dict) -> None:
+        """Appends a plug-in's ``bench.plugins.Estimate`` (None: nothing for the frame) and
+        records which groups it gave."""
+        def given(v, shape, group):
+            if v is None:
+                return np.full(shape, np.nan)
+            self.reported.add(group)
+            a = np.asarray(v, float)
+            if a.shape != shape:
+                raise InputError(f"the tracker's estimate {group} must have shape {shape}, got {a.shape}")
+            return a
+        e = est
+        self.append(x=given(e and e.state, (23,), "state"), points=given(e and e.points, (23, 3), "points"),
+                    lengths=given(e and e.lengths, (10,), "lengths"),
+                    lam=given(e and e.half_dimensions, (10, 3), "dimensions"),
+                    mode=(e.mode if e is not None and e.mode is not None else ("lost" if e is None else "")),
+                    head_found=e is not None and e.head is not None and bool(np.all(np.isfinite(e.head))),
+                    head_meas=given(e and e.head, (3,), "head"), n_voxels=n_voxels, ms=ms)
+        if e is not None and e.mode is not None:
+            if e.mode not in MODES:
+                raise InputError(f"the tracker's estimate mode must be one of {list(MODES)}, got {e.mode!r}")
+            self.reported.add("mode")
+
 
 def estimates_table(log: EstimateLog, times: np.ndarray):
-    """Returns the estimates.parquet DataFrame of a log."""
+    """Returns the estimates.parquet DataFrame of a log: frame, time_s, the groups it
+    reported (``bench.estimates.GROUPS``), n_voxels and the stage times."""
     n = len(log.mode)
     X, P, L = np.array(log.x).reshape(n, 23), np.array(log.points).reshape(n, 23, 3), np.array(log.lengths).reshape(n, 10)
     H = np.array(log.head_meas).reshape(n, 3)
     cols = {"frame": np.arange(n), "time_s": np.asarray(times, float)[:n]}
-    for j, name in enumerate(STATE_NAMES):
-        cols[name] = X[:, j]
-    cols.update(point_table(P))
+    if "state" in log.reported:
+        for j, name in enumerate(STATE_NAMES):
+            cols[name] = X[:, j]
+    if "points" in log.reported:
+        cols.update(point_table(P))
     lam = np.array(log.lam).reshape(n, 10, 3)
-    for j, part in enumerate(PART_NAMES):
-        cols[f"len_{part}"] = L[:, j]
-    for j, part in enumerate(PART_NAMES):
-        for d in range(3):
-            cols[f"lam{d}_{part}"] = lam[:, j, d]
-    cols["mode"] = log.mode
-    cols["head_found"] = log.head_found
-    for c, ax in enumerate("xyz"):
-        cols[f"head_meas_{ax}"] = H[:, c]
+    if "lengths" in log.reported:
+        for j, part in enumerate(PART_NAMES):
+            cols[f"len_{part}"] = L[:, j]
+    if "dimensions" in log.reported:
+        for j, part in enumerate(PART_NAMES):
+            for d in range(3):
+                cols[f"lam{d}_{part}"] = lam[:, j, d]
+    if "mode" in log.reported:
+        cols["mode"] = log.mode
+    if "head" in log.reported:
+        cols["head_found"] = log.head_found
+        for c, ax in enumerate("xyz"):
+            cols[f"head_meas_{ax}"] = H[:, c]
     cols["n_voxels"] = log.n_voxels
     for s in STAGES:
         cols[f"ms_{s}"] = log.ms[s]
@@ -152,19 +186,41 @@ def frames_table(per_frame: dict, times):
 
 # ----------------------------------------------------------------------------- scoring
 
+def estimate_arrays(est, n: int) -> dict:
+    """Returns the arrays compute_metrics scores of an estimates table (``bench.estimates``):
+    x (N, 23), points (N, 23, 3), lengths (N, 10), lam (N, 10, 3), head (N, 3), modes; NaN
+    (modes: empty) where a group is not in it."""
+    cols = set(est.columns)
+
+    def group(names, shape):
+        names = list(names)
+        return est[names].to_numpy(float).reshape(shape) if all(c in cols for c in names) else np.full(shape, np.nan)
+    p = np.full((n, 23, 3), np.nan)
+    for j, name in enumerate(POINT_NAMES):
+        c = [f"{name}_{a}" for a in "xyz"]
+        if all(k in cols for k in c):
+            p[:, j] = est[c].to_numpy(float)
+    return {"x": group(STATE_NAMES, (n, 23)), "points": p,
+            "lengths": group((f"len_{q}" for q in PART_NAMES), (n, 10)),
+            "lam": group((f"lam{k}_{q}" for q in PART_NAMES for k in range(3)), (n, 10, 3)),
+            "head": group(("head_meas_x", "head_meas_y", "head_meas_z"), (n, 3)),
+            "modes": [str(m) for m in est["mode"].tolist()] if "mode" in cols else [""] * n}
+
+
 def score_run(run_dir, finished_only: bool = True) -> tuple[dict, object]:
     """Returns (metrics, frames DataFrame) of a run folder from its files alone
     (scenario.toml, truth.parquet, body.json, estimates.parquet, head_finder.parquet,
-    voxel_truth/, tracker_labels/). finished_only: refuse a run without its completion
-    marker (``finish_run`` scores before writing it). A missing or bad file raises InputError
-    naming it."""
+    voxel_truth/, tracker_labels/). The estimates' columns say what the tracker reported
+    (``bench.estimates``; labels: the tracker_labels/ files); what it did not is null with its
+    reason (``metrics.json`` ``not_reported``). finished_only: refuse a run without its
+    completion marker (``finish_run`` scores before writing it). A missing or bad file
+    raises InputError naming it."""
     d = require_finished(run_dir) if finished_only else Path(run_dir)
     scenario = load_scenario(d / "scenario.toml")
     points = point_columns()
     truth = read_parquet(d / "truth.parquet", "truth table", ["frame", "time_s", *STATE_NAMES, *points])
-    est = read_parquet(d / "estimates.parquet", "estimates table",
-                       ["frame", *STATE_NAMES, *points, *(f"len_{p}" for p in PART_NAMES), "mode",
-                        "head_meas_x", "head_meas_y", "head_meas_z"])
+    est = read_parquet(d / "estimates.parquet", "estimates table", ["frame"])
+    reported = reported_groups(est.columns, f"estimates table {d / 'estimates.parquet'}")
     if not np.array_equal(est["frame"].to_numpy(), truth["frame"].to_numpy()):
         raise InputError(f"estimates.parquet ({len(est)} rows) and truth.parquet ({len(truth)} rows) of {d} cover "
                          f"different frames")
@@ -175,29 +231,29 @@ def score_run(run_dir, finished_only: bool = True) -> tuple[dict, object]:
     frames = est["frame"].to_numpy()
     true_l, est_l, lf = [], [], []
     for fr in frames:
-        t = read_labels_checked(frame_file(d, "voxel_truth", fr))
         e = read_labels_checked(frame_file(d, "tracker_labels", fr))
+        if e is not None:
+            reported.add("labels")
+        t = read_labels_checked(frame_file(d, "voxel_truth", fr)) if e is not None else None
         if t is not None and e is not None and len(t) == len(e):
             true_l.append(t)
             est_l.append(e)
             lf.append(int(fr))
     timings = {s: est[f"ms_{s}"].to_numpy(float) for s in STAGES if f"ms_{s}" in est}
-    lam_cols = [f"lam{k}_{p}" for p in PART_NAMES for k in range(3)]
-    lam_est = est[lam_cols].to_numpy(float).reshape(len(est), 10, 3) if all(c in est for c in lam_cols) else None
     head_acq = None
     if (d / HEAD_FINDER_TABLE).is_file():
         head_acq = read_parquet(d / HEAD_FINDER_TABLE, "head finder table", ["head_acq_x", "head_acq_y", "head_acq_z"],
                                 rows=len(est))[["head_acq_x", "head_acq_y", "head_acq_z"]].to_numpy(float)
     acq_frames = _acquisition_frames(d)
     try:
+        a = estimate_arrays(est, len(est))
         metrics, per = compute_metrics(
             body_true=body, x_true=truth[list(STATE_NAMES)].to_numpy(float), p_true=points_of(truth),
-            x_est=est[list(STATE_NAMES)].to_numpy(float), p_est=points_of(est),
-            len_est=est[[f"len_{p}" for p in PART_NAMES]].to_numpy(float), lam_est=lam_est,
-            modes=[str(m) for m in est["mode"].tolist()],
-            head_est=est[["head_meas_x", "head_meas_y", "head_meas_z"]].to_numpy(float), head_acq=head_acq,
+            x_est=a["x"], p_est=a["points"], len_est=a["lengths"], lam_est=a["lam"], modes=a["modes"],
+            head_est=a["head"], head_acq=head_acq,
             from_frame=scenario.scoring.from_frame, acquisition_frames=acq_frames,
-            true_labels=true_l if lf else None, est_labels=est_l if lf else None, label_frames=lf, timings=timings)
+            true_labels=true_l if lf else None, est_labels=est_l if lf else None, label_frames=lf, timings=timings,
+            reported=reported)
     except (TypeError, ValueError) as e:      # a column of strings where numbers belong
         raise InputError(f"the tables of {d} cannot be scored: {type(e).__name__}: {str(e).splitlines()[0][:200]}") \
             from None
@@ -229,66 +285,66 @@ def finish_run(run_dir, log: EstimateLog, times: np.ndarray, *, head_acq=None,
     if head_acq is not None:
         with atomic_path(d / HEAD_FINDER_TABLE) as tmp:
             pd.DataFrame({"frame": np.arange(len(log.mode)), **head_acq}).to_parquet(tmp, index=False)
+    return score_and_report(d, len(log.mode), report_html=report_html, figures=figures)[0]
+
+
+def score_and_report(run_dir, n_frames: int, *, report_html: bool = True, figures: str = "all") -> tuple[dict, float]:
+    """Scores a run folder whose estimates are written (``score_run``), writes frames.parquet,
+    metrics.json, the report and, last, the completion marker; returns (the metrics, the
+    ``time.perf_counter()`` at which the scores were written, before the report)."""
+    d = Path(run_dir)
     metrics, frames = score_run(d, finished_only=False)
     with atomic_path(d / "frames.parquet") as tmp:
         frames.to_parquet(tmp, index=False)
     write_json_atomic(d / "metrics.json", metrics)
+    t_scored = time.perf_counter()
     if report_html:
         write_run_report(d, finished_only=False, figures=figures)
-    mark_finished(d, scenario_hash(load_scenario(d / "scenario.toml")), len(log.mode))
-    return metrics
+    mark_finished(d, scenario_hash(load_scenario(d / "scenario.toml")), n_frames)
+    return metrics, t_scored
 
 
 # ----------------------------------------------------------------------------- the pipeline
-
-def _tracker_outputs(est, body_default) -> dict:
-    """Returns the EstimateLog fields of one tracker Estimate (None: the tracker returned
-    nothing for the frame, logged as ``lost`` with no state)."""
-    if est is None:
-        return {"x": np.full(23, np.nan), "points": np.full((23, 3), np.nan), "lengths": np.full(10, np.nan),
-                "lam": np.full((10, 3), np.nan), "mode": "lost", "head_found": False, "head_meas": np.full(3, np.nan)}
-    body = est.body if est.body is not None else body_default
-    x = np.asarray(est.x, float)
-    ok = body is not None and np.all(np.isfinite(x))
-    head = np.full(3, np.nan)
-    hi = POINT_NAMES.index("head_c")
-    if getattr(est, "head_found", False) and est.points is not None:
-        meas = getattr(est, "measured", None)
-        if meas is None or bool(np.asarray(meas)[hi]):
-            head = np.asarray(est.points, float)[hi]
-    return {
-        "x": x,
-        "points": model_points(body, x) if ok else np.full((23, 3), np.nan),
-        "lengths": np.array([body.length(p) for p in PART_NAMES]) if body is not None else np.full(10, np.nan),
-        "lam": body.lam_array if body is not None else np.full((10, 3), np.nan),
-        "mode": est.mode,
-        "head_found": bool(getattr(est, "head_found", False)),
-        "head_meas": head,
-    }
-
 
 def _new_head_log(scenario) -> dict | None:
     return {"head_acq_x": [], "head_acq_y": [], "head_acq_z": [], "ms_head_acq": []} \
         if scenario.scoring.acquisition_head else None
 
 
-def _track_frame(tracker, grid, scenario, log: EstimateLog, head_acq: dict | None, ms: dict,
-                 body) -> tuple[object, np.ndarray]:
-    """Steps the tracker on one frame's grid and logs its outputs (ms: the capture's stage
-    times, the tracker's added) and the acquisition head finder's centre; returns (the body
-    model so far, the tracker's label per occupied voxel, -1 where it gave none)."""
-    est = tracker.step(grid)
+def _make_tracker(scenario, cameras, tracker_factory=None):
+    """Returns the run's ``bench.plugins.TrackerPlugin``: the one ``[tracker] impl`` names, or,
+    with tracker_factory (a callable of the TrackerConfig returning an object with
+    ``step(grid)``, as ``tracker.Tracker``), that one through the built-ins' adapter."""
+    if tracker_factory is not None:
+        return ModelTrackerAdapter(tracker_factory(scenario.tracker))
+    return make_tracker(scenario.tracker, cameras=cameras, volume=volume_of(scenario.voxels), fps=scenario.fps)
+
+
+def _track_frame(tracker, frame: Frame, scenario, log: EstimateLog, head_acq: dict | None,
+                 ms: dict) -> np.ndarray | None:
+    """Steps the tracker (a ``bench.plugins.TrackerPlugin``) on one frame and logs its
+    outputs (ms: the capture's stage times, the tracker's added) and the acquisition head
+    finder's centre; returns the tracker's label per occupied voxel (None: none given)."""
+    grid = frame.voxels
+    est = tracker.step(frame)
+    if est is not None and not isinstance(est, Estimate):
+        raise InputError(f"tracker.impl {impl_name(scenario.tracker)!r}: step() must return a "
+                         f"bench.plugins.Estimate or None, got {type(est).__name__} (frame {frame.index})")
     for k in ("acquire", "label", "ekf"):
         ms[k] = float(est.timings_ms.get(k, np.nan)) if est is not None else np.nan
-    body = est.body if est is not None and est.body is not None else body
-    log.append(**_tracker_outputs(est, body), n_voxels=int(grid.occupancy.sum()), ms=ms)
+    n = int(grid.occupancy.sum())
+    log.append_estimate(est, n_voxels=n, ms=ms)
     if head_acq is not None:
         c, t_ms = acquisition_head_centre(grid, scenario.tracker)
         for k, v in zip(("head_acq_x", "head_acq_y", "head_acq_z", "ms_head_acq"), (*c, t_ms)):
             head_acq[k].append(float(v))
-    n = int(grid.occupancy.sum())
-    labels = np.asarray(est.labels) if est is not None and est.labels is not None else np.full(n, -1)
-    return body, labels
+    if est is None or est.labels is None:
+        return None
+    labels = np.asarray(est.labels)
+    if labels.shape != (n,):
+        raise InputError(f"tracker.impl {impl_name(scenario.tracker)!r}: labels must be one per occupied voxel "
+                         f"({n},), got shape {labels.shape} (frame {frame.index})")
+    return labels
 
 
 def acquisition_head_centre(grid, config) -> tuple[np.ndarray, float]:
@@ -354,20 +410,21 @@ def run_scenario(scenario, out_dir=None, progress: Optional[Progress] = None, tr
     report(progress, "simulate", 1, 1)
 
     capture = open_capture(scenario, seq, out)
-    tracker = (tracker_factory or Tracker)(scenario.tracker)
+    tracker = _make_tracker(scenario, capture.tracker_cameras, tracker_factory)
     (out / "tracker_labels").mkdir(exist_ok=True)
 
-    log = EstimateLog()
+    log = EstimateLog(reported=set())
     head_acq = _new_head_log(scenario)
-    body = None
     views_frame = n // 2
     report(progress, "track", 0, n)
     for f in capture.frames():
-        grid = f.hull.grid
         ms = {"simulate": sim_ms, "render": f.ms["render"] + f.ms.get("silhouettes", 0.0), "carve": f.ms["carve"]}
-        body, labels = _track_frame(tracker, grid, scenario, log, head_acq, ms, body)
+        frame = Frame(index=f.frame, time_s=float(seq.times[f.frame]), voxels=f.hull.grid,
+                      silhouettes=np.asarray(f.silhouettes, bool))
+        labels = _track_frame(tracker, frame, scenario, log, head_acq, ms)
         write_capture_frame(out, f)
-        write_labels(frame_file(out, "tracker_labels", f.frame), labels)
+        if labels is not None:
+            write_labels(frame_file(out, "tracker_labels", f.frame), labels)
         if f.frame == views_frame and figures == "all":
             with atomic_path(out / "views.png") as tmp:
                 plot_views(f, tmp)
@@ -416,11 +473,16 @@ def retrack_run(run_dir, out_dir, sets: list[str] = (), tracker_factory=None, fi
     (out / "tracker_labels").mkdir(exist_ok=True)
     old = read_parquet(src / "estimates.parquet", "estimates table", ["frame", "ms_simulate", "ms_render", "ms_carve"])
     times = read_parquet(src / "truth.parquet", "truth table", ["time_s"])["time_s"].to_numpy(float)
-    tracker = (tracker_factory or Tracker)(scenario.tracker)
-    log, head_acq, body = EstimateLog(), _new_head_log(scenario), None
+    cameras = read_rig_files(src / "cameras")
+    tracker = _make_tracker(scenario, cameras, tracker_factory)
+    log, head_acq = EstimateLog(reported=set()), _new_head_log(scenario)
     for i, fr in enumerate(old["frame"].to_numpy()):
-        grid = read_voxel_grid(frame_file(src, "voxels", int(fr)))
+        fr = int(fr)
+        grid = read_voxel_grid(frame_file(src, "voxels", fr))
+        frame = Frame(index=fr, time_s=float(times[i]), voxels=grid,
+                      silhouettes=read_silhouettes(src, len(cameras), fr))
         ms = {k: float(old[f"ms_{k}"].iloc[i]) for k in ("simulate", "render", "carve")}
-        body, labels = _track_frame(tracker, grid, scenario, log, head_acq, ms, body)
-        write_labels(frame_file(out, "tracker_labels", int(fr)), labels)
+        labels = _track_frame(tracker, frame, scenario, log, head_acq, ms)
+        if labels is not None:
+            write_labels(frame_file(out, "tracker_labels", fr), labels)
     return finish_run(out, log, times, head_acq=head_acq, figures=figures)

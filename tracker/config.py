@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass, field
+from typing import Any
 
 __all__ = ["TrackerConfig", "PROFILES", "SWITCHES"]
 
@@ -26,6 +27,13 @@ __all__ = ["TrackerConfig", "PROFILES", "SWITCHES"]
 class TrackerConfig:
     """Options of the tracker under test (see tracker/README or the module docs)."""
 
+    # -- which tracker (read by the bench's loader, bench.plugins; this tracker ignores them) --
+    #: the tracker the bench runs: unset or "mikic" this one, "fit" the model-to-hull fitting
+    #: tracker (tracker.fit), "module:factory" a plug-in importable from Python, or a name an
+    #: installed distribution registers under the entry-point group "voxbench.trackers"
+    impl: str | None = None
+    #: a plug-in's own keys, free-form, handed to its factory as a dict ([tracker.options])
+    options: dict[str, Any] | None = None
     #: voxel labeling: the paper's head/torso/limb procedure, or the earlier Mahalanobis one
     labeling: str = field(default="paper", metadata={"choices": ("paper", "mahalanobis")})
     #: "paper": only what the paper describes; "full": with every addition beyond it (each

@@ -49,7 +49,7 @@ __all__ = [
     "torso_position_errors_mm", "torso_orientation_errors_deg",
     "size_errors_pct", "dimension_errors_pct", "size_accurate_frame", "size_stable_frame",
     "head_found_rate", "label_accuracy",
-    "lost_frames", "reacquisitions", "mean_timings_ms", "compute_metrics", "scalar_metrics",
+    "lost_frames", "reacquisitions", "mean_timings_ms", "compute_metrics", "scalar_metrics", "UNREPORTED",
 ]
 
 #: a part length counts as accurate when within this fraction of the truth
@@ -372,7 +372,7 @@ def mean_timings_ms(timings: Mapping[str, np.ndarray]) -> dict[str, float | None
 def compute_metrics(*, body_true, x_true, p_true, x_est, p_est, len_est, modes,
                     head_est, lam_est=None, head_acq=None, from_frame: int = 1, acquisition_frames: int = 0,
                     true_labels=None, est_labels=None, label_frames=None,
-                    timings=None, body_est=None) -> tuple[dict, dict]:
+                    timings=None, body_est=None, reported=None) -> tuple[dict, dict]:
     """Returns (metrics, per-frame errors) of one run.
 
     body_true : BodyModel of the subject; body_est : a BodyModel for the estimated
@@ -386,19 +386,33 @@ def compute_metrics(*, body_true, x_true, p_true, x_est, p_est, len_est, modes,
         (the sequence's, ``checks.json``); ``acquisition_mpjpe_mm`` is over them, frame 0 always.
     true_labels, est_labels : per-occupied-voxel label arrays of the frames label_frames.
     timings : {stage: (N,) ms}. The per-frame dict holds (N,)/(N, k) arrays for frames.parquet.
+    reported : the groups the tracker reported (``bench.estimates.GROUPS``: points, state,
+        lengths, dimensions, mode, head, labels; None: all). What was not reported is NaN in
+        its arrays; each metric that needs it is None with the reason under ``not_reported``
+        (``UNREPORTED``). A frame has an estimate (``hold_last_estimate``) when the first
+        reported of state, points, lengths, dimensions is finite in it (the state for the
+        project's tracker, as before).
     """
     x_true = np.asarray(x_true, float)
-    modes = [str(m) for m in modes]
-    bad = sorted(set(modes) - set(_MODES))
+    n = len(x_true)
+    reported = set(UNREPORTED) if reported is None else set(reported)
+    modes = [str(m) for m in modes] if "mode" in reported else [""] * n
+    bad = sorted(set(modes) - set(_MODES)) if "mode" in reported else []
     if bad:
         raise ValueError(f"unknown tracker modes {bad}; expected {_MODES}")
-    n = len(x_true)
     scored = scored_mask(n, from_frame)
     lam_true = np.asarray(body_true.lam_array, float)
     len_true = 2.0 * lam_true[:, 2]
     lam_est = np.full((n, len(PART_NAMES), 3), np.nan) if lam_est is None else np.asarray(lam_est, float)
-    (x_est, p_est, len_est, lam_est), held, estimated = hold_last_estimate(
-        x_est, p_est, np.asarray(len_est, float), lam_est)
+    p_est = np.asarray(p_est, float)
+    # the points given on some frame (a file may give any of the 23): the others do not decide
+    # whether a frame has an estimate
+    given_points = ~np.all(np.isnan(p_est.reshape(n, 23, 3)), axis=(0, 2)) if n else np.zeros(23, bool)
+    keys = {"state": x_est, "points": p_est[:, given_points] if given_points.any() else p_est,
+            "lengths": len_est, "dimensions": lam_est}
+    key = next((keys[g] for g in ("state", "points", "lengths", "dimensions") if g in reported), x_est)
+    (_, x_est, p_est, len_est, lam_est), held, estimated = hold_last_estimate(
+        key, x_est, p_est, np.asarray(len_est, float), lam_est)
 
     perr = point_errors_mm(p_true, p_est)
     aerr = angle_errors_deg(x_true, x_est)
@@ -469,6 +483,9 @@ def compute_metrics(*, body_true, x_true, p_true, x_est, p_est, len_est, modes,
         "reacquisitions": reacquisitions(modes),
         "timing_ms": mean_timings_ms(timings or {}),
     }
+    missing_points = [p for p, g in zip(POINT_NAMES, given_points) if not g] \
+        if "points" in reported and given_points.any() else []
+    metrics["not_reported"] = _not_reported(metrics, reported, missing_points)
     per_frame = {
         "mode": np.array(modes, dtype=object),
         "scored": scored,
@@ -487,6 +504,46 @@ def compute_metrics(*, body_true, x_true, p_true, x_est, p_est, len_est, modes,
         "label_accuracy": label_acc_frame,
     }
     return metrics, per_frame
+
+
+#: per group a tracker may leave out: (the reason, the metrics that need it)
+UNREPORTED: dict[str, tuple[str, tuple[str, ...]]] = {
+    "points": ("points not reported", ("mpjpe_mm", "mpjpe_mm_per_point", "acquisition_mpjpe_mm")),
+    "state": ("angles not reported", (
+        "joint_angle_mae_deg", "joint_angle_mae_deg_observable", "joint_angle_mae_deg_per_angle",
+        "joint_angle_rmse_deg", "joint_angle_rmse_deg_per_angle", "joint_rotation_error_deg",
+        "joint_rotation_error_deg_mean", "shoulder_swing_error_deg", "shoulder_twist_error_deg",
+        "torso_position_error_mm", "torso_orientation_error_deg")),
+    "lengths": ("part lengths not reported", ("size_error_pct", "size_error_pct_max", "size_error_pct_max_at",
+                                             "size_stable_frame", "size_accurate_frame")),
+    "dimensions": ("half-dimensions not reported", ("dimension_error_pct", "dimension_error_pct_max")),
+    "mode": ("mode not reported", ("first_tracking_frame", "lost_frames", "reacquisitions")),
+    "head": ("head measurement not reported", ("head_found_rate",)),
+    "labels": ("labels not reported", ("label_accuracy",)),
+}
+
+
+def _nulled(v):
+    """Returns v with every number replaced by None (a nested dict keeps its keys)."""
+    return {k: _nulled(x) for k, x in v.items()} if isinstance(v, Mapping) else None
+
+
+def _not_reported(metrics: dict, reported: set, missing_points: list[str]) -> dict[str, str]:
+    """Sets to None (in place) every metric whose group was not reported; returns
+    {metric: reason} of them (and of MPJPE when some points were never given)."""
+    out = {}
+    for group, (reason, keys) in UNREPORTED.items():
+        if group in reported:
+            continue
+        for k in keys:
+            metrics[k] = _nulled(metrics[k])
+            out[k] = reason
+    if missing_points and "mpjpe_mm" not in out:
+        shown = ", ".join(missing_points[:4]) + (" ..." if len(missing_points) > 4 else "")
+        for k in ("mpjpe_mm", "acquisition_mpjpe_mm"):
+            metrics[k] = None
+            out[k] = f"points not all reported ({len(missing_points)} of 23 missing: {shown})"
+    return out
 
 
 #: nested metrics flattened into scalars with '.' (the sweep's table and the gate read these)
