@@ -167,7 +167,12 @@ def read_metrics(path) -> dict:
     for key in METRIC_TABLES[:3]:
         if key not in m:
             raise InputError(f"metrics file {path} lacks {key}")
+    reasons = m.get("not_reported", {})      # metric -> why it is null (bench.judge.metrics)
+    if not isinstance(reasons, dict) or not all(isinstance(x, str) for x in reasons.values()):
+        raise InputError(f"metrics file {path}: not_reported must be a table of reasons (strings)")
     for k, v in m.items():
+        if k == "not_reported":
+            continue
         if k in METRIC_TABLES:
             if not isinstance(v, dict):
                 raise InputError(f"metrics file {path}: {k} must be a table, got {type(v).__name__}")

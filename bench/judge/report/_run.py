@@ -9,6 +9,7 @@ from pathlib import Path
 
 import cv2
 import numpy as np
+import pandas as pd
 
 from bench.errors import InputError
 from bench.fileio import atomic_write_text, read_json, read_parquet
@@ -90,6 +91,10 @@ def subject_note(scen) -> str:
 
 def tracker_note(cfg) -> str:
     """Returns one sentence naming the tracker's profile and the value of every switch that ran."""
+    impl = getattr(cfg, "impl", None)
+    if impl not in (None, "mikic", "fit"):
+        opts = getattr(cfg, "options", None) or {}
+        return f"Tracker: the plug-in {impl} (bench.plugins), options {opts or 'none'}."
     resolved = getattr(cfg, "resolved", None)
     if resolved is None:
         return f"Tracker: labeling {cfg.labeling}."
@@ -182,8 +187,15 @@ def load_run(run_dir, finished_only: bool = True) -> RunData:
     pts = [f"{p}_{a}" for p in POINT_NAMES for a in "xyz"]
     truth = read_parquet(d / "truth.parquet", "truth table", numeric=["frame", *ANGLE_NAMES, *pts])
     n = len(truth)
-    est = read_parquet(d / "estimates.parquet", "estimates table", ["mode"],
-                       numeric=["frame", *ANGLE_NAMES, *pts, *(f"len_{p}" for p in PART_NAMES)])
+    est = read_parquet(d / "estimates.parquet", "estimates table", numeric=["frame"])
+    # a tracker reports what it reports (bench.estimates): what it left out is drawn as NaN
+    wanted = [*ANGLE_NAMES, *pts, *(f"len_{p}" for p in PART_NAMES)]
+    bad = [c for c in wanted if c in est.columns and not pd.api.types.is_numeric_dtype(est[c])]
+    if bad:
+        raise InputError(f"estimates table {d / 'estimates.parquet'}: column {bad[0]} must hold numbers, "
+                         f"got {est[bad[0]].dtype}")
+    est = est.assign(**{c: np.nan for c in wanted if c not in est.columns},
+                     **({} if "mode" in est.columns else {"mode": ""}))
     dims = [f"dim_err_{p}_{k}_pct" for p in PART_NAMES for k in ("lambda0", "lambda1", "lambda2")]
     frames = read_parquet(d / "frames.parquet", "frames table", ["mode"],
                           numeric=["frame", "scored", "mpjpe_mm", "torso_position_error_mm", "label_accuracy",
@@ -248,9 +260,15 @@ def write_run_report(run_dir, finished_only: bool = True, figures: str = "all") 
     m = run.metrics
     s = run.scenario
     title = f"voxbench run: {s.name}"
-    headline = [[label, _metric(m, key), unit] for key, label, unit in HEADLINE if _metric(m, key) is not None
-                or key.partition(".")[0] in m]
+    why = m.get("not_reported") or {}
+    headline = [[label, _metric(m, key) if _metric(m, key) is not None or key.partition(".")[0] not in why
+                 else f"null: {why[key.partition('.')[0]]}", unit]
+                for key, label, unit in HEADLINE if _metric(m, key) is not None or key.partition(".")[0] in m]
     notes = [SCORED_FRAMES_NOTE, OBSERVABILITY_NOTE, subject_note(s), tracker_note(s.tracker)]
+    if why:
+        reasons = sorted(set(why.values()))
+        notes.insert(0, f"Not scored: {'; '.join(reasons)}: the metrics that need it are null (metrics.json "
+                        f"not_reported names each).")
     if figures != "all":
         notes.append(f"Figures: {figures} (the run was made with --figures {figures}); "
                      f"voxbench report {run.dir.name} draws every figure.")
