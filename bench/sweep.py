@@ -47,6 +47,7 @@ from bench.progress import Progress, report
 # the sweep folder's layout is bench.run_folder's; re-exported here for the sweep's users
 from bench.run_folder import (RESULTS_COLUMNS, RESULTS_DIR, RESULTS_TABLE, SWEEP_MANIFEST, check_figures, format_value,
                               read_manifest, read_records, safe_name)
+from bench.plugins import tracker_label
 from bench.runner import run_scenario
 from bench.scenario import scenario_from_dict, scenario_hash, scenario_to_toml
 
@@ -82,6 +83,8 @@ class SweepTask:
     out_dir: str          # the sweep folder (absolute)
     point: str = ""
     seed: int = 0
+    #: the tracker's name (``bench.plugins.tracker_label``: impl and non-default [tracker] keys)
+    tracker: str = ""
 
     @property
     def result_path(self) -> Path:
@@ -102,7 +105,8 @@ def plan_sweep(sweep, out_dir) -> list[SweepTask]:
                              f"({sweep.source})")
         seen[h] = label
         tasks.append(SweepTask(hash=h, label=label, grid=dict(point), scenario_toml=scenario_to_toml(scen),
-                               run_dir=f"runs/{scen.motion.kind}-{h}", out_dir=str(out_dir), point=plabel, seed=seed))
+                               run_dir=f"runs/{scen.motion.kind}-{h}", out_dir=str(out_dir), point=plabel, seed=seed,
+                               tracker=tracker_label(scen.tracker)))
     return tasks
 
 
@@ -121,6 +125,7 @@ def execute_task(task: SweepTask, run_fn: Optional[RunFn] = None) -> dict:
     run_dir = Path(task.out_dir) / task.run_dir
     t0 = time.perf_counter()
     record = {"hash": task.hash, "label": task.label, "point": task.point, "seed": task.seed, "grid": task.grid,
+              "tracker": task.tracker,
               "run_dir": task.run_dir, "status": "ok", "error": None, "traceback": None, "metrics": None}
     try:
         scen = scenario_from_dict(tomllib.loads(task.scenario_toml), f"{task.run_dir}/scenario.toml")
@@ -171,7 +176,7 @@ def _manifest(sweep, tasks) -> dict:
     return {"format": "voxbench-sweep/1", "name": sweep.name, "source": str(sweep.source),
             "base": str(sweep.base), "grid": {k: list(v) for k, v in sweep.grid.items()}, "seeds": sweep.seeds,
             "points": [{"hash": t.hash, "label": t.label, "point": t.point, "seed": t.seed, "grid": t.grid,
-                        "run_dir": t.run_dir} for t in tasks]}
+                        "run_dir": t.run_dir, "tracker": t.tracker} for t in tasks]}
 
 
 def _init_local_worker(threads: int) -> None:

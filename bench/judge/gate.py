@@ -26,11 +26,14 @@ from bench.errors import InputError
 from bench.fileio import read_json
 from bench.judge.metrics import scalar_metrics
 from bench.judge.stats import finite_or_none, summarise
-from bench.run_folder import FINISHED, SWEEP_MANIFEST, read_manifest, read_metrics, read_records, require_finished
+from bench.plugins import DEFAULT_IMPL, tracker_label
+from bench.run_folder import (FINISHED, SWEEP_MANIFEST, format_value, read_manifest, read_metrics, read_records,
+                              require_finished)
 from bench.scenario import load_scenario, scenario_hash
 
 __all__ = ["DEFAULT_TOLERANCES", "Tolerance", "GateRow", "GateResult", "load_results",
-           "make_baseline", "load_baseline", "compare", "format_table", "BASELINE_FORMAT", "SPREAD_Z"]
+           "make_baseline", "load_baseline", "compare", "format_table", "BASELINE_FORMAT", "SPREAD_Z",
+           "result_key", "is_tracker_key", "point_tracker_and_group"]
 
 BASELINE_FORMAT = "voxbench-baseline/2"
 #: multiples of the standard error of a difference of means the gate allows (about 95 %)
@@ -113,15 +116,49 @@ def _point_summary(recs: list[dict]) -> dict:
     failed = [r for r in recs if r["status"] != "ok"]
     flats = [scalar_metrics(r.get("metrics") or {}) for r in recs if r["status"] == "ok"]
     keys = sorted({k for f in flats for k in f})
-    return {"status": "failed" if failed else "ok",
+    why = {k: v for r in recs if r["status"] == "ok" for k, v in ((r.get("metrics") or {}).get("not_reported")
+                                                                 or {}).items()}
+    return {"status": "failed" if failed else "ok", "not_reported": why,
+            "run_dirs": [r["run_dir"] for r in sorted(recs, key=lambda r: r.get("seed") or 0)
+                         if r["status"] == "ok" and r.get("run_dir")],
             "error": "; ".join(f"seed {r.get('seed')}: {r.get('error')}" for r in failed) or None,
             "hashes": sorted(r["hash"] for r in recs if r.get("hash")), "seeds": len(recs),
             "metrics": {k: summarise(f.get(k) for f in flats) for k in keys}}
 
 
+def is_tracker_key(key: str) -> bool:
+    """Returns whether a grid key chooses the tracker (``tracker`` or ``tracker.*``)."""
+    return key == "tracker" or key.startswith("tracker.")
+
+
+def result_key(tracker: str, group: str) -> str:
+    """Returns the gate's key of a grid point: its scenario group (the grid point without its
+    tracker keys), prefixed ``<tracker> | `` unless the tracker is the project's default
+    (``bench.plugins.DEFAULT_IMPL`` with every [tracker] key at its default), so that a
+    baseline made before trackers were named keeps its keys."""
+    return group if tracker in ("", DEFAULT_IMPL) else f"{tracker} | {group}"
+
+
+def point_tracker_and_group(pt: Mapping, sweep_dir: Path) -> tuple[str, str]:
+    """Returns (the tracker's label, the scenario group's label) of a sweep manifest point: the
+    tracker recorded at planning (an older sweep: read from the run's scenario.toml), and the
+    grid point without its tracker keys (``base`` when nothing else varies)."""
+    tracker = pt.get("tracker") or ""
+    if not tracker:
+        sp = sweep_dir / str(pt.get("run_dir", "")) / "scenario.toml"
+        tracker = tracker_label(load_scenario(sp).tracker) if pt.get("run_dir") and sp.is_file() else DEFAULT_IMPL
+    grid = pt.get("grid")
+    if not isinstance(grid, Mapping):
+        return tracker, str(pt.get("point") or pt.get("label") or pt["hash"])
+    label = ",".join(f"{k}={format_value(v)}" for k, v in grid.items() if not is_tracker_key(k))
+    return tracker, label or "base"
+
+
 def load_results(path) -> dict[str, dict]:
-    """Returns {grid point label: _point_summary} of a sweep folder (its records grouped by
-    point over seeds) or a run folder (its metrics.json, one seed); InputError when it is
+    """Returns {key: _point_summary with its "tracker" and "group"} of a sweep folder (its
+    records grouped by grid point over seeds; ``result_key``: the grid point without its
+    tracker keys, prefixed by the tracker unless it is the default) or a run folder (its
+    metrics.json, one seed, keyed by the scenario's name the same way); InputError when it is
     neither."""
     path = Path(path)
     if not path.is_dir():
@@ -130,11 +167,16 @@ def load_results(path) -> dict[str, dict]:
         manifest = read_manifest(path)
         records = read_records(path)
         groups: dict[str, list] = {}
+        names: dict[str, tuple[str, str]] = {}
         for pt in manifest["points"]:
             rec = records.get(pt["hash"])
             if rec is not None:
-                groups.setdefault(str(pt.get("point") or pt.get("label") or pt["hash"]), []).append(rec)
-        return {k: _point_summary(v) for k, v in groups.items()}
+                tracker, group = point_tracker_and_group(pt, path)
+                key = result_key(tracker, group)
+                groups.setdefault(key, []).append(rec)
+                names[key] = (tracker, group)
+        return {k: {**_point_summary(v), "tracker": names[k][0], "group": names[k][1], "sweep_dir": str(path)}
+                for k, v in groups.items()}
     mpath = path / "metrics.json"
     if mpath.is_file() or (path / FINISHED).is_file():
         require_finished(path)
@@ -142,8 +184,11 @@ def load_results(path) -> dict[str, dict]:
         spath = path / "scenario.toml"
         scen = load_scenario(spath) if spath.is_file() else None
         name = scen.name if scen else path.name
-        rec = {"status": "ok", "error": None, "hash": scenario_hash(scen) if scen else None, "metrics": metrics}
-        return {name: _point_summary([rec])}
+        rec = {"status": "ok", "error": None, "hash": scenario_hash(scen) if scen else None, "metrics": metrics,
+               "run_dir": "."}
+        tracker = tracker_label(scen.tracker) if scen else DEFAULT_IMPL
+        return {result_key(tracker, name): {**_point_summary([rec]), "tracker": tracker, "group": name,
+                                            "sweep_dir": str(path)}}
     raise InputError(f"{path} is neither a run folder (no metrics.json) nor a sweep folder (no {SWEEP_MANIFEST})")
 
 
