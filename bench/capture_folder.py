@@ -40,8 +40,7 @@ from bench.errors import InputError
 from bench.estimates import read_estimates_file
 from bench.fileio import atomic_path, atomic_write_text, check_out_dir, read_parquet, write_json_atomic
 from bench.progress import Progress, report
-from bench.run_folder import (frame_file, is_finished, prepare, read_labels_checked, safe_name,
-                              write_labels)
+from bench.run_folder import frame_file, is_finished, prepare, safe_name
 from bench.runner import (HEAD_FINDER_TABLE, acquisition_head_centre, refuse_outside_volume, score_and_report)
 from bench.scenario import load_scenario, scenario_to_toml
 from bench.sensing.cameras import rig_view
@@ -127,27 +126,18 @@ def truth_and_capture(d) -> tuple[Path, Path]:
                      f"folder, got {d}")
 
 
-def _copy_labels(src: Path, out: Path, truth: Path, frames) -> None:
-    """Copies a labels folder (<frame:05d>.npz, key labels) into out/tracker_labels, each
-    checked against the capture's occupied voxels."""
+def _copy_labels(src: Path, out: Path, frames) -> None:
+    """Copies a labels folder (<frame:05d>.npz, key labels) into out/tracker_labels (each is
+    checked against the frame's occupied voxels when scored, ``bench.runner.score_run``)."""
     if not src.is_dir():
         raise InputError(f"--labels must be a folder of <frame:05d>.npz files, got {src}")
     (out / "tracker_labels").mkdir(exist_ok=True)
     found = 0
     for fr in frames:
         p = src / f"{int(fr):05d}.npz"
-        if not p.is_file():
-            continue
-        labels = read_labels_checked(p)
-        true = read_labels_checked(frame_file(truth, "voxel_truth", int(fr)))
-        if true is not None and len(labels) != len(true):
-            raise InputError(f"labels file {p} has {len(labels)} labels, the frame has {len(true)} occupied voxels "
-                             f"(one label per voxel in occupied_indices order)")
-        if labels.size and (labels.min() < -1 or labels.max() > 9):
-            raise InputError(f"labels file {p} holds {int(labels.min())} .. {int(labels.max())}; expected a part "
-                             f"index 0 .. 9 or -1")
-        write_labels(frame_file(out, "tracker_labels", int(fr)), labels)
-        found += 1
+        if p.is_file():
+            shutil.copy2(p, frame_file(out, "tracker_labels", int(fr)))
+            found += 1
     if not found:
         raise InputError(f"--labels {src} holds no <frame:05d>.npz of the capture's frames")
 
@@ -180,6 +170,6 @@ def score_estimates(d, estimates, out_dir=None, labels=None, figures: str = "sum
     with atomic_path(out / "estimates.parquet") as tmp:
         est.to_parquet(tmp, index=False)
     if labels is not None:
-        _copy_labels(Path(labels), out, truth, tt["frame"].to_numpy())
+        _copy_labels(Path(labels), out, tt["frame"].to_numpy())
     metrics, t_scored = score_and_report(out, len(tt), figures=figures)
     return metrics, out, t_scored - t0

@@ -152,6 +152,8 @@ def read_estimates_file(path, frames) -> tuple[pd.DataFrame, set[str]]:
 
     numeric = [c for g in groups - {"mode"} for c in GROUP_COLUMNS[g] if c in df.columns]
     for c in numeric:
+        if pd.api.types.is_numeric_dtype(df[c]):
+            continue
         v = pd.to_numeric(df[c], errors="coerce")
         bad = v.isna() & df[c].notna()
         if bad.any():
@@ -166,6 +168,8 @@ def read_estimates_file(path, frames) -> tuple[pd.DataFrame, set[str]]:
             raise InputError(f"{where}: mode must be one of {list(_MODES)}, got {df['mode'].iloc[i]!r} at frame {want[i]}")
 
     nan_all = np.ones(len(df), bool)
+    values = df[numeric].to_numpy(float)
+    where_col = {c: j for j, c in enumerate(numeric)}
     for g in sorted(groups - {"mode"}):
         cols = [c for c in GROUP_COLUMNS[g] if c in df.columns]
         if g == "points":      # each point on its own: a point may be missing from a frame
@@ -173,7 +177,7 @@ def read_estimates_file(path, frames) -> tuple[pd.DataFrame, set[str]]:
         else:
             blocks = [cols]
         for b in blocks:
-            isn = np.isnan(df[b].to_numpy(float))
+            isn = np.isnan(values[:, [where_col[c] for c in b]])
             part = isn.any(axis=1) & ~isn.all(axis=1)
             if part.any():
                 i = int(np.argmax(part))
@@ -192,10 +196,10 @@ def read_estimates_file(path, frames) -> tuple[pd.DataFrame, set[str]]:
                              f"lost or acquiring (give mode = \"lost\" for a frame the tracker had nothing for)")
 
     def check_scale(cols, limit, what):
-        cols = [c for c in cols if c in df.columns]
+        cols = [c for c in cols if c in where_col]
         if not cols:
             return
-        v = np.abs(df[cols].to_numpy(float))
+        v = np.abs(values[:, [where_col[c] for c in cols]])
         if np.nanmax(v, initial=0.0) > limit:
             j = int(np.nanargmax(np.where(np.isfinite(v), v, -1).max(axis=0)))
             raise InputError(f"{where}: {cols[j]} reaches {np.nanmax(v[:, j]):.4g}: {what}")
@@ -203,6 +207,6 @@ def read_estimates_file(path, frames) -> tuple[pd.DataFrame, set[str]]:
                  *GROUP_COLUMNS["head"]], MAX_COORDINATE_M, "millimetres? the columns are metres")
     check_scale(list(ANGLE_NAMES), MAX_ANGLE_RAD, "degrees? the angles are radians")
     for c in KEPT_COLUMNS:
-        if c in df.columns and c != "head_found":
+        if c in df.columns and c != "head_found" and not pd.api.types.is_numeric_dtype(df[c]):
             df[c] = pd.to_numeric(df[c], errors="coerce").astype(float)
     return df, groups

@@ -73,7 +73,7 @@ class Volume:
     voxel_size: float
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(eq=False)
 class Frame:
     """One frame handed to ``step``.
 
@@ -81,13 +81,22 @@ class Frame:
     voxels : the visual hull (``tracker.grid.VoxelGrid``: occupancy (nx, ny, nz) bool, origin
     (3,) m the grid's minimum corner, voxel_size m; voxel (i, j, k) has its centre at
     origin + (i + 0.5, j + 0.5, k + 0.5) * voxel_size); silhouettes : (C, H, W) bool, camera
-    c's silhouette as handed to the tracker, in the order of the factory's ``cameras``.
+    c's silhouette as handed to the tracker, in the order of the factory's ``cameras`` (read
+    on first use when the bench re-tracks from files: a tracker that never looks at them does
+    not pay for the images).
     """
 
     index: int
     time_s: float
     voxels: VoxelGrid
-    silhouettes: np.ndarray
+    #: the (C, H, W) array, or a function returning it (called once, on first use)
+    silhouette_source: Any = field(repr=False, default=None)
+
+    @property
+    def silhouettes(self) -> np.ndarray:
+        if callable(self.silhouette_source):
+            self.silhouette_source = np.asarray(self.silhouette_source(), bool)
+        return self.silhouette_source
 
 
 @dataclass

@@ -235,7 +235,11 @@ def score_run(run_dir, finished_only: bool = True) -> tuple[dict, object]:
         if e is not None:
             reported.add("labels")
         t = read_labels_checked(frame_file(d, "voxel_truth", fr)) if e is not None else None
-        if t is not None and e is not None and len(t) == len(e):
+        if t is not None and e is not None:
+            if len(t) != len(e) or (e.size and (e.min() < -1 or e.max() >= len(PART_NAMES))):
+                raise InputError(f"labels file {frame_file(d, 'tracker_labels', fr)} must hold one part index "
+                                 f"(-1 .. {len(PART_NAMES) - 1}) per occupied voxel, {len(t)}, got {len(e)} labels "
+                                 f"in {int(e.min()) if e.size else 0} .. {int(e.max()) if e.size else 0}")
             true_l.append(t)
             est_l.append(e)
             lf.append(int(fr))
@@ -420,7 +424,7 @@ def run_scenario(scenario, out_dir=None, progress: Optional[Progress] = None, tr
     for f in capture.frames():
         ms = {"simulate": sim_ms, "render": f.ms["render"] + f.ms.get("silhouettes", 0.0), "carve": f.ms["carve"]}
         frame = Frame(index=f.frame, time_s=float(seq.times[f.frame]), voxels=f.hull.grid,
-                      silhouettes=np.asarray(f.silhouettes, bool))
+                      silhouette_source=np.asarray(f.silhouettes, bool))
         labels = _track_frame(tracker, frame, scenario, log, head_acq, ms)
         write_capture_frame(out, f)
         if labels is not None:
@@ -480,7 +484,7 @@ def retrack_run(run_dir, out_dir, sets: list[str] = (), tracker_factory=None, fi
         fr = int(fr)
         grid = read_voxel_grid(frame_file(src, "voxels", fr))
         frame = Frame(index=fr, time_s=float(times[i]), voxels=grid,
-                      silhouettes=read_silhouettes(src, len(cameras), fr))
+                      silhouette_source=lambda fr=fr: read_silhouettes(src, len(cameras), fr))
         ms = {k: float(old[f"ms_{k}"].iloc[i]) for k in ("simulate", "render", "carve")}
         labels = _track_frame(tracker, frame, scenario, log, head_acq, ms)
         if labels is not None:

@@ -110,6 +110,14 @@ def test_a_plugin_by_module_factory_runs_and_is_scored_on_what_it_reports(tmp_pa
     assert load_scenario(out / "scenario.toml").tracker.impl == "test_plugins:make_blob_tracker"
 
 
+def test_a_plugin_retracks_a_finished_run(own_run, tmp_path):
+    """voxbench track with impl: the plug-in steps on the run's saved voxels and silhouettes."""
+    out = tmp_path / "blob"
+    assert main(["track", str(own_run), "--out", str(out), "--set", 'tracker.impl="test_plugins:make_blob_tracker"',
+                 "--figures", "none"]) == 0
+    assert json.loads((out / "metrics.json").read_text())["mpjpe_mm"] == pytest.approx(_blob_mpjpe(out), rel=1e-9)
+
+
 def test_a_plugin_through_an_installed_entry_point(tmp_path):
     dist = tmp_path / "dist"
     (dist / "blob_plugin").mkdir(parents=True)

@@ -12,6 +12,7 @@ import numpy as np
 import pandas as pd
 
 from bench.errors import InputError
+from bench.estimates import reported_groups
 from bench.fileio import atomic_write_text, read_json, read_parquet
 from bench.run_folder import frame_file, read_labels_checked, read_metrics, require_finished, silhouette_file
 from bench.scenario import load_scenario, scenario_to_dict
@@ -188,7 +189,9 @@ def load_run(run_dir, finished_only: bool = True) -> RunData:
     truth = read_parquet(d / "truth.parquet", "truth table", numeric=["frame", *ANGLE_NAMES, *pts])
     n = len(truth)
     est = read_parquet(d / "estimates.parquet", "estimates table", numeric=["frame"])
-    # a tracker reports what it reports (bench.estimates): what it left out is drawn as NaN
+    # a tracker reports what it reports (bench.estimates): what it left out is drawn as NaN,
+    # a group given in part is a damaged table
+    reported_groups(est.columns, f"estimates table {d / 'estimates.parquet'}")
     wanted = [*ANGLE_NAMES, *pts, *(f"len_{p}" for p in PART_NAMES)]
     bad = [c for c in wanted if c in est.columns and not pd.api.types.is_numeric_dtype(est[c])]
     if bad:
