@@ -33,7 +33,6 @@ import shutil
 import time
 from pathlib import Path
 
-import numpy as np
 import pandas as pd
 
 from bench.errors import InputError
@@ -41,8 +40,9 @@ from bench.estimates import read_estimates_file
 from bench.fileio import atomic_path, atomic_write_text, check_out_dir, read_parquet, write_json_atomic
 from bench.progress import Progress, report
 from bench.run_folder import frame_file, is_finished, prepare, safe_name
-from bench.runner import (HEAD_FINDER_TABLE, acquisition_head_centre, refuse_outside_volume, score_and_report)
-from bench.scenario import load_scenario, scenario_to_toml
+from bench.runner import (HEAD_FINDER_TABLE, acquisition_head_centre, copy_entries, refuse_outside_volume,
+                          score_and_report)
+from bench.scenario import scenario_to_toml
 from bench.sensing.cameras import rig_view
 from bench.sensing.capture import open_capture, write_capture_frame
 from bench.world.sequence import generate_sequence, write_truth
@@ -154,17 +154,11 @@ def score_estimates(d, estimates, out_dir=None, labels=None, figures: str = "sum
     if out.resolve() == truth.resolve() or out.resolve() == cap.resolve():
         raise InputError(f"--out must be another folder than the capture's ({out})")
     prepare(out)
-    out.mkdir(parents=True, exist_ok=True)
-    for name in _TRUTH_FILES:
-        if (truth / name).is_file():
-            shutil.copy2(truth / name, out / name)
-    shutil.copytree(truth / "voxel_truth", out / "voxel_truth")
-    if figures == "all":
-        for name in ("cameras", *_CAPTURE_FOLDERS):
-            if (cap / name).is_dir():
-                shutil.copytree(cap / name, out / name, dirs_exist_ok=True)
-        if truth != cap and (truth / "cameras" / "true").is_dir():
-            shutil.copytree(truth / "cameras" / "true", out / "cameras" / "true", dirs_exist_ok=True)
+    copy_entries(truth, out, _TRUTH_FILES, ("voxel_truth",))
+    if figures == "all":        # the camera image and the voxels of the report
+        copy_entries(cap, out, (), ("cameras", *_CAPTURE_FOLDERS))
+        if truth != cap:
+            copy_entries(truth / "cameras", out / "cameras", (), ("true",))
     if "time_s" not in est.columns:
         est.insert(1, "time_s", tt["time_s"].to_numpy(float))
     with atomic_path(out / "estimates.parquet") as tmp:

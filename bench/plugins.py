@@ -52,7 +52,7 @@ from tracker.kinematics import points as model_points
 
 __all__ = ["ENTRY_POINT_GROUP", "BUILTIN", "DEFAULT_IMPL", "MODES", "Volume", "Frame", "Estimate",
            "TrackerPlugin", "TrackerFactory", "ModelTrackerAdapter", "impl_name", "tracker_label",
-           "load_factory", "make_tracker", "legacy_adapter", "volume_of"]
+           "load_factory", "make_tracker", "volume_of"]
 
 #: the entry-point group installed distributions register tracker factories under
 ENTRY_POINT_GROUP = "voxbench.trackers"
@@ -279,12 +279,6 @@ def make_tracker(config: TrackerConfig, *, cameras: Sequence[Camera], volume: Vo
         raise InputError(f"tracker.impl {impl!r}: the factory returned {type(obj).__name__}, which has no "
                          f"step(frame) method")
     return obj
-
-
-def legacy_adapter(factory):
-    """Returns a make_tracker-like callable for the runner's ``tracker_factory`` argument (a
-    callable of the TrackerConfig returning an object with step(grid)): wrapped like a built-in."""
-    return lambda config, **_: ModelTrackerAdapter(factory(config))
 
 
 def volume_of(voxels_config) -> Volume:

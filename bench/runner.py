@@ -10,6 +10,8 @@
   ``head_found``, the head centre it measured (``head_meas_x/_y/_z``, NaN when none),
   ``n_voxels`` and the time of each stage (``ms_<stage>``); a frame for which the tracker
   returned nothing has NaN values (scored with its last estimate, ``bench.judge.metrics``);
+  the columns are those of what the tracker reported (``bench.estimates``: the built-in
+  trackers report all, a plug-in of ``[tracker] impl``, ``bench.plugins``, what it gives);
 * ``head_finder.parquet``: per frame the centre the paper's acquisition head finder gives when
   run over the whole volume, independently of tracking (``head_acq_x/_y/_z``, NaN when none;
   ``ms_head_acq``), for ``head_found_rate_acquisition`` (``scoring.acquisition_head``);
@@ -38,9 +40,11 @@ import numpy as np
 import pandas as pd
 
 from bench.errors import InputError
+from bench.estimates import GROUPS, reported_groups
 from bench.fileio import atomic_path, atomic_write_text, read_json, read_parquet, write_json_atomic
 from bench.judge.metrics import DIMENSIONS, ROTATION_JOINTS, TIMING_STAGES, compute_metrics
 from bench.judge.report import write_run_report
+from bench.plugins import MODES, Estimate, Frame, ModelTrackerAdapter, impl_name, make_tracker, volume_of
 from bench.progress import Progress, report
 from bench.run_folder import (FINISHED, check_figures, frame_file, mark_finished, point_columns, point_table,
                               points_of, prepare, read_labels_checked, read_silhouettes, read_voxel_grid,
@@ -49,14 +53,12 @@ from bench.scenario import load_scenario, scenario_hash, scenario_to_toml
 from bench.sensing.cameras import read_rig_files, rig_view
 from bench.sensing.capture import open_capture, plot_views, write_capture_frame
 from bench.world.sequence import generate_sequence, write_truth
-from bench.estimates import GROUPS, reported_groups
-from bench.plugins import MODES, Estimate, Frame, ModelTrackerAdapter, impl_name, make_tracker, volume_of
 from tracker.body import ANGLE_NAMES, PART_NAMES, POINT_NAMES, STATE_NAMES, BodyModel
 from tracker.head import UP, find_head
 from tracker.voxels import VoxelSet
 
 __all__ = ["EstimateLog", "run_scenario", "retrack_run", "default_run_dir", "score_run", "finish_run",
-           "score_and_report", "estimate_arrays",
+           "score_and_report", "estimate_arrays", "copy_entries",
            "estimates_table", "frames_table", "STAGES",
            "HEAD_FINDER_TABLE", "acquisition_head_centre"]
 
@@ -389,7 +391,8 @@ def run_scenario(scenario, out_dir=None, progress: Optional[Progress] = None, tr
     carve and track, frame by frame). tracker_factory(tracker config) makes the tracker
     (default ``tracker.Tracker``): an object whose ``step(grid)`` returns an Estimate, or
     None for a frame it has no estimate for. figures: the report's figures, all, summary or
-    none (``bench.judge.report``; ``voxbench report DIR`` draws every figure later).
+    none (``bench.judge.report``; ``voxbench report DIR`` draws every figure later). Without
+    tracker_factory the tracker is the one ``[tracker] impl`` names (``bench.plugins``).
     """
     check_figures(figures)
     if scenario.scoring.from_frame >= scenario.frames:
@@ -446,6 +449,18 @@ CAPTURE_FILES = ("humanoid.xml", "body.json", "truth.parquet", "checks.json", "a
 CAPTURE_FOLDERS = ("cameras", "silhouettes", "voxels", "voxel_truth")
 
 
+def copy_entries(src: Path, out: Path, files=(), folders=()) -> None:
+    """Copies the named files and folders of src that exist into out (created; a folder
+    merges into one already there)."""
+    out.mkdir(parents=True, exist_ok=True)
+    for name in files:
+        if (src / name).is_file():
+            shutil.copy2(src / name, out / name)
+    for name in folders:
+        if (src / name).is_dir():
+            shutil.copytree(src / name, out / name, dirs_exist_ok=True)
+
+
 def retrack_run(run_dir, out_dir, sets: list[str] = (), tracker_factory=None, figures: str = "all") -> dict:
     """Runs the tracker again on a finished run's capture (its voxels) into out_dir, with
     ``[tracker]`` changed by ``sets`` (``tracker.KEY=VALUE``; nothing else may change, the
@@ -466,13 +481,7 @@ def retrack_run(run_dir, out_dir, sets: list[str] = (), tracker_factory=None, fi
     if out.resolve() == src.resolve():
         raise InputError(f"--out must be another folder than the run re-tracked ({src})")
     prepare(out)
-    out.mkdir(parents=True, exist_ok=True)
-    for name in CAPTURE_FILES:
-        if (src / name).is_file():
-            shutil.copy2(src / name, out / name)
-    for name in CAPTURE_FOLDERS:
-        if (src / name).is_dir():
-            shutil.copytree(src / name, out / name)
+    copy_entries(src, out, CAPTURE_FILES, CAPTURE_FOLDERS)
     atomic_write_text(out / "scenario.toml", scenario_to_toml(scenario))
     (out / "tracker_labels").mkdir(exist_ok=True)
     old = read_parquet(src / "estimates.parquet", "estimates table", ["frame", "ms_simulate", "ms_render", "ms_carve"])

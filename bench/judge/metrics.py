@@ -506,20 +506,20 @@ def compute_metrics(*, body_true, x_true, p_true, x_est, p_est, len_est, modes,
     return metrics, per_frame
 
 
-#: per group a tracker may leave out: (the reason, the metrics that need it)
-UNREPORTED: dict[str, tuple[str, tuple[str, ...]]] = {
-    "points": ("points not reported", ("mpjpe_mm", "mpjpe_mm_per_point", "acquisition_mpjpe_mm")),
-    "state": ("angles not reported", (
+#: per group a tracker may leave out: (the reason, the metrics that need it), ...
+UNREPORTED: dict[str, tuple[tuple[str, tuple[str, ...]], ...]] = {
+    "points": (("points not reported", ("mpjpe_mm", "mpjpe_mm_per_point", "acquisition_mpjpe_mm")),),
+    "state": (("angles not reported", (
         "joint_angle_mae_deg", "joint_angle_mae_deg_observable", "joint_angle_mae_deg_per_angle",
         "joint_angle_rmse_deg", "joint_angle_rmse_deg_per_angle", "joint_rotation_error_deg",
-        "joint_rotation_error_deg_mean", "shoulder_swing_error_deg", "shoulder_twist_error_deg",
-        "torso_position_error_mm", "torso_orientation_error_deg")),
-    "lengths": ("part lengths not reported", ("size_error_pct", "size_error_pct_max", "size_error_pct_max_at",
-                                             "size_stable_frame", "size_accurate_frame")),
-    "dimensions": ("half-dimensions not reported", ("dimension_error_pct", "dimension_error_pct_max")),
-    "mode": ("mode not reported", ("first_tracking_frame", "lost_frames", "reacquisitions")),
-    "head": ("head measurement not reported", ("head_found_rate",)),
-    "labels": ("labels not reported", ("label_accuracy",)),
+        "joint_rotation_error_deg_mean", "shoulder_swing_error_deg", "shoulder_twist_error_deg")),
+              ("torso pose not reported", ("torso_position_error_mm", "torso_orientation_error_deg"))),
+    "lengths": (("part lengths not reported", ("size_error_pct", "size_error_pct_max", "size_error_pct_max_at",
+                                              "size_stable_frame", "size_accurate_frame")),),
+    "dimensions": (("half-dimensions not reported", ("dimension_error_pct", "dimension_error_pct_max")),),
+    "mode": (("mode not reported", ("first_tracking_frame", "lost_frames", "reacquisitions")),),
+    "head": (("head measurement not reported", ("head_found_rate",)),),
+    "labels": (("labels not reported", ("label_accuracy",)),),
 }
 
 
@@ -532,12 +532,13 @@ def _not_reported(metrics: dict, reported: set, missing_points: list[str]) -> di
     """Sets to None (in place) every metric whose group was not reported; returns
     {metric: reason} of them (and of MPJPE when some points were never given)."""
     out = {}
-    for group, (reason, keys) in UNREPORTED.items():
+    for group, parts in UNREPORTED.items():
         if group in reported:
             continue
-        for k in keys:
-            metrics[k] = _nulled(metrics[k])
-            out[k] = reason
+        for reason, keys in parts:
+            for k in keys:
+                metrics[k] = _nulled(metrics[k])
+                out[k] = reason
     if missing_points and "mpjpe_mm" not in out:
         shown = ", ".join(missing_points[:4]) + (" ..." if len(missing_points) > 4 else "")
         for k in ("mpjpe_mm", "acquisition_mpjpe_mm"):
