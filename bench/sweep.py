@@ -3,6 +3,7 @@
 Layout of a sweep folder ``DIR``::
 
     DIR/sweep.json              what was asked: name, source, base, grid, every point's hash
+                                and tracker (``bench.plugins.tracker_label``; so has each record)
     DIR/runs/<motion kind>-<hash>/  each run's own folder (everything ``voxbench run`` writes)
     DIR/results/<hash>.json     each run's record, written atomically when the run ends
     DIR/results.parquet         one row per finished run: point, seed, grid values, scalar metrics,

@@ -59,6 +59,24 @@ def make_nothing(**kwargs):
     return object()
 
 
+class BadTracker:
+    """Returns what options["bad"] names instead of a proper Estimate."""
+
+    def __init__(self, bad):
+        self.bad = bad
+
+    def step(self, frame):
+        n = int(frame.voxels.occupancy.sum())
+        return {"dict": {"points": np.zeros((23, 3))},
+                "points shape": Estimate(points=np.zeros((22, 3))),
+                "mode": Estimate(points=np.zeros((23, 3)), mode="flying"),
+                "labels": Estimate(points=np.zeros((23, 3)), labels=np.zeros(n + 1, int))}[self.bad]
+
+
+def make_bad(**kwargs):
+    return BadTracker(kwargs["options"]["bad"])
+
+
 def _blob_mpjpe(run: Path, offset=(0.0, 0.0, 0.0)) -> float:
     """The blob's MPJPE from the files: truth.parquet and voxels/, scored frames 1..N-1."""
     truth = pd.read_parquet(run / "truth.parquet")
@@ -167,6 +185,37 @@ def test_a_bad_impl_is_one_line_and_exit_2(impl, message, tmp_path, capsys):
                  "--out", str(tmp_path / "x"), "--figures", "none"]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and message in err
+
+
+@pytest.mark.parametrize("bad, message", [
+    ("dict", "must return a bench.plugins.Estimate or None, got dict"),
+    ("points shape", "points must have shape (23, 3), got (22, 3)"),
+    ("mode", "mode must be one of"),
+    ("labels", "labels must be one per occupied voxel"),
+])
+def test_a_plugin_returning_a_bad_estimate_is_one_line_and_exit_2(bad, message, tmp_path, capsys):
+    assert main(["run", "scenarios/walking.toml", "--frames", "2", "--set", "voxels.size_mm=40",
+                 "--set", 'tracker.impl="test_plugins:make_bad"', "--set", f"tracker.options={{bad={json.dumps(bad)}}}",
+                 "--out", str(tmp_path / "x"), "--figures", "none"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and message in err, err
+    assert not (tmp_path / "x" / "finished.json").exists()
+
+
+def test_fit_goes_through_the_builtin_adapter_or_is_one_line(tmp_path, capsys):
+    """impl = "fit" is tracker.fit.FitTracker with the [tracker] keys, through the adapter the
+    project's tracker uses (every estimate column); where tracker/fit.py is not there yet,
+    one line and exit 2."""
+    import importlib.util
+    rc = main(["run", "scenarios/walking.toml", "--frames", "3", "--set", "voxels.size_mm=40",
+               "--set", 'tracker.impl="fit"', "--out", str(tmp_path / "fit"), "--figures", "none"])
+    if importlib.util.find_spec("tracker.fit") is None:
+        err = capsys.readouterr().err.strip()
+        assert rc == 2 and len(err.splitlines()) == 1 and "tracker.fit" in err
+        return
+    assert rc == 0
+    est = pd.read_parquet(tmp_path / "fit" / "estimates.parquet")
+    assert {"tx", "l_hand_x", "len_torso", "lam2_torso", "mode"} <= set(est.columns)
 
 
 def test_builtin_names_and_labels():

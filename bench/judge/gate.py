@@ -1,8 +1,10 @@
 """The regression gate: every gated metric of every grid point against a committed baseline.
 
 A baseline (``reports/baseline.json``) holds, per gated metric, the direction that is better
-and an absolute and a relative tolerance, and per grid point (keyed by its label: the grid
-point for a sweep, the scenario name for a single run) each gated metric's mean, standard
+and an absolute and a relative tolerance, and per grid point (keyed by its tracker and its
+label, ``result_key``: the grid point without its tracker keys for a sweep, the scenario name
+for a single run, prefixed ``<tracker> | `` unless the tracker is the project's default, so a
+baseline of the default tracker keeps its keys) each gated metric's mean, standard
 deviation and count over the point's seeds. The gate compares means over seeds: a value fails
 when its mean is worse than the baseline's by more than
 
