@@ -19,7 +19,7 @@ from tracker import acquisition as acq_mod
 from tracker import labeling as lab_mod
 from tracker import tracker as trk_mod
 from tracker.body import PART_NAMES, POINT_INDEX, Q, angle_index
-from tracker.config import PROFILES, SWITCHES
+from tracker.config import BENCH_KEYS, PROFILES, SWITCHES
 from tracker.grid import VoxelGrid
 from tracker.head import find_head
 from tracker.kinematics import points as model_points
@@ -39,7 +39,7 @@ def test_paper_and_full_differ_in_exactly_the_documented_switches():
     assert differ == set(SWITCHES)
     # the switches are the fields that default to None ("as the profile says"), each in both
     # profiles, and nothing else is
-    none_fields = {f.name for f in dataclasses.fields(TrackerConfig) if f.default is None}
+    none_fields = {f.name for f in dataclasses.fields(TrackerConfig) if f.default is None} - set(BENCH_KEYS)
     assert none_fields == set(SWITCHES)
     assert all(set(v) == set(SWITCHES) for v in PROFILES.values())
     assert set(PROFILES) == set(dataclasses.fields(TrackerConfig)[

@@ -20,7 +20,7 @@ import dataclasses
 from dataclasses import dataclass, field
 from typing import Any
 
-__all__ = ["TrackerConfig", "PROFILES", "SWITCHES"]
+__all__ = ["TrackerConfig", "PROFILES", "SWITCHES", "BENCH_KEYS"]
 
 
 @dataclass(frozen=True)
@@ -159,6 +159,9 @@ class TrackerConfig:
         return dataclasses.replace(self, **{k: prof[k] for k in SWITCHES if getattr(self, k) is None})
 
 
+#: the fields the bench's tracker loader reads (bench.plugins: which tracker, a plug-in's
+#: options); None there means the default tracker and no options, not "as the profile says"
+BENCH_KEYS: tuple[str, ...] = ("impl", "options")
 #: the switch fields: the additions beyond the paper, in the order of the dataclass
 SWITCHES: tuple[str, ...] = ("ekf_iterations", "limb_repair", "limb_attachment", "head_fallback", "lost_track",
                              "cheap_reacquisition", "torso_from_prediction", "torso_elliptic",
