@@ -50,7 +50,7 @@ from tracker.config import TrackerConfig
 from tracker.grid import VoxelGrid
 from tracker.kinematics import points as model_points
 
-__all__ = ["ENTRY_POINT_GROUP", "BUILTIN", "DEFAULT_IMPL", "MODES", "Volume", "Frame", "Estimate",
+__all__ = ["ENTRY_POINT_GROUP", "BUILTIN", "MEASURES_HEAD", "DEFAULT_IMPL", "MODES", "Volume", "Frame", "Estimate",
            "TrackerPlugin", "TrackerFactory", "ModelTrackerAdapter", "impl_name", "tracker_label",
            "load_factory", "make_tracker", "volume_of"]
 
@@ -60,6 +60,9 @@ ENTRY_POINT_GROUP = "voxbench.trackers"
 DEFAULT_IMPL = "mikic"
 #: built-in names -> "module:class" of a tracker made from a TrackerConfig with step(grid)
 BUILTIN: dict[str, str] = {DEFAULT_IMPL: "tracker:Tracker", "fit": "tracker.fit:FitTracker"}
+#: the built-ins that search for the head while tracking (``head_found_rate``); fit fits the
+#: whole model and measures no head of its own: its rate is null, "head measurement not reported"
+MEASURES_HEAD = (DEFAULT_IMPL,)
 #: the modes an Estimate may report (``bench.judge.metrics``: lost frames, re-acquisitions)
 MODES = ("acquiring", "refining", "tracking", "lost")
 
@@ -153,11 +156,13 @@ class ModelTrackerAdapter:
     Reported every frame: the state, the model's 23 points at it (``tracker.kinematics``, with
     the last body model the tracker gave), the lengths and half-dimensions of that body, the
     labels (-1 for every voxel when it returned nothing), the mode (``lost`` when it returned
-    nothing), the head centre it measured (when found and measured) and its stage times.
+    nothing), the head centre it measured (when found and measured; with measures_head, NaN
+    when not, so that a miss counts; without, not reported) and its stage times.
     """
 
-    def __init__(self, inner):
+    def __init__(self, inner, measures_head: bool = True):
         self.inner = inner
+        self.measures_head = measures_head
         self.body: BodyModel | None = None
 
     def step(self, frame: Frame) -> Estimate:
@@ -166,7 +171,8 @@ class ModelTrackerAdapter:
         if est is None:
             return Estimate(points=np.full((23, 3), np.nan), state=np.full(23, np.nan),
                             lengths=np.full(10, np.nan), half_dimensions=np.full((10, 3), np.nan),
-                            labels=np.full(n, -1), mode="lost", head=np.full(3, np.nan))
+                            labels=np.full(n, -1), mode="lost",
+                            head=np.full(3, np.nan) if self.measures_head else None)
         if est.body is not None:
             self.body = est.body
         body = self.body
@@ -184,7 +190,7 @@ class ModelTrackerAdapter:
             lengths=np.array([body.length(p) for p in PART_NAMES]) if body is not None else np.full(10, np.nan),
             half_dimensions=body.lam_array if body is not None else np.full((10, 3), np.nan),
             labels=np.asarray(est.labels) if est.labels is not None else np.full(n, -1),
-            mode=est.mode, head=head, timings_ms=dict(est.timings_ms or {}))
+            mode=est.mode, head=head if self.measures_head else None, timings_ms=dict(est.timings_ms or {}))
 
 
 # ----------------------------------------------------------------------------- loading
@@ -267,7 +273,7 @@ def make_tracker(config: TrackerConfig, *, cameras: Sequence[Camera], volume: Vo
         if options:
             raise InputError(f"tracker.options is for plug-ins; the built-in tracker {impl!r} takes the "
                              f"[tracker] keys, got options {sorted(options)}")
-        return ModelTrackerAdapter(factory(config))
+        return ModelTrackerAdapter(factory(config), measures_head=impl in MEASURES_HEAD)
     try:
         obj = factory(cameras=list(cameras), volume=volume, fps=float(fps), options=options)
     except InputError:

@@ -216,6 +216,8 @@ def test_fit_goes_through_the_builtin_adapter_or_is_one_line(tmp_path, capsys):
     assert rc == 0
     est = pd.read_parquet(tmp_path / "fit" / "estimates.parquet")
     assert {"tx", "l_hand_x", "len_torso", "lam2_torso", "mode"} <= set(est.columns)
+    m = json.loads((tmp_path / "fit" / "metrics.json").read_text())
+    assert m["not_reported"] == {"head_found_rate": "head measurement not reported"}     # it has no head search
 
 
 def test_builtin_names_and_labels():
