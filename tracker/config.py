@@ -18,14 +18,22 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass, field
+from typing import Any
 
-__all__ = ["TrackerConfig", "PROFILES", "SWITCHES"]
+__all__ = ["TrackerConfig", "PROFILES", "SWITCHES", "BENCH_KEYS"]
 
 
 @dataclass(frozen=True)
 class TrackerConfig:
     """Options of the tracker under test (see tracker/README or the module docs)."""
 
+    # -- which tracker (read by the bench's loader, bench.plugins; this tracker ignores them) --
+    #: the tracker the bench runs: unset or "mikic" this one, "fit" the model-to-hull fitting
+    #: tracker (tracker.fit), "module:factory" a plug-in importable from Python, or a name an
+    #: installed distribution registers under the entry-point group "voxbench.trackers"
+    impl: str | None = None
+    #: a plug-in's own keys, free-form, handed to its factory as a dict ([tracker.options])
+    options: dict[str, Any] | None = None
     #: voxel labeling: the paper's head/torso/limb procedure, or the earlier Mahalanobis one
     labeling: str = field(default="paper", metadata={"choices": ("paper", "mahalanobis")})
     #: "paper": only what the paper describes; "full": with every addition beyond it (each
@@ -151,6 +159,9 @@ class TrackerConfig:
         return dataclasses.replace(self, **{k: prof[k] for k in SWITCHES if getattr(self, k) is None})
 
 
+#: the fields the bench's tracker loader reads (bench.plugins: which tracker, a plug-in's
+#: options); None there means the default tracker and no options, not "as the profile says"
+BENCH_KEYS: tuple[str, ...] = ("impl", "options")
 #: the switch fields: the additions beyond the paper, in the order of the dataclass
 SWITCHES: tuple[str, ...] = ("ekf_iterations", "limb_repair", "limb_attachment", "head_fallback", "lost_track",
                              "cheap_reacquisition", "torso_from_prediction", "torso_elliptic",
