@@ -96,9 +96,14 @@ class CamerasConfig:
     width: int = field(default=640, metadata=_r(16, 8192))
     height: int = field(default=480, metadata=_r(16, 8192))
     focal_px: float = field(default=420.0, metadata=_r(10.0, 100000.0))
-    #: calibration error of the cameras handed to the tracker (render uses the true ones)
+    #: the calibration handed to the tracker (render uses the true cameras): true (exact), perturbed (with
+    #: the seeded error below), charuco (estimated from ChArUco board images, bench.sensing.calibration)
+    calibration: str = field(default="true", metadata={"choices": ("true", "perturbed", "charuco")})
+    #: perturbed: each camera turned by exactly this angle and moved by exactly this distance (seeded directions)
     rotation_error_deg: float = field(default=0.0, metadata=_r(0.0, 45.0))
     translation_error_mm: float = field(default=0.0, metadata=_r(0.0, 1000.0))
+    #: lens distortion of every true camera, OpenCV's [k1, k2, p1, p2, k3]; renders are distorted through it
+    distortion: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0, 0.0)
 
 
 @dataclass(frozen=True)
@@ -282,10 +287,23 @@ def _motion_from_dict(d: Mapping, where: str, base_dir: Path | None) -> MotionCo
     return dataclasses.replace(base, kind=kind, params=params)
 
 
+#: the calibration error keys, which ``cameras.calibration = "perturbed"`` uses
+_PERTURBATION_KEYS = ("rotation_error_deg", "translation_error_mm")
+
+
+def _calibration_of_old_files(d: dict) -> None:
+    """A file from before ``cameras.calibration`` that sets a calibration error meant a perturbed
+    calibration: it says so now (resolved files name the calibration)."""
+    cams = d.get("cameras")
+    if isinstance(cams, Mapping) and "calibration" not in cams and any(cams.get(k) for k in _PERTURBATION_KEYS):
+        d["cameras"] = {**cams, "calibration": "perturbed"}
+
+
 def scenario_from_dict(d: Mapping, where: str = "<dict>", base_dir: Path | None = None) -> Scenario:
     """Returns the validated Scenario of a TOML-shaped dict; where names the file, base_dir
     is the folder relative paths in it are relative to."""
     d = dict(d)
+    _calibration_of_old_files(d)
     motion = d.pop("motion", {})
     if not isinstance(motion, Mapping):
         raise ScenarioError(f"motion must be a table, got {_describe(motion)} ({where})")
@@ -348,6 +366,36 @@ def _check_rig(s: Scenario, where: str) -> None:
                                 f"behind it: it cannot see the volume; move or aim it ({key}) ({where})")
 
 
+#: largest |k1|, |k2|, |k3| and |p1|, |p2| of cameras.distortion
+_MAX_RADIAL, _MAX_TANGENTIAL = 2.0, 0.05
+
+
+def _check_calibration(s: Scenario, where: str) -> None:
+    """Refuses a calibration error without the perturbed calibration, and a distortion that is
+    not five bounded coefficients or that folds over (the distorted radius must grow with the
+    true one out to 1.5 times the image corner's radius, or two rays share a pixel)."""
+    c = s.cameras
+    for k in _PERTURBATION_KEYS:
+        if getattr(c, k) and c.calibration != "perturbed":
+            raise ScenarioError(f"cameras.{k} applies only to cameras.calibration = \"perturbed\", got "
+                                f"{getattr(c, k)} with calibration {c.calibration!r}; set the calibration to "
+                                f"\"perturbed\" or the error to 0 ({where})")
+    d = c.distortion
+    if len(d) != 5:
+        raise ScenarioError(f"cameras.distortion must be 5 numbers [k1, k2, p1, p2, k3], got {_describe(list(d))} "
+                            f"({where})")
+    k1, k2, p1, p2, k3 = d
+    if max(abs(k1), abs(k2), abs(k3)) > _MAX_RADIAL or max(abs(p1), abs(p2)) > _MAX_TANGENTIAL:
+        raise ScenarioError(f"cameras.distortion must have |k1|, |k2|, |k3| <= {_MAX_RADIAL} and |p1|, |p2| <= "
+                            f"{_MAX_TANGENTIAL}, got {list(d)} ({where})")
+    r_corner = math.hypot(c.width / 2, c.height / 2) / c.focal_px
+    r2 = np.linspace(0.0, (1.5 * r_corner) ** 2, 200)
+    if np.any(1 + 3 * k1 * r2 + 5 * k2 * r2 ** 2 + 7 * k3 * r2 ** 3 <= 0):
+        raise ScenarioError(f"cameras.distortion {list(d)} folds over inside the image (the distorted radius stops "
+                            f"growing before 1.5 times the corner's, {1.5 * r_corner:.2f} focal lengths): two "
+                            f"directions would share a pixel; use smaller coefficients ({where})")
+
+
 def _check_cross(s: Scenario, where: str) -> None:
     _check_name(s, where)
     b = s.voxels.bounds
@@ -371,6 +419,7 @@ def _check_cross(s: Scenario, where: str) -> None:
                             f"{t.head_min_diameter_m} >= {t.head_max_diameter_m} ({where})")
     _check_subject(s, where)
     _check_silhouettes(s, where)
+    _check_calibration(s, where)
     _check_rig(s, where)
 
 

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import re
 from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path
 
 import cv2
@@ -21,7 +22,7 @@ import numpy as np
 
 from .errors import TrackerInputError
 
-__all__ = ["Camera", "read_camera", "write_camera", "read_rig", "write_rig", "camera_file_name"]
+__all__ = ["Camera", "fold_radius2", "read_camera", "write_camera", "read_rig", "write_rig", "camera_file_name"]
 
 _DIST_SIZES = (0, 4, 5, 8)
 
@@ -82,15 +83,42 @@ class Camera:
 
     def pixels(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Returns (rows (N,), cols (N,), inside (N,) bool) of the pixels world points X (N, 3)
-        fall in; inside is False behind the camera or outside the image."""
+        fall in; inside is False behind the camera, outside the image, or beyond the radius where
+        the lens model folds over (``fold_radius2``: a direction far outside the field of view
+        whose distorted image would land back inside it)."""
         uv, z = self.project(X)
         with np.errstate(invalid="ignore"):
             cols = np.floor(uv[:, 0] + 0.5)
             rows = np.floor(uv[:, 1] + 0.5)
             inside = (z > 0) & (cols >= 0) & (cols < self.width) & (rows >= 0) & (rows < self.height)
+            r2_max = fold_radius2(tuple(float(v) for v in self.dist))
+            if np.isfinite(r2_max):
+                Xc = self.to_camera(X)
+                inside &= (Xc[:, 0] ** 2 + Xc[:, 1] ** 2) < r2_max * Xc[:, 2] ** 2
         rows = np.where(inside, rows, 0).astype(np.int64)
         cols = np.where(inside, cols, 0).astype(np.int64)
         return rows, cols, inside
+
+
+#: fold_radius2 looks for the fold out to this normalised radius (85 degrees off axis)
+_FOLD_SEARCH_R = 11.5
+
+
+@lru_cache(maxsize=64)
+def fold_radius2(dist: tuple[float, ...]) -> float:
+    """Returns the squared normalised radius r² (x² + y², z = 1) where OpenCV's radial model with
+    coefficients dist stops growing with r (beyond it distorted images fold back), inf when it
+    grows out to 85 degrees off axis; the tangential terms are small and left out."""
+    d = np.zeros(8)
+    d[:len(dist)] = dist
+    k1, k2, _, _, k3, k4, k5, k6 = d
+    if not np.any(d[[0, 1, 4, 5, 6, 7]]):
+        return float("inf")
+    r = np.linspace(0.0, _FOLD_SEARCH_R, 100_001)
+    r2 = r * r
+    rd = r * (1 + r2 * (k1 + r2 * (k2 + r2 * k3))) / (1 + r2 * (k4 + r2 * (k5 + r2 * k6)))
+    stop = np.flatnonzero(np.diff(rd) <= 0)
+    return float(r2[stop[0]]) if stop.size else float("inf")
 
 
 def camera_file_name(i: int) -> str:

@@ -8,6 +8,7 @@ tracker is.
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import cv2
@@ -53,7 +54,8 @@ def make_rig(cfg, bounds) -> list[Camera]:
 
     ring: camera i at azimuth 360° i / count (camera 0 on +x), radius_m from the target's
     vertical axis, at height_m, looking at cfg.target or else the centre of bounds.
-    list: cfg.positions[i] looking at cfg.targets[i].
+    list: cfg.positions[i] looking at cfg.targets[i]. Every camera has the lens distortion
+    cfg.distortion.
     """
     target = np.asarray(cfg.target, float) if cfg.target else volume_center(bounds)
     if cfg.layout == "ring":
@@ -64,7 +66,9 @@ def make_rig(cfg, bounds) -> list[Camera]:
     else:
         centres = np.asarray(cfg.positions, float)
         targets = np.asarray(cfg.targets, float)
-    return [look_at_camera(c, t, cfg.focal_px, cfg.width, cfg.height) for c, t in zip(centres, targets)]
+    dist = np.asarray(cfg.distortion, float)
+    return [dataclasses.replace(look_at_camera(c, t, cfg.focal_px, cfg.width, cfg.height), dist=dist.copy())
+            for c, t in zip(centres, targets)]
 
 
 def _axis_angle(axis: np.ndarray, angle: float) -> np.ndarray:

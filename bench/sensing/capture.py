@@ -31,8 +31,11 @@ from bench.fileio import atomic_path
 from bench.plotting import pyplot
 from bench.progress import report
 from bench.run_folder import frame_file, silhouette_file, write_voxel_truth
-from bench.sensing.cameras import make_rig, perturb_rig, read_rig_files
-from bench.sensing.render import SEAT, cached_renderer
+from bench.fileio import write_json_atomic
+from bench.sensing.calibration import tracker_rig
+from bench.sensing.cameras import make_rig, read_rig_files
+from bench.sensing.lens import lens_renderer
+from bench.sensing.render import SEAT
 from bench.sensing.silhouettes import RenderedView, make_silhouette_model
 from bench.sensing.voxel_truth import voxel_truth
 from tracker.body import PART_NAMES
@@ -40,7 +43,10 @@ from tracker.cameras import Camera, write_rig
 from tracker.errors import TrackerInputError
 from tracker.visual_hull import OCCLUDER_FOLDER, VisualHull, read_occluder_masks, write_occluder_masks
 
-__all__ = ["Capture", "CaptureFrame", "write_capture", "open_capture", "write_capture_frame",
+#: the ChArUco calibration's report beside the tracker's camera files
+CALIBRATION_FILE = "calibration.json"
+
+__all__ = ["CALIBRATION_FILE", "Capture", "CaptureFrame", "write_capture", "open_capture", "write_capture_frame",
            "hull_from_tracker_cameras", "occluder_masks", "seat_is_rendered", "plot_views"]
 
 
@@ -67,10 +73,11 @@ class Capture:
     """The cameras, renderer, silhouette model and visual hull of one scenario's sequence.
 
     Built once per sequence (the hull's lookups are made here, the Mitsuba scene is this process's
-    ``cached_renderer`` of the true cameras and the sequence's geoms);
-    ``frames()`` then yields CaptureFrame in order. true_cameras render; tracker_cameras
-    (the true ones with the scenario's seeded calibration error, unless given, e.g. as read
-    back from the written files) carve. occluders : the occluder masks (C, H, W) bool handed
+    ``cached_renderer`` of the true cameras and the sequence's geoms, seen through their lens
+    distortion by bench.sensing.lens); ``frames()`` then yields CaptureFrame in order.
+    true_cameras render; tracker_cameras (``cameras.calibration``'s,
+    bench.sensing.calibration.tracker_rig, unless given, e.g. as read back from the written
+    files) carve. occluders : the occluder masks (C, H, W) bool handed
     to the hull (e.g. as read back from the written files); by default rendered here
     (``occluder_masks``) when the seat is rendered and ``[voxels] occluder_masks`` is true.
     """
@@ -80,12 +87,11 @@ class Capture:
         self.scenario, self.seq = scenario, seq
         self.true_cameras = make_rig(cc, vc.bounds)
         if tracker_cameras is None:
-            rng = np.random.default_rng((int(scenario.seed), 0xCA11B))
-            tracker_cameras = perturb_rig(self.true_cameras, cc.rotation_error_deg, cc.translation_error_mm, rng)
+            tracker_cameras, _ = tracker_rig(scenario, self.true_cameras)
         self.tracker_cameras = list(tracker_cameras)
         geoms = seq.humanoid.geoms
         visible = [g.part != SEAT or seat_is_rendered(scenario, seq) for g in geoms]
-        self.renderer = cached_renderer(self.true_cameras, cc.width, cc.height, geoms, scenario.render.variant,
+        self.renderer = lens_renderer(self.true_cameras, cc.width, cc.height, geoms, scenario.render.variant,
                                         visible)
         self.silhouette_model = make_silhouette_model(scenario.silhouettes, scenario.seed, cc.count)
         if occluders is None and vc.occluder_masks:
@@ -126,7 +132,7 @@ def occluder_masks(scenario, seq, cameras) -> np.ndarray | None:
         return None
     geoms = seq.humanoid.geoms
     cc = scenario.cameras
-    r = cached_renderer(cameras, cc.width, cc.height, geoms, scenario.render.variant, [g.part == SEAT for g in geoms])
+    r = lens_renderer(cameras, cc.width, cc.height, geoms, scenario.render.variant, [g.part == SEAT for g in geoms])
     return r.render_occluders(seq.geom_xpos[0], seq.geom_xmat[0])
 
 
@@ -144,7 +150,8 @@ def open_capture(scenario, seq, out_dir) -> Capture:
     """Writes the rigs and returns the Capture that writes into out_dir.
 
     cameras/true/cam<i>.yml are the rendering cameras, cameras/cam<i>.yml the ones handed to
-    the tracker (with the scenario's seeded calibration error); the hull is carved with the
+    the tracker (``cameras.calibration``: true, perturbed, or estimated from ChArUco images,
+    whose report is cameras/calibration.json, bench.sensing.calibration); the hull is carved with the
     latter as read back from the files, as a real system would have them. With a rendered seat
     and ``[voxels] occluder_masks``, cameras/occluders/cam<i>.png are the seat's masks seen
     alone by the true cameras, read back the same way (stale ones from an earlier run are removed).
@@ -152,9 +159,12 @@ def open_capture(scenario, seq, out_dir) -> Capture:
     out = Path(out_dir)
     cc = scenario.cameras
     true_cams = make_rig(cc, scenario.voxels.bounds)
-    rng = np.random.default_rng((int(scenario.seed), 0xCA11B))
     write_rig(true_cams, out / "cameras" / "true")
-    write_rig(perturb_rig(true_cams, cc.rotation_error_deg, cc.translation_error_mm, rng), out / "cameras")
+    tracker_cams, calibration = tracker_rig(scenario, true_cams)
+    write_rig(tracker_cams, out / "cameras")
+    (out / "cameras" / CALIBRATION_FILE).unlink(missing_ok=True)
+    if calibration is not None:
+        write_json_atomic(out / "cameras" / CALIBRATION_FILE, calibration)
     for c in range(cc.count):
         (out / "silhouettes" / f"cam{c}").mkdir(parents=True, exist_ok=True)
     (out / "voxels").mkdir(exist_ok=True)

@@ -1,0 +1,157 @@
+"""ChArUco calibration (bench.sensing.calibration) against the true cameras, on a rig no shipped
+file uses; the ChArUco images against the true projection; cameras.calibration keys."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import cv2
+import numpy as np
+import pytest
+
+from bench.cli import main
+from bench.scenario import CamerasConfig, VoxelsConfig, load_scenario
+from bench.sensing import calibration as cal
+from bench.sensing.cameras import make_rig, rig_view
+
+#: 5 cameras at 5 m radius, 2.5 m high, 720 x 540 at focal 520 px, with barrel distortion and
+#: tangential terms: no shipped scenario has this rig (they are 6 or more at 4.5 m, 640 x 480, f 420, no lens)
+TEST_RIG = CamerasConfig(count=5, radius_m=5.0, height_m=2.5, focal_px=520.0, width=720, height=540,
+                         distortion=(-0.09, 0.02, 0.0006, -0.0004, 0.0))
+
+
+@pytest.fixture(scope="module")
+def calibrated():
+    bounds = VoxelsConfig().bounds
+    assert rig_view(TEST_RIG, bounds)["whole_volume_in_view"]
+    true = make_rig(TEST_RIG, bounds)
+    est, report = cal.calibrate_rig(true, bounds, np.random.default_rng(5))
+    return true, est, report
+
+
+def test_charuco_images_put_the_corners_where_the_true_camera_projects_them():
+    # the image formation (ray-plane sampling through the lens) against cv2.projectPoints of the
+    # board's corners, through the detector: a detected corner is within 0.3 px of the projection
+    # (median over views well below; 0.3 px is a few times the detector's noise on these images)
+    cam = make_rig(TEST_RIG, VoxelsConfig().bounds)[0]
+    rng = np.random.default_rng(2)
+    errs = []
+    for R, t in cal.handheld_poses(cam, rng, 6):
+        found = cal.detect_board(cal.HANDHELD, cal.board_image(cam, cal.HANDHELD, R, t, rng))
+        assert found is not None
+        obj, uv = found
+        p, _ = cv2.projectPoints(obj @ R.T + t, np.zeros(3), np.zeros(3), cam.K, cam.dist)
+        errs.append(np.linalg.norm(uv - p.reshape(-1, 2), axis=1))
+    errs = np.concatenate(errs)
+    assert np.median(errs) < 0.1, np.median(errs)
+    assert np.mean(errs < 0.3) > 0.9
+
+
+@pytest.mark.slow
+def test_calibration_recovers_the_true_cameras(calibrated):
+    true, est, report = calibrated
+    for c in report["cameras"]:
+        # the issue's thresholds
+        assert c["focal_pct"] < 0.5, c
+        assert c["principal_point_px"] < 1.0, c
+        assert c["rotation_deg"] < 0.1, c
+        assert c["center_mm"] < 5.0, c
+        assert c["rms_px"] < 0.5, c
+    # the report's errors recomputed independently: the angle from the quaternions, the centre from the
+    # camera's null space
+    for t, e, c in zip(true, est, report["cameras"]):
+        qt = cv2.Rodrigues(t.R_cam_world)[0].ravel()
+        qe = cv2.Rodrigues(e.R_cam_world)[0].ravel()
+        dR = cv2.Rodrigues(qe)[0] @ cv2.Rodrigues(qt)[0].T
+        assert np.degrees(np.linalg.norm(cv2.Rodrigues(dR)[0])) == pytest.approx(c["rotation_deg"], abs=1e-6)
+        P = e.K @ np.column_stack([e.R_cam_world, e.t_cam_world])
+        C = np.linalg.svd(P)[2][-1]
+        assert 1e3 * np.linalg.norm(C[:3] / C[3] - t.center) == pytest.approx(c["center_mm"], abs=1e-6)
+
+
+@pytest.mark.slow
+def test_calibration_recovers_the_distortion(calibrated):
+    # the coefficients trade off against each other (k3 against k1, k2), so what is compared is what
+    # they do: the shift the lens gives every pixel's ray (the true camera's rays, projected with the
+    # estimated K, once with the estimated coefficients and once with the true ones); it is tens of
+    # pixels at the corners and recovered to within 1 px there (measured 0.69 px: the image's last
+    # few pixels, which no board corner reached, are extrapolated), 0.15 px on average (measured 0.09)
+    true, est, _ = calibrated
+    for t, e in zip(true, est):
+        cols, rows = np.meshgrid(np.linspace(0, t.width - 1, 40), np.linspace(0, t.height - 1, 30))
+        uv = np.stack([cols.ravel(), rows.ravel()], -1).reshape(-1, 1, 2)
+        xy = cv2.undistortPoints(uv, t.K, t.dist, criteria=(cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 200, 1e-9))
+        X = np.concatenate([xy.reshape(-1, 2), np.ones((len(uv), 1))], axis=1)
+        with_est, _ = cv2.projectPoints(X, np.zeros(3), np.zeros(3), e.K, e.dist)
+        with_true, _ = cv2.projectPoints(X, np.zeros(3), np.zeros(3), e.K, t.dist)
+        plain, _ = cv2.projectPoints(X, np.zeros(3), np.zeros(3), e.K, np.zeros(5))
+        miss = np.linalg.norm(with_est - with_true, axis=-1).ravel()
+        assert miss.max() < 1.0 and miss.mean() < 0.15, (miss.max(), miss.mean())
+        # the distortion is real: the lens moves the corners by many pixels
+        assert np.linalg.norm(with_true - plain, axis=-1).max() > 10
+
+
+def test_same_seed_same_calibration():
+    bounds = VoxelsConfig().bounds
+    true = make_rig(dataclasses.replace(TEST_RIG, count=1), bounds)
+    a = cal.calibrate_rig(true, bounds, np.random.default_rng(9))
+    b = cal.calibrate_rig(true, bounds, np.random.default_rng(9))
+    np.testing.assert_array_equal(a[0][0].K, b[0][0].K)
+    np.testing.assert_array_equal(a[0][0].t_cam_world, b[0][0].t_cam_world)
+    assert a[1] == b[1]
+
+
+def test_old_files_with_a_calibration_error_load_as_perturbed(tmp_path):
+    p = tmp_path / "old.toml"
+    p.write_text('name = "old"\n[cameras]\ntranslation_error_mm = 5.0\n')
+    s = load_scenario(p)
+    assert s.cameras.calibration == "perturbed" and s.cameras.translation_error_mm == 5.0
+    assert load_scenario("scenarios/walking.toml").cameras.calibration == "true"
+
+
+def _one_line(capsys, rc) -> str:
+    err = capsys.readouterr().err
+    assert rc == 2, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in err, err
+    return lines[0]
+
+
+@pytest.mark.parametrize("sets, want", [
+    (['cameras.calibration="magic"'], "cameras.calibration must be one of"),
+    (['cameras.calibration="charuco"', "cameras.rotation_error_deg=1.0"],
+     "cameras.rotation_error_deg applies only to cameras.calibration"),
+    (['cameras.calibration="true"', "cameras.translation_error_mm=3.0"],
+     "cameras.translation_error_mm applies only"),
+])
+def test_bad_calibration_keys_are_one_line(sets, want, tmp_path, capsys):
+    argv = ["run", "scenarios/walking.toml", "--out", str(tmp_path / "o")]
+    for s in sets:
+        argv += ["--set", s]
+    line = _one_line(capsys, main(argv))
+    assert want in line and "scenarios/walking.toml" in line, line
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.slow
+def test_walking_with_charuco_calibration_and_a_lens_runs_end_to_end(tmp_path, capsys):
+    import json
+    from bench.sensing.cameras import read_rig_files
+    mpjpe = {}
+    for calib in ("true", "charuco"):
+        out = tmp_path / calib
+        rc = main(["run", "scenarios/walking.toml", "--out", str(out), "--frames", "8", "--figures", "none",
+                   "--set", "voxels.size_mm=30", "--set", f'cameras.calibration="{calib}"',
+                   "--set", "cameras.distortion=[-0.1, 0.02, 0.0005, -0.0003, 0.0]"])
+        assert rc == 0, capsys.readouterr().err
+        mpjpe[calib] = json.loads((out / "metrics.json").read_text())["mpjpe_mm"]
+    print(f"\nwalking, 8 frames, 30 mm, lens: MPJPE {mpjpe['true']:.1f} mm with the true calibration, "
+          f"{mpjpe['charuco']:.1f} mm with ChArUco")
+    report = json.loads((tmp_path / "charuco" / "cameras" / "calibration.json").read_text())
+    true = read_rig_files(tmp_path / "charuco" / "cameras" / "true")
+    handed = read_rig_files(tmp_path / "charuco" / "cameras")
+    for t, h, c in zip(true, handed, report["cameras"]):
+        assert 1e3 * np.linalg.norm(h.center - t.center) == pytest.approx(c["center_mm"], abs=1e-3)
+        assert np.any(h.dist != 0)
+    # a few mm of calibration error costs the tracker little (measured 13.0 and 11.4 mm at 12 frames)
+    assert np.isfinite(mpjpe["charuco"]) and mpjpe["charuco"] < mpjpe["true"] + 10.0
