@@ -74,8 +74,8 @@ def test_calibration_recovers_the_distortion(calibrated):
     # the coefficients trade off against each other (k3 against k1, k2), so what is compared is what
     # they do: the shift the lens gives every pixel's ray (the true camera's rays, projected with the
     # estimated K, once with the estimated coefficients and once with the true ones); it is tens of
-    # pixels at the corners and recovered to within 1 px there (measured 0.69 px: the image's last
-    # few pixels, which no board corner reached, are extrapolated), 0.15 px on average (measured 0.09)
+    # pixels at the corners and recovered to within 0.6 px everywhere (measured 0.21 to 0.42 px, worst at
+    # the image's last pixels, which few board corners reach) and 0.1 px on average (measured 0.03 to 0.06)
     true, est, _ = calibrated
     for t, e in zip(true, est):
         cols, rows = np.meshgrid(np.linspace(0, t.width - 1, 40), np.linspace(0, t.height - 1, 30))
@@ -86,7 +86,7 @@ def test_calibration_recovers_the_distortion(calibrated):
         with_true, _ = cv2.projectPoints(X, np.zeros(3), np.zeros(3), e.K, t.dist)
         plain, _ = cv2.projectPoints(X, np.zeros(3), np.zeros(3), e.K, np.zeros(5))
         miss = np.linalg.norm(with_est - with_true, axis=-1).ravel()
-        assert miss.max() < 1.0 and miss.mean() < 0.15, (miss.max(), miss.mean())
+        assert miss.max() < 0.6 and miss.mean() < 0.1, (miss.max(), miss.mean())
         # the distortion is real: the lens moves the corners by many pixels
         assert np.linalg.norm(with_true - plain, axis=-1).max() > 10
 

@@ -66,9 +66,9 @@ class BoardSpec:
 
 #: the hand-held board: 7 x 5 squares of 12 cm (84 x 60 cm), 9 cm markers
 HANDHELD = BoardSpec((7, 5), 0.12, 0.09, cv2.aruco.DICT_5X5_100, 100)
-#: the floor board: 6 x 6 squares of 50 cm (a 3 m floor mat), 38 cm markers of another dictionary;
+#: the floor board: 7 x 7 squares of 42 cm (a 2.94 m floor mat), 31 cm markers of another dictionary;
 #: this large because the cameras see it from about 5 m at a grazing 25 degrees
-FLOOR = BoardSpec((6, 6), 0.50, 0.38, cv2.aruco.DICT_4X4_50, 80)
+FLOOR = BoardSpec((7, 7), 0.42, 0.31, cv2.aruco.DICT_4X4_50, 80)
 #: hand-held board views per camera, at 1.0 to 2.0 m, tilted 20 to 50 degrees
 HANDHELD_VIEWS = 40
 _HANDHELD_DISTANCE_M = (1.0, 2.0)
@@ -84,8 +84,10 @@ _MARGIN_SQUARES = 0.5
 _STATIC_FRAMES = 8
 #: a view is used when at least this many corners are found
 _MIN_CORNERS = 8
-#: a corner farther than this many times the first fit's RMS from its reprojection is an outlier
-_OUTLIER_FACTOR = 3.0
+#: a corner farther than this many robust sigmas from its reprojection is an outlier (a 2D Gaussian
+#: leaves 4 sigma with probability exp(-8) = 3e-4); trimmed and refitted this many times
+_OUTLIER_SIGMAS = 4.0
+_TRIM_ROUNDS = 2
 
 
 def floor_board_pose(bounds) -> tuple[np.ndarray, np.ndarray]:
@@ -230,19 +232,25 @@ def calibrate_camera(true_cam: Camera, bounds, rng: np.random.Generator) -> tupl
     crit = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 200, 1e-12)
     rms, K, dist, rvecs, tvecs = cv2.calibrateCamera(obj, img, size, np.eye(3), np.zeros(5), flags=flags,
                                                      criteria=crit)
-    # a corner whose sub-pixel refinement slid onto a marker's edge: dropped, and the fit repeated
-    for v in range(len(obj)):
-        uv, _ = cv2.projectPoints(obj[v], rvecs[v], tvecs[v], K, dist)
-        e = np.linalg.norm(uv.reshape(-1, 2) - img[v], axis=1)
-        ok = e <= _OUTLIER_FACTOR * rms
-        obj[v], img[v] = obj[v][ok], img[v][ok]
-    # the floor view (last) stays whatever is left of it (it is the extrinsics); a hand-held view left
-    # with too few corners goes
-    keep = [v for v in range(len(obj)) if len(obj[v]) >= _MIN_CORNERS or v == len(obj) - 1]
-    obj, img = [obj[v] for v in keep], [img[v] for v in keep]
-    rvecs, tvecs = tuple(rvecs[v] for v in keep), tuple(tvecs[v] for v in keep)
-    rms, K, dist, rvecs, tvecs = cv2.calibrateCamera(obj, img, size, K, dist, rvecs=rvecs, tvecs=tvecs,
-                                                     flags=flags | cv2.CALIB_USE_INTRINSIC_GUESS, criteria=crit)
+    # a corner whose sub-pixel refinement slid onto a marker's edge (a few per view, up to 1 px off where
+    # the rest are within 0.05 px) is dropped and the fit repeated: beyond _OUTLIER_SIGMAS robust sigmas
+    # (from the median residual over every view: a 2D Gaussian's median distance is 1.177 sigma)
+    for _ in range(_TRIM_ROUNDS):
+        e = []
+        for v in range(len(obj)):
+            uv, _ = cv2.projectPoints(obj[v], rvecs[v], tvecs[v], K, dist)
+            e.append(np.linalg.norm(uv.reshape(-1, 2) - img[v], axis=1))
+        sigma_all = np.median(np.concatenate(e)) / 1.177
+        for v in range(len(obj)):
+            ok = e[v] <= _OUTLIER_SIGMAS * sigma_all
+            obj[v], img[v] = obj[v][ok], img[v][ok]
+        # the floor view (last) stays whatever is left of it (it is the extrinsics); a hand-held view left
+        # with too few corners goes
+        keep = [v for v in range(len(obj)) if len(obj[v]) >= _MIN_CORNERS or v == len(obj) - 1]
+        obj, img = [obj[v] for v in keep], [img[v] for v in keep]
+        rvecs, tvecs = tuple(rvecs[v] for v in keep), tuple(tvecs[v] for v in keep)
+        rms, K, dist, rvecs, tvecs = cv2.calibrateCamera(obj, img, size, K, dist, rvecs=rvecs, tvecs=tvecs,
+                                                         flags=flags | cv2.CALIB_USE_INTRINSIC_GUESS, criteria=crit)
     # the floor view's pose is the camera's: T_cam_world = T_cam_board T_board_world
     R_cb = cv2.Rodrigues(rvecs[-1])[0]
     t_cb = np.asarray(tvecs[-1], float).ravel()
