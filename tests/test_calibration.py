@@ -155,3 +155,23 @@ def test_walking_with_charuco_calibration_and_a_lens_runs_end_to_end(tmp_path, c
         assert np.any(h.dist != 0)
     # a few mm of calibration error costs the tracker little (measured 13.0 and 11.4 mm at 12 frames)
     assert np.isfinite(mpjpe["charuco"]) and mpjpe["charuco"] < mpjpe["true"] + 10.0
+
+
+def test_a_rig_that_cannot_see_the_floor_board_is_one_line(tmp_path, capsys):
+    # focal 2000 px: each camera sees a 1.4 m wide patch around the volume's centre, not the floor mat
+    rc = main(["run", "scenarios/walking.toml", "--out", str(tmp_path / "o"), "--frames", "3", "--figures", "none",
+               "--set", 'cameras.calibration="charuco"', "--set", "cameras.focal_px=2000"])
+    err = capsys.readouterr().err
+    assert rc == 2 and "Traceback" not in err, err
+    # the partial-view warning, then the one error line
+    errors = [ln for ln in err.strip().splitlines() if "error:" in ln]
+    assert len(errors) == 1 and "floor ChArUco board" in errors[0] and "cameras.calibration" in errors[0], err
+    assert not (tmp_path / "o" / "finished.json").exists()
+
+
+def test_a_camera_too_narrow_for_the_hand_held_board_is_an_input_error():
+    from bench.errors import InputError
+    from bench.sensing.cameras import look_at_camera
+    narrow = look_at_camera([4.0, 0.0, 2.0], [0.0, 0.0, 1.0], 5000.0, 64, 48)
+    with pytest.raises(InputError, match="cannot see half the hand-held ChArUco board"):
+        cal.handheld_poses(narrow, np.random.default_rng(0))

@@ -82,6 +82,8 @@ _BACKGROUND_DN = 110
 _MARGIN_SQUARES = 0.5
 #: frames of the static floor board each camera records (its corners averaged over them)
 _STATIC_FRAMES = 8
+#: a hand-held pose is drawn at most this many times per view wanted
+_POSE_TRIES = 50
 #: a view is used when at least this many corners are found
 _MIN_CORNERS = 8
 #: a corner farther than this many robust sigmas from its reprojection is an outlier (a 2D Gaussian
@@ -164,11 +166,13 @@ def handheld_poses(cam: Camera, rng: np.random.Generator, n: int = HANDHELD_VIEW
     cam: its centre on the ray of a random pixel (spread over the image so that the corners
     inform the distortion), 1.0 to 2.0 m away, facing the camera tilted 20 to 50 degrees about a
     random axis and turned up to 30 degrees in its plane; a pose that leaves fewer than half
-    its corners in the image is drawn again."""
+    its corners in the image is drawn again (InputError when that keeps failing)."""
     corners = HANDHELD.board().getChessboardCorners().astype(float)
     centre_b = np.array([*HANDHELD.size_m / 2, 0.0])
     out = []
-    while len(out) < n:
+    for _ in range(_POSE_TRIES * n):
+        if len(out) == n:
+            break
         uv = rng.uniform([0.04 * cam.width, 0.04 * cam.height], [0.96 * cam.width, 0.96 * cam.height])
         xy = cv2.undistortPoints(uv.reshape(1, 1, 2), cam.K, cam.dist).ravel()
         ray = np.array([xy[0], xy[1], 1.0])
@@ -185,6 +189,11 @@ def handheld_poses(cam: Camera, rng: np.random.Generator, n: int = HANDHELD_VIEW
             & (uvc[:, 1] < cam.height - 6)
         if seen.mean() >= 0.5:
             out.append((R, t))
+    if len(out) < n:
+        raise InputError(f"a {cam.width}x{cam.height} camera of focal {cam.K[0, 0]:g} px cannot see half the "
+                         f"hand-held ChArUco board ({HANDHELD.size_m[0]:g} x {HANDHELD.size_m[1]:g} m) at "
+                         f"{_HANDHELD_DISTANCE_M[0]:g} to {_HANDHELD_DISTANCE_M[1]:g} m (cameras.calibration = "
+                         f"\"charuco\" needs a wider view)")
     return out
 
 
