@@ -175,3 +175,48 @@ def test_a_camera_too_narrow_for_the_hand_held_board_is_an_input_error():
     narrow = look_at_camera([4.0, 0.0, 2.0], [0.0, 0.0, 1.0], 5000.0, 64, 48)
     with pytest.raises(InputError, match="cannot see half the hand-held ChArUco board"):
         cal.handheld_poses(narrow, np.random.default_rng(0))
+
+
+def test_the_fit_is_the_least_squares_optimum_an_independent_solver_finds():
+    # one camera's whole problem (f = fx = fy, cx, cy, k1, k2, p1, p2, k3 and every view's pose, the floor
+    # view's among them) solved again with scipy's least_squares, residuals from tracker.cameras.Camera.project
+    # (not OpenCV's), from a start 0.5 % and 3 px off with no distortion: it lands on calibrateCamera's camera
+    # (so the fit is the joint optimum the module docstring says; tolerances well below the errors the
+    # truth test allows)
+    from scipy.optimize import least_squares
+    from scipy.sparse import lil_matrix
+    from tracker.cameras import Camera
+    bounds = VoxelsConfig().bounds
+    cam = make_rig(dataclasses.replace(TEST_RIG, count=1), bounds)[0]
+    obj, img = cal.observe_boards(cam, bounds, np.random.default_rng(11))
+    rms, K, dist, rvecs, tvecs, obj, img = cal.fit_views(obj, img, (cam.width, cam.height))
+    V = len(obj)
+
+    def residuals(x):
+        Kx = np.array([[x[0], 0, x[1]], [0, x[0], x[2]], [0, 0, 1.0]])
+        out = []
+        for v in range(V):
+            p = x[8 + 6 * v: 14 + 6 * v]
+            c = Camera(K=Kx, dist=x[3:8], R_cam_world=cv2.Rodrigues(p[:3])[0], t_cam_world=p[3:], width=cam.width,
+                       height=cam.height)
+            out.append((c.project(obj[v].astype(float))[0] - img[v]).ravel())
+        return np.concatenate(out)
+
+    n = [2 * len(o) for o in obj]
+    sparsity = lil_matrix((sum(n), 8 + 6 * V), dtype=int)
+    sparsity[:, :8] = 1
+    for v, r0 in enumerate(np.cumsum([0] + n[:-1])):
+        sparsity[r0:r0 + n[v], 8 + 6 * v: 14 + 6 * v] = 1
+    x0 = np.concatenate([[K[0, 0] * 1.005, K[0, 2] + 3.0, K[1, 2] - 3.0], np.zeros(5),
+                         *[np.concatenate([np.ravel(r), np.ravel(t)]) for r, t in zip(rvecs, tvecs)]])
+    # 60 evaluations: the cost is flat to 1e-5 by then; the principal point, the least determined, still
+    # creeps by hundredths of a pixel (its uncertainty here is tenths)
+    sol = least_squares(residuals, x0, jac_sparsity=sparsity, x_scale="jac", max_nfev=60)
+    x = sol.x
+    assert np.sqrt(np.mean(sol.fun.reshape(-1, 2) ** 2) * 2) == pytest.approx(rms, rel=1e-4)
+    assert x[0] == pytest.approx(K[0, 0], rel=1e-4)
+    np.testing.assert_allclose(x[1:3], K[:2, 2], atol=0.05)
+    # the floor view's camera centre, in the board's frame: within 0.1 mm
+    Rf, tf = cv2.Rodrigues(x[-6:-3])[0], x[-3:]
+    Rc, tc = cv2.Rodrigues(rvecs[-1])[0], np.ravel(tvecs[-1])
+    assert 1e3 * np.linalg.norm(-Rf.T @ tf + Rc.T @ tc) < 0.1

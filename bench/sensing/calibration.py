@@ -18,7 +18,8 @@
   k3) from its hand-held views and its floor view together, and the floor view's pose is the
   camera's extrinsics. With the floor board's pose fixed (it is the world frame) the cameras
   share no other unknown, so this per-camera least-squares fit is also the joint one (a
-  bundle adjustment over the floor board's observations would give the same cameras).
+  bundle adjustment with scipy.optimize.least_squares over the same corners lands on the same
+camera: tests/test_calibration.py checks it).
 
 ``calibration_errors`` compares an estimated camera with the true one (what
 ``cameras/calibration.json`` holds).
@@ -37,7 +38,7 @@ from bench.sensing.lens import undistortion_rays
 from tracker.cameras import Camera
 
 __all__ = ["BoardSpec", "HANDHELD", "FLOOR", "HANDHELD_VIEWS", "floor_board_pose", "board_image", "detect_board",
-           "handheld_poses", "calibrate_rig", "calibration_errors", "tracker_rig", "CALIBRATIONS"]
+           "handheld_poses", "observe_boards", "fit_views", "calibrate_rig", "calibration_errors", "tracker_rig", "CALIBRATIONS"]
 
 #: the values of ``cameras.calibration``
 CALIBRATIONS = ("true", "perturbed", "charuco")
@@ -218,10 +219,10 @@ def _floor_pose_in(cam: Camera, bounds) -> tuple[np.ndarray, np.ndarray]:
     return cam.R_cam_world @ R_wb, cam.R_cam_world @ t_wb + cam.t_cam_world
 
 
-def calibrate_camera(true_cam: Camera, bounds, rng: np.random.Generator) -> tuple[Camera, dict]:
-    """Returns (the estimated camera, its report) from ChArUco images true_cam takes (module
-    docstring). The report: rms_px (calibrateCamera's RMS reprojection over every corner),
-    floor_rms_px, views_used, corners; raises InputError when the floor board is not found."""
+def observe_boards(true_cam: Camera, bounds, rng: np.random.Generator) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """Returns (object points, image points): per view the (N, 3) float32 board points (m) and (N, 2)
+    float32 pixels of the corners found in the images true_cam takes, hand-held views first, the
+    floor board's last; raises InputError when the floor board is not found."""
     obj, img = [], []
     for R, t in handheld_poses(true_cam, rng):
         found = detect_board(HANDHELD, board_image(true_cam, HANDHELD, R, t, rng))
@@ -235,8 +236,14 @@ def calibrate_camera(true_cam: Camera, bounds, rng: np.random.Generator) -> tupl
                          f"(cameras.calibration = \"charuco\")")
     obj.append(floor[0].astype(np.float32))
     img.append(floor[1].astype(np.float32))
-    obj_all = list(obj)
-    size = (true_cam.width, true_cam.height)
+    return obj, img
+
+
+def fit_views(obj: list[np.ndarray], img: list[np.ndarray], size: tuple[int, int]):
+    """Returns (rms px, K, dist (5,), rvecs, tvecs, obj, img) of cv2.calibrateCamera (fx = fy, k1, k2,
+    p1, p2, k3) over the views of observe_boards, with outlier corners dropped (the floor view, last,
+    is kept whatever is left of it: it is the extrinsics); obj, img are the corners kept."""
+    obj, img = list(obj), list(img)
     flags = cv2.CALIB_FIX_ASPECT_RATIO            # square pixels, as the sensor's datasheet says
     crit = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 200, 1e-12)
     rms, K, dist, rvecs, tvecs = cv2.calibrateCamera(obj, img, size, np.eye(3), np.zeros(5), flags=flags,
@@ -253,13 +260,21 @@ def calibrate_camera(true_cam: Camera, bounds, rng: np.random.Generator) -> tupl
         for v in range(len(obj)):
             ok = e[v] <= _OUTLIER_SIGMAS * sigma_all
             obj[v], img[v] = obj[v][ok], img[v][ok]
-        # the floor view (last) stays whatever is left of it (it is the extrinsics); a hand-held view left
-        # with too few corners goes
+        # a hand-held view left with too few corners goes
         keep = [v for v in range(len(obj)) if len(obj[v]) >= _MIN_CORNERS or v == len(obj) - 1]
         obj, img = [obj[v] for v in keep], [img[v] for v in keep]
         rvecs, tvecs = tuple(rvecs[v] for v in keep), tuple(tvecs[v] for v in keep)
         rms, K, dist, rvecs, tvecs = cv2.calibrateCamera(obj, img, size, K, dist, rvecs=rvecs, tvecs=tvecs,
                                                          flags=flags | cv2.CALIB_USE_INTRINSIC_GUESS, criteria=crit)
+    return rms, K, np.asarray(dist, float).ravel()[:5], rvecs, tvecs, obj, img
+
+
+def calibrate_camera(true_cam: Camera, bounds, rng: np.random.Generator) -> tuple[Camera, dict]:
+    """Returns (the estimated camera, its report) from ChArUco images true_cam takes (module
+    docstring: observe_boards, fit_views). The report: rms_px (calibrateCamera's RMS reprojection
+    over every corner kept), floor_rms_px, views_used, corners, outliers_dropped."""
+    obj_all, img_all = observe_boards(true_cam, bounds, rng)
+    rms, K, dist, rvecs, tvecs, obj, img = fit_views(obj_all, img_all, (true_cam.width, true_cam.height))
     # the floor view's pose is the camera's: T_cam_world = T_cam_board T_board_world
     R_cb = cv2.Rodrigues(rvecs[-1])[0]
     t_cb = np.asarray(tvecs[-1], float).ravel()
