@@ -19,7 +19,7 @@
   camera's extrinsics. With the floor board's pose fixed (it is the world frame) the cameras
   share no other unknown, so this per-camera least-squares fit is also the joint one (a
   bundle adjustment with scipy.optimize.least_squares over the same corners lands on the same
-camera: tests/test_calibration.py checks it).
+  camera: tests/test_calibration.py checks it).
 
 ``calibration_errors`` compares an estimated camera with the true one (what
 ``cameras/calibration.json`` holds).
