@@ -274,3 +274,12 @@ def test_walking_with_bgsub_runs_and_is_scored_beside_exact(tmp_path):
     import pandas as pd
     t = pd.read_parquet(d / "silhouette_scores.parquet")
     assert len(t) == 10 * 6 and np.isclose(t["iou"].mean(), bg["silhouette_iou"])
+
+
+def test_the_studio_with_a_lens_is_refused_in_one_line():
+    # the studio's colour images are pinhole renders: with a lens they would disagree with the
+    # distorted masks and the carve, so the scenario is refused before anything runs
+    from bench.scenario import ScenarioError, scenario_from_dict
+    with pytest.raises(ScenarioError, match="cameras.distortion must be zeros when the colour studio"):
+        scenario_from_dict({"silhouettes": {"mode": "bgsub"}, "cameras": {"distortion": [0.1, 0.0, 0.0, 0.0, 0.0]}})
+    scenario_from_dict({"cameras": {"distortion": [0.1, 0.0, 0.0, 0.0, 0.0]}})         # ray-cast only: fine
