@@ -325,7 +325,8 @@ def test_geom_boxes_hold_the_geoms_tightly(seqs):
             assert np.all(pts.min(0) <= c - ext[f, g] + tol) and np.all(pts.max(0) >= c + ext[f, g] - tol)
 
 
-@pytest.mark.parametrize("name", ["walking", "running", "jumping", "sitting", "dancing", "static",
+@pytest.mark.parametrize("name", ["walking", "running", "jumping", "sitting", "dancing", "static", "postures/head_bow",
+                                  "postures/elbow_fold", "postures/arm_at_side", "postures/feet_together",
                                   pytest.param("cmu_walk", marks=needs_clips),
                                   pytest.param("cmu_hop", marks=needs_clips)])
 def test_shipped_scenarios_fit_and_are_centred_in_the_capture_volume(name):

@@ -12,7 +12,7 @@ from bench.scenario import (Scenario, ScenarioError, load_scenario, load_sweep, 
                             scenario_from_dict, scenario_hash, scenario_to_toml)
 from tests.conftest import REPO
 
-SCENARIOS = sorted((REPO / "scenarios").glob("*.toml"))
+SCENARIOS = sorted([*(REPO / "scenarios").glob("*.toml"), *(REPO / "scenarios" / "postures").glob("*.toml")])
 SWEEPS = sorted((REPO / "scenarios" / "sweeps").glob("*.toml"))
 
 
