@@ -1,0 +1,542 @@
+"""An independent second tracker: the twist model fitted to the visual hull by optimisation.
+
+``FitTracker(config).step(grid) -> Estimate``, the project tracker's contract. It is model-to-
+hull fitting in the line of Mündermann et al. and Corazza et al. (articulated ICP against the
+visual hull): no voxel labeling, no Kalman filter, no length network. It shares with the
+paper's tracker only the body model (``tracker.body``), its kinematics (``tracker.kinematics``),
+the rotation helpers and the anthropometric table.
+
+Shape
+-----
+Each limb part is a capsule from its proximal to its distal joint with radius λ0; the lower arm's
+capsule goes on past the wrist and the calf's past the ankle so that its round end reaches the
+fingertips / the sole at the table's hand length / ankle height (the hull holds hands and
+feet, the model does not); the head a capsule on its axis
+(neck to top, radius λH0, total half-length λH2); the torso the ellipsoid (λT0, λT1, λT2) at its
+centroid. Every capsule end and every sample below is a fixed linear combination of the 23
+model points (``_Shape``), so its Jacobian is that of the points (``kinematics``); the torso's
+frame is read off the points too (z from the centroid to the neck, y from shoulder to shoulder).
+
+Objective (residuals, metres)
+-----------------------------
+* *hull explained*: each sampled surface voxel v of the hull (at most ``N_HULL``), its distance
+  to the nearest part surface beyond half a voxel, ``max(0, min_k d_k(v) - s/2)``; capsules
+  exactly, the torso by the ray distance ``|u| (1 - 1 / |D⁻¹u|)`` (u in the torso frame);
+* *model inside*: points on each part's axis (and the torso's frontal plane) must lie at least
+  their depth in the part (radius; the ellipsoid's half-depth there) less half a voxel inside
+  the hull: ``max(0, sd(p) + depth)`` with sd the hull's signed distance (negative inside; from
+  the centres of the hull's surface voxels and of the empty voxels touching it, each less half
+  a voxel, ``_SignedDistance``); weighted so that both terms weigh the same in total
+  (``sqrt(n_hull / n_inside)``): the hull is fatter than the body, and only this term keeps a
+  part from sliding into the ghost volume beside it;
+* *temporal*: ``W_TEMPORAL`` (m per rad) times each angle's change from the previous frame, so
+  that what the hull does not determine (a straight arm's axial rotation) stays put.
+
+``scipy.optimize.least_squares`` (trf, soft-L1 loss with a scale of one voxel, bounds = the
+joint limits), parameters z = (t (3, m), δ (3, rotation vector: R = exp(δ) R_prev), θ (16)), the
+analytic Jacobian (checked against finite differences in tests/test_fit_tracker.py),
+warm-started from the previous frame.
+
+First frame (and the frame after a loss)
+----------------------------------------
+The subject is assumed standing (the scenarios' acquisition pose: arms apart, legs apart).
+Sizes: ``anthropometry.average_body`` of the stature read off the hull, its vertical extent
+(voxel centres, plus one voxel). Heading: the horizontal principal axis of the hull is
+left-right (arms and legs apart); of the two facings, the one where the voxels of the feet
+(the lowest ``FOOT_BAND_FRACTION`` of the stature) lie ahead of the shins wins (the feet point
+forward; the model has none to tell). Then a coarse search: ``HEADING_OFFSETS_DEG`` about that
+heading times ``ARM_STARTS_DEG`` of shoulder abduction, each fitted, the lowest cost kept.
+
+Mode: ``tracking``, or ``lost`` when fewer than ``LOST_EXPLAINED`` of the sampled hull voxels
+lie within ``EXPLAIN_VOXELS`` voxels of the fitted model (the next frame starts from the hull
+again); an empty grid is ``lost`` with the previous state. Labels: the nearest part of every
+occupied voxel (the shape above). No point is measured: ``points`` are zero and ``measured``
+all False; ``P`` is NaN (least squares gives no calibrated covariance here).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import ndimage
+from scipy.optimize import least_squares
+from scipy.spatial import cKDTree
+from scipy.spatial.transform import Rotation
+
+from . import anthropometry as anth
+from .body import (ANGLES, N_POINTS, N_STATE, PART_INDEX, POINT_INDEX, Q, T, BodyModel, angle_index,
+                   angle_limits, zero_state)
+from .config import TrackerConfig
+from .grid import VoxelGrid
+from .kinematics import points_and_jacobian
+from .rotations import hat, matrix_to_quat, quat_to_matrix, yaw_pitch_roll_matrix
+from .tracker import Estimate
+
+__all__ = ["FitTracker", "FitProblem", "N_HULL", "W_TEMPORAL", "LOST_EXPLAINED", "EXPLAIN_VOXELS",
+           "HEADING_OFFSETS_DEG", "ARM_STARTS_DEG", "FOOT_BAND_FRACTION", "left_jacobian"]
+
+#: most hull surface voxels sampled for the "hull explained" residuals (evenly, by index)
+N_HULL = 500
+#: the temporal term's weight, m per rad: a 0.1 rad change costs as much as 1 mm
+W_TEMPORAL = 0.01
+#: lost when fewer than this fraction of the sampled hull voxels is explained ...
+LOST_EXPLAINED = 0.5
+#: ... i.e. lies within this many voxels of the model's surface
+EXPLAIN_VOXELS = 2.0
+#: first frame: headings tried about the principal-axis one (deg) ...
+HEADING_OFFSETS_DEG = (-25.0, 0.0, 25.0)
+#: ... times these shoulder abductions (deg; -90 hangs, 0 horizontal), legs apart by LEG_START_DEG
+ARM_STARTS_DEG = (-60.0, -20.0)
+LEG_START_DEG = 8.0
+#: the feet: the voxels below this fraction of the stature above the lowest voxel (the ankle is
+#: at 0.039 H, anthropometry); the shins: from 2 to 5 times that
+FOOT_BAND_FRACTION = 0.04
+#: least-squares stopping: at most this many evaluations per fit, tolerances
+MAX_NFEV = 25
+TOL = 1e-4
+
+_LO, _HI = angle_limits()
+_P = POINT_INDEX
+
+
+# ----------------------------------------------------------------------------- rotations
+
+def left_jacobian(phi: np.ndarray) -> np.ndarray:
+    """Returns the (3, 3) left Jacobian of SO(3) at rotation vector phi: exp(phi + dphi) =
+    exp(J_l dphi) exp(phi) to first order."""
+    th = float(np.linalg.norm(phi))
+    K = hat(np.asarray(phi, float))
+    if th < 1e-6:
+        return np.eye(3) + 0.5 * K + K @ K / 6.0
+    return np.eye(3) + (1 - np.cos(th)) / th ** 2 * K + (th - np.sin(th)) / th ** 3 * (K @ K)
+
+
+# ----------------------------------------------------------------------------- the shape
+
+@dataclass(frozen=True)
+class _Shape:
+    """The fit's shape of one body as linear combinations of the 23 model points.
+
+    A (C, 23), B (C, 23): capsule ends; radius (C,); part (C,) PART_NAMES index of each capsule;
+    W_in (S, 23) inside samples, depth (S,) their depth in the part; torso (λT0, λT1, λT2), and
+    the weights that give the torso's y axis from the shoulders (ey_scale).
+    """
+
+    A: np.ndarray
+    B: np.ndarray
+    radius: np.ndarray
+    part: np.ndarray
+    W_in: np.ndarray
+    depth: np.ndarray
+    torso_half: np.ndarray
+    ey_scale: float
+
+
+def _e(name: str) -> np.ndarray:
+    v = np.zeros(N_POINTS)
+    v[_P[name]] = 1.0
+    return v
+
+
+def _shape(body: BodyModel) -> _Shape:
+    lam = body.lam_array
+    A, B, rad, part, W, depth = [], [], [], [], [], []
+    fr = (0.15, 0.38, 0.62, 0.85)                       # inside samples along each capsule's axis
+    hand = anth.HAND_LENGTH_FRACTION / anth.LENGTH_FRACTION["lower_arm"]
+    ankle = anth.ANKLE_HEIGHT_FRACTION / anth.LENGTH_FRACTION["calf"]
+    for s in "lr":
+        for p, j0, j1, extend in ((f"{s}_upper_arm", f"{s}_shoulder", f"{s}_elbow", 0.0),
+                                  (f"{s}_lower_arm", f"{s}_elbow", f"{s}_hand", hand),
+                                  (f"{s}_thigh", f"{s}_hip", f"{s}_knee", 0.0),
+                                  (f"{s}_calf", f"{s}_knee", f"{s}_foot", ankle)):
+            a, b = _e(j0), _e(j1)
+            r, L = lam[PART_INDEX[p]][0], 2 * lam[PART_INDEX[p]][2]
+            A.append(a)
+            # the capsule's round end reaches the fingertips / the sole, not a radius beyond
+            B.append(b + max(extend * L - r, 0.0) / L * (b - a))
+            rad.append(r)
+            part.append(PART_INDEX[p])
+            for f in fr:
+                W.append(a + f * (b - a))
+                depth.append(r)
+    H0, _, H2 = lam[PART_INDEX["head"]]
+    hc, nk = _e("head_c"), _e("neck")
+    beta = (H2 - H0) / H2                               # head_c - neck has length H2
+    A.append(hc - beta * (hc - nk))
+    B.append(hc + beta * (hc - nk))
+    rad.append(H0)
+    part.append(PART_INDEX["head"])
+    for f in (-0.5, 0.0, 0.5):
+        W.append(hc + f * beta * (hc - nk))
+        depth.append(H0)
+    T0, T1, T2 = lam[PART_INDEX["torso"]]
+    ys = body.d_shoulder * T1
+    tc = _e("torso_c")
+    ez = (_e("neck") - tc) / T2                         # unit vectors as point combinations
+    ey = (_e("l_shoulder") - _e("r_shoulder")) / (2 * ys)
+    for a in (-0.7, -0.35, 0.0, 0.35, 0.7):
+        for b in (-0.6, 0.0, 0.6):
+            W.append(tc + a * T2 * ez + b * T1 * ey)
+            depth.append(T0 * np.sqrt(1 - a * a - b * b))
+    return _Shape(np.array(A), np.array(B), np.array(rad), np.array(part), np.array(W), np.array(depth),
+                  np.array([T0, T1, T2]), 1.0 / (2 * ys))
+
+
+# ----------------------------------------------------------------------------- the hull
+
+class _SignedDistance:
+    """The hull's signed distance (m, negative inside) at any point, with its gradient.
+
+    Outside: the distance to the nearest centre of a hull surface voxel less half a voxel;
+    inside: minus the distance to the nearest centre of an empty voxel touching the hull less
+    half a voxel (both 0 on a face between the two). Piecewise smooth (the nearest centre
+    changes across Voronoi borders).
+    """
+
+    def __init__(self, grid: VoxelGrid, occ_local: np.ndarray, lo: np.ndarray):
+        s = float(grid.voxel_size)
+        self.s = s
+        self.origin = np.asarray(grid.origin, float) + lo * s      # the padded box's corner
+        self.occ = occ_local
+        surf = occ_local & ~ndimage.binary_erosion(occ_local)
+        shell = ndimage.binary_dilation(occ_local) & ~occ_local
+        self.surface_idx = np.argwhere(surf)
+        self._in = cKDTree(self._centres(self.surface_idx))
+        self._out = cKDTree(self._centres(np.argwhere(shell)))
+
+    def _centres(self, idx):
+        return self.origin + (idx + 0.5) * self.s
+
+    def inside(self, p: np.ndarray) -> np.ndarray:
+        ijk = np.floor((p - self.origin) / self.s).astype(int)
+        ok = np.all((ijk >= 0) & (ijk < self.occ.shape), axis=1)
+        out = np.zeros(len(p), bool)
+        out[ok] = self.occ[tuple(ijk[ok].T)]
+        return out
+
+    def __call__(self, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Returns (sd (n,), grad (n, 3)) at points p (n, 3)."""
+        ins = self.inside(p)
+        sd = np.empty(len(p))
+        grad = np.empty((len(p), 3))
+        for mask, tree, sign in ((~ins, self._in, 1.0), (ins, self._out, -1.0)):
+            if not mask.any():
+                continue
+            d, j = tree.query(p[mask])
+            diff = p[mask] - tree.data[j]
+            sd[mask] = sign * (d - 0.5 * self.s)
+            grad[mask] = sign * diff / np.maximum(d, 1e-12)[:, None]
+        return sd, grad
+
+
+# ----------------------------------------------------------------------------- the problem
+
+class FitProblem:
+    """One frame's least-squares problem: residuals and Jacobian in z = (t, δ, θ) (22,).
+
+    body, grid: the model and the frame; R_ref (3, 3): the torso orientation about which δ is
+    taken (R = exp(δ) R_ref); theta_prev (16,): the temporal term's anchor.
+    """
+
+    def __init__(self, body: BodyModel, grid: VoxelGrid, R_ref: np.ndarray, theta_prev: np.ndarray):
+        self.body = body
+        self.shape = _shape(body)
+        self.R_ref = np.asarray(R_ref, float)
+        self.theta_prev = np.asarray(theta_prev, float)
+        occ = np.asarray(grid.occupancy, bool)
+        idx = np.argwhere(occ)
+        lo = idx.min(axis=0) - 2
+        local = idx - lo
+        box = np.zeros(tuple(local.max(axis=0) + 3), bool)
+        box[tuple(local.T)] = True
+        self.sd = _SignedDistance(grid, box, lo)
+        self.s = self.sd.s
+        surf = self.sd._centres(self.sd.surface_idx)
+        pick = np.unique(np.linspace(0, len(surf) - 1, min(N_HULL, len(surf))).astype(int))
+        self.hull = surf[pick]
+        self.occupied = np.asarray(grid.centers(idx))
+        self.w_in = float(np.sqrt(len(self.hull) / len(self.shape.W_in)))
+        self.depth = np.maximum(self.shape.depth - 0.5 * self.s, 0.0)
+
+    def with_body(self, body: BodyModel) -> "FitProblem":
+        """Returns the same frame's problem for another body (the hull's data shared)."""
+        out = object.__new__(FitProblem)
+        out.__dict__.update(self.__dict__)
+        out.body, out.shape = body, _shape(body)
+        out.depth = np.maximum(out.shape.depth - 0.5 * self.s, 0.0)
+        return out
+
+    # -- the state of z ----------------------------------------------------------------
+    def state(self, z: np.ndarray) -> np.ndarray:
+        """Returns the (23,) state of parameters z."""
+        x = np.empty(N_STATE)
+        x[T] = z[:3]
+        x[Q] = matrix_to_quat(Rotation.from_rotvec(z[3:6]).as_matrix() @ self.R_ref)
+        x[ANGLES] = z[6:]
+        return x
+
+    def _points(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Returns (p (23, 3), Jp (23, 3, 22)) the model points and their derivative in z."""
+        x = self.state(z)
+        p, J = points_and_jacobian(self.body, x)
+        J = J.reshape(N_POINTS, 3, N_STATE)
+        Jp = np.empty((N_POINTS, 3, 22))
+        Jp[:, :, :3] = np.eye(3)
+        Jp[:, :, 3:6] = -hat(p - z[:3]) @ left_jacobian(z[3:6])
+        Jp[:, :, 6:] = J[:, :, 7:]
+        return p, Jp
+
+    # -- distances to the shape ---------------------------------------------------------
+    def distances(self, p: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Returns (n, C + 1) the distance of points v (n, 3) to each capsule and (last) the
+        torso ellipsoid, negative inside, for model points p (23, 3)."""
+        return self._distances(p, v)[0]
+
+    def _distances(self, p, v):
+        sh = self.shape
+        a, b = sh.A @ p, sh.B @ p                            # (C, 3)
+        ab = b - a
+        w = v[:, None, :] - a[None]                          # (n, C, 3)
+        t = np.clip(np.einsum("nck,ck->nc", w, ab) / np.einsum("ck,ck->c", ab, ab), 0.0, 1.0)
+        diff = w - t[..., None] * ab[None]
+        dn = np.sqrt(np.einsum("nck,nck->nc", diff, diff))
+        d_caps = dn - sh.radius[None]
+        # torso ellipsoid in the frame read off the points
+        c = p[_P["torso_c"]]
+        ez = (p[_P["neck"]] - c) / sh.torso_half[2]
+        ey = (p[_P["l_shoulder"]] - p[_P["r_shoulder"]]) * sh.ey_scale
+        ex = np.cross(ey, ez)
+        u = v - c
+        loc = np.stack([u @ ex, u @ ey, u @ ez], axis=1)
+        g = np.linalg.norm(loc, axis=1)
+        f = np.linalg.norm(loc / sh.torso_half, axis=1)
+        d_t = g * (1.0 - 1.0 / np.maximum(f, 1e-9))
+        return np.concatenate([d_caps, d_t[:, None]], axis=1), (t, diff, dn, u, loc, g, f, ex, ey, ez)
+
+    # -- residuals ----------------------------------------------------------------------
+    def residuals(self, z: np.ndarray, jac: bool = False):
+        """Returns the residual vector (and with jac its (n, 22) Jacobian)."""
+        p, Jp = self._points(z)
+        sh = self.shape
+        # hull explained
+        D, (t, diff, dn, u, loc, g, f, ex, ey, ez) = self._distances(p, self.hull)
+        k = np.argmin(D, axis=1)
+        n = len(self.hull)
+        rows = np.arange(n)
+        dmin = D[rows, k] - 0.5 * self.s
+        active = dmin > 0
+        r_out = np.where(active, dmin, 0.0)
+        # model inside
+        s_pts = sh.W_in @ p
+        sd, grad = self.sd(s_pts)
+        v_in = sd + self.depth
+        act_in = v_in > 0
+        r_in = self.w_in * np.where(act_in, v_in, 0.0)
+        r_tmp = W_TEMPORAL * (z[6:] - self.theta_prev)
+        r = np.concatenate([r_out, r_in, r_tmp])
+        if not jac:
+            return r
+        J_out = np.zeros((n, 22))
+        C = len(sh.radius)
+        caps = active & (k < C)
+        if caps.any():
+            kc = k[caps]
+            nrm = diff[rows[caps], kc] / np.maximum(dn[rows[caps], kc], 1e-12)[:, None]     # (m, 3)
+            tt = t[rows[caps], kc]
+            Ja = np.einsum("ci,ikj->ckj", sh.A, Jp)[kc]                                      # (m, 3, 22)
+            Jb = np.einsum("ci,ikj->ckj", sh.B, Jp)[kc]
+            J_out[caps] = -np.einsum("mk,mkj->mj", nrm, (1 - tt)[:, None, None] * Ja + tt[:, None, None] * Jb)
+        tor = active & (k == C)
+        if tor.any():
+            L = loc[tor]
+            gg, ff = g[tor][:, None], f[tor][:, None]
+            gl = (1 - 1 / ff) * L / gg + (gg / ff ** 3) * L / sh.torso_half ** 2                # dd/dloc
+            Jc = Jp[_P["torso_c"]]
+            Jez = (Jp[_P["neck"]] - Jc) / sh.torso_half[2]
+            Jey = (Jp[_P["l_shoulder"]] - Jp[_P["r_shoulder"]]) * sh.ey_scale
+            uu = u[tor]
+            d_ux = -ex @ Jc + np.einsum("mk,kj->mj", np.cross(ez, uu), Jey) + np.einsum("mk,kj->mj", np.cross(uu, ey), Jez)
+            d_uy = -ey @ Jc + uu @ Jey
+            d_uz = -ez @ Jc + uu @ Jez
+            J_out[tor] = gl[:, :1] * d_ux + gl[:, 1:2] * d_uy + gl[:, 2:] * d_uz
+        Js = np.einsum("si,ikj->skj", sh.W_in, Jp)
+        J_in = self.w_in * np.einsum("sk,skj->sj", grad, Js) * act_in[:, None]
+        J_tmp = np.zeros((16, 22))
+        J_tmp[:, 6:] = W_TEMPORAL * np.eye(16)
+        return r, np.concatenate([J_out, J_in, J_tmp])
+
+    def explained(self, z: np.ndarray) -> float:
+        """Returns the fraction of sampled hull voxels within EXPLAIN_VOXELS voxels of the model."""
+        p, _ = self._points(z)
+        return float(np.mean(self.distances(p, self.hull).min(axis=1) <= EXPLAIN_VOXELS * self.s))
+
+    def labels(self, z: np.ndarray) -> np.ndarray:
+        """Returns (M,) int8: the nearest part of every occupied voxel (grid order)."""
+        p, _ = self._points(z)
+        D = self.distances(p, self.occupied)
+        part = np.append(self.shape.part, PART_INDEX["torso"])
+        return part[np.argmin(D, axis=1)].astype(np.int8)
+
+    def fit(self, z0: np.ndarray) -> tuple[np.ndarray, float, int]:
+        """Returns (z, cost, evaluations): the bounded robust least-squares fit from z0."""
+        lo = np.concatenate([np.full(6, -np.inf), _LO])
+        hi = np.concatenate([np.full(6, np.inf), _HI])
+        z0 = np.asarray(z0, float).copy()
+        z0[6:] = np.clip(z0[6:], _LO + 1e-6, _HI - 1e-6)
+        cache: dict = {}
+
+        def both(z):
+            key = z.tobytes()
+            if key not in cache:
+                cache.clear()
+                cache[key] = self.residuals(z, jac=True)
+            return cache[key]
+
+        res = least_squares(lambda z: both(z)[0], z0, jac=lambda z: both(z)[1], bounds=(lo, hi), method="trf",
+                            loss="soft_l1", f_scale=self.s, max_nfev=MAX_NFEV, xtol=TOL, ftol=TOL, gtol=TOL)
+        return res.x, float(res.cost), int(res.nfev)
+
+
+# ----------------------------------------------------------------------------- sizes
+
+#: the length groups refined on the first frame, each scaled as one (a straight limb shows no
+#: border between its parts, so only its total length is seen; the split is the table's)
+LENGTH_GROUPS = {"torso": ("torso",), "head": ("head",),
+                 "arms": ("l_upper_arm", "r_upper_arm", "l_lower_arm", "r_lower_arm"),
+                 "legs": ("l_thigh", "r_thigh", "l_calf", "r_calf")}
+#: the refined scales stay within this fraction of the stature's prior (a few LENGTH_CV)
+LENGTH_SCALE_RANGE = 0.15
+
+
+def scaled_body(body: BodyModel, k: np.ndarray) -> BodyModel:
+    """Returns body with each LENGTH_GROUPS group's lengths times k (4,)."""
+    return body.with_lengths({p: body.length(p) * float(s) for s, parts in zip(k, LENGTH_GROUPS.values())
+                              for p in parts})
+
+
+def refine_lengths(prob: FitProblem, z: np.ndarray) -> BodyModel:
+    """Returns prob's body with its LENGTH_GROUPS scaled to fit prob's hull, the pose fitted
+    jointly from z (the pose's Jacobian analytic, the scales' by finite differences)."""
+    body0 = prob.body
+    n = len(LENGTH_GROUPS)
+    cache: dict = {}
+
+    def both(w):
+        key = w.tobytes()
+        if key not in cache:
+            cache.clear()
+            pk = prob.with_body(scaled_body(body0, w[22:]))
+            r, J = pk.residuals(w[:22], jac=True)
+            Jk = np.empty((len(r), n))
+            for j in range(n):
+                d = np.zeros(n)
+                d[j] = 1e-4
+                Jk[:, j] = (prob.with_body(scaled_body(body0, w[22:] + d)).residuals(w[:22]) - r) / 1e-4
+            cache[key] = (r, np.concatenate([J, Jk], axis=1))
+        return cache[key]
+
+    lo = np.concatenate([np.full(6, -np.inf), _LO, np.full(n, 1 - LENGTH_SCALE_RANGE)])
+    hi = np.concatenate([np.full(6, np.inf), _HI, np.full(n, 1 + LENGTH_SCALE_RANGE)])
+    w0 = np.concatenate([z, np.ones(n)])
+    w0[6:22] = np.clip(w0[6:22], _LO + 1e-6, _HI - 1e-6)
+    res = least_squares(lambda w: both(w)[0], w0, jac=lambda w: both(w)[1], bounds=(lo, hi), method="trf",
+                        loss="soft_l1", f_scale=prob.s, max_nfev=2 * MAX_NFEV, xtol=TOL, ftol=TOL, gtol=TOL)
+    return scaled_body(body0, res.x[22:])
+
+
+# ----------------------------------------------------------------------------- the tracker
+
+def _stature(grid: VoxelGrid) -> tuple[float, float, float]:
+    """Returns (stature m, lowest and highest occupied centre's z) of the hull."""
+    z = grid.occupied_points()[:, 2]
+    return float(z.max() - z.min() + grid.voxel_size), float(z.min()), float(z.max())
+
+
+def initial_heading(pts: np.ndarray, z_low: float, stature: float) -> float:
+    """Returns the heading (rad, of the torso's forward x about world z) of a standing hull:
+    left-right along the horizontal principal axis, facing where the feet point."""
+    xy = pts[:, :2] - pts[:, :2].mean(axis=0)
+    w, V = np.linalg.eigh(xy.T @ xy)
+    left = V[:, 1]
+    fwd = np.array([left[1], -left[0]])                  # left rotated by -90 deg
+    h = FOOT_BAND_FRACTION * stature
+    feet = pts[pts[:, 2] < z_low + h, :2]
+    shins = pts[(pts[:, 2] >= z_low + 2 * h) & (pts[:, 2] < z_low + 5 * h), :2]
+    if len(feet) and len(shins) and float((feet.mean(0) - shins.mean(0)) @ fwd) < 0:
+        fwd = -fwd
+    return float(np.arctan2(fwd[1], fwd[0]))
+
+
+class FitTracker:
+    """The model-to-hull fitting tracker (see the module docstring)."""
+
+    def __init__(self, config: TrackerConfig | None = None):
+        self.config = config or TrackerConfig()
+        self.body: BodyModel | None = None
+        self.x: np.ndarray | None = None
+        self.lost = True
+
+    def step(self, grid: VoxelGrid) -> Estimate:
+        """Returns the estimate of one new frame."""
+        t0 = time.perf_counter()
+        M = int(np.asarray(grid.occupancy).sum())
+        if M == 0:
+            self.lost = True
+            x = self.x if self.x is not None else np.full(N_STATE, np.nan)
+            return self._estimate(x, np.full(0, -1, np.int8), "lost", {"acquire": 0.0, "fit": 0.0})
+        timings = {"acquire": 0.0, "fit": 0.0}
+        if self.x is None or self.lost:
+            z, prob = self._initialise(grid)
+            timings["acquire"] = 1e3 * (time.perf_counter() - t0)
+        else:
+            prob = FitProblem(self.body, grid, quat_to_matrix(self.x[Q]), self.x[ANGLES])
+            z0 = np.concatenate([self.x[T], np.zeros(3), self.x[ANGLES]])
+            z, _, _ = prob.fit(z0)
+            timings["fit"] = 1e3 * (time.perf_counter() - t0)
+        self.x = prob.state(z)
+        self.lost = prob.explained(z) < LOST_EXPLAINED
+        return self._estimate(self.x, prob.labels(z), "lost" if self.lost else "tracking", timings)
+
+    def _initialise(self, grid: VoxelGrid) -> tuple[np.ndarray, FitProblem]:
+        """Returns (z, problem) of the best of the first frame's starts (module docstring)."""
+        H, z_low, z_high = _stature(grid)
+        refine = self.body is None
+        if refine:
+            self.body = anth.average_body(H)
+        body = self.body
+        pts = grid.occupied_points()
+        psi0 = initial_heading(pts, z_low, H)
+        T2, H2 = body.lam[PART_INDEX["torso"]][2], body.lam[PART_INDEX["head"]][2]
+        tz = z_high + 0.5 * grid.voxel_size - 2 * H2 - T2
+        band = pts[(pts[:, 2] > tz - T2) & (pts[:, 2] < tz + 0.5 * T2)]
+        cxy = np.median(band[:, :2], axis=0) if len(band) else np.median(pts[:, :2], axis=0)
+        best = None
+        for dpsi in HEADING_OFFSETS_DEG:
+            R = yaw_pitch_roll_matrix(psi0 + np.radians(dpsi), 0.0, 0.0)
+            x = zero_state((cxy[0], cxy[1], tz))
+            for arm in ARM_STARTS_DEG:
+                th = x[ANGLES].copy()
+                for s in "lr":
+                    th[angle_index(f"{s}_shoulder_abd") - 7] = np.radians(arm)
+                    th[angle_index(f"{s}_hip_abd") - 7] = np.radians(LEG_START_DEG)
+                prob = FitProblem(body, grid, R, th)
+                z, cost, _ = prob.fit(np.concatenate([x[T], np.zeros(3), th]))
+                if best is None or cost < best[1]:
+                    best = (z, cost, prob)
+        z, _, prob = best
+        # the temporal term's anchor was the start: refit once anchored at the fitted angles
+        prob = FitProblem(body, grid, quat_to_matrix(prob.state(z)[Q]), z[6:])
+        z0 = np.concatenate([z[:3], np.zeros(3), z[6:]])
+        z, _, _ = prob.fit(z0)
+        if refine:
+            self.body = refine_lengths(prob, z)
+            prob = prob.with_body(self.body)
+            z, _, _ = prob.fit(z)
+        return z, prob
+
+    def _estimate(self, x, labels, mode, timings) -> Estimate:
+        return Estimate(x=np.asarray(x, float).copy(), P=np.full((N_STATE, N_STATE), np.nan), body=self.body,
+                        labels=labels, points=np.zeros((N_POINTS, 3)), measured=np.zeros(N_POINTS, bool),
+                        mode=mode, timings_ms=timings, head_found=False)
