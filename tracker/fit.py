@@ -58,6 +58,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from scipy import ndimage
@@ -140,6 +141,18 @@ def _e(name: str) -> np.ndarray:
     return v
 
 
+def _ellipsoid_depth(u: np.ndarray, half: np.ndarray, n: int = 4000) -> np.ndarray:
+    """Returns (m,) the distance of points u (m, 3) inside an ellipsoid of half-axes half (3,)
+    (its own frame) to its surface, to within the spacing of n Fibonacci surface samples."""
+    k = np.arange(n) + 0.5
+    zc = 1 - 2 * k / n
+    ph = np.pi * (1 + 5 ** 0.5) * k
+    rr = np.sqrt(1 - zc * zc)
+    surf = np.stack([rr * np.cos(ph), rr * np.sin(ph), zc], 1) * half
+    return np.sqrt(((u[:, None, :] - surf[None]) ** 2).sum(-1)).min(axis=1)
+
+
+@lru_cache(maxsize=64)
 def _shape(body: BodyModel) -> _Shape:
     lam = body.lam_array
     A, B, rad, part, W, depth = [], [], [], [], [], []
@@ -168,18 +181,21 @@ def _shape(body: BodyModel) -> _Shape:
     B.append(hc + beta * (hc - nk))
     rad.append(H0)
     part.append(PART_INDEX["head"])
+    head_z = np.array([-0.5, 0.0, 0.5]) * (H2 - H0)
     for f in (-0.5, 0.0, 0.5):
         W.append(hc + f * beta * (hc - nk))
-        depth.append(H0)
+    # depths in the head's and the torso's ellipsoids, not in the capsule (the body's head and
+    # torso are rounder at the ends than the capsule; a depth the body has not would pull)
+    depth.extend(_ellipsoid_depth(np.stack([0 * head_z, 0 * head_z, head_z], 1), np.array([H0, H0, H2])))
     T0, T1, T2 = lam[PART_INDEX["torso"]]
     ys = body.d_shoulder * T1
     tc = _e("torso_c")
     ez = (_e("neck") - tc) / T2                         # unit vectors as point combinations
     ey = (_e("l_shoulder") - _e("r_shoulder")) / (2 * ys)
-    for a in (-0.7, -0.35, 0.0, 0.35, 0.7):
-        for b in (-0.6, 0.0, 0.6):
-            W.append(tc + a * T2 * ez + b * T1 * ey)
-            depth.append(T0 * np.sqrt(1 - a * a - b * b))
+    ab = [(a, b) for a in (-0.7, -0.35, 0.0, 0.35, 0.7) for b in (-0.6, 0.0, 0.6)]
+    for a, b in ab:
+        W.append(tc + a * T2 * ez + b * T1 * ey)
+    depth.extend(_ellipsoid_depth(np.array([(0.0, b * T1, a * T2) for a, b in ab]), np.array([T0, T1, T2])))
     return _Shape(np.array(A), np.array(B), np.array(rad), np.array(part), np.array(W), np.array(depth),
                   np.array([T0, T1, T2]), 1.0 / (2 * ys))
 
@@ -472,9 +488,11 @@ def initial_heading(pts: np.ndarray, z_low: float, stature: float) -> float:
 class FitTracker:
     """The model-to-hull fitting tracker (see the module docstring)."""
 
-    def __init__(self, config: TrackerConfig | None = None):
+    def __init__(self, config: TrackerConfig | None = None, body: BodyModel | None = None):
+        """config: the scenario's [tracker] (the fit has no keys of its own yet); body: known
+        dimensions, used as they are (None: the size rule of the module docstring)."""
         self.config = config or TrackerConfig()
-        self.body: BodyModel | None = None
+        self.body: BodyModel | None = body
         self.x: np.ndarray | None = None
         self.lost = True
 
