@@ -9,9 +9,9 @@ the rotation helpers and the anthropometric table.
 Shape
 -----
 Each limb part is a capsule from its proximal to its distal joint with radius λ0; the lower arm's
-capsule goes on past the wrist and the calf's past the ankle so that its round end reaches the
-fingertips / the sole at the table's hand length / ankle height (the hull holds hands and
-feet, the model does not); the head a capsule on its axis
+capsule goes on past the wrist so that its round end reaches the fingertips at the table's hand
+length, and under each ankle a foot capsule rigid to the calf runs from heel to toe (the table's
+foot length and ankle height; the hull holds hands and feet, the body model does not); the head a capsule on its axis
 (neck to top, radius λH0, total half-length λH2); the torso the ellipsoid (λT0, λT1, λT2) at its
 centroid. Every capsule end and every sample below is a fixed linear combination of the 23
 model points (``_Shape``), so its Jacobian is that of the points (``kinematics``); the torso's
@@ -40,8 +40,12 @@ warm-started from the previous frame.
 First frame (and the frame after a loss)
 ----------------------------------------
 The subject is assumed standing (the scenarios' acquisition pose: arms apart, legs apart).
-Sizes: ``anthropometry.average_body`` of the stature read off the hull, its vertical extent
-(voxel centres, plus one voxel). Heading: the horizontal principal axis of the hull is
+Sizes: ``anthropometry.average_body`` of the stature read off the hull: its vertical extent
+(voxel centres, plus one voxel), then, after the pose fit, that extent over the fitted shape's
+(``model_extent``) times the stature, ``STATURE_ITERATIONS`` times (the pose's legs apart make
+the hull shorter than the stature). Each part's length is the table's fraction of it: a
+straight limb shows no border between its parts, and per-chain scales fitted to the hull
+(tried) did not move from the table's. Heading: the horizontal principal axis of the hull is
 left-right (arms and legs apart); of the two facings, the one where the voxels of the feet
 (the lowest ``FOOT_BAND_FRACTION`` of the stature) lie ahead of the shins wins (the feet point
 forward; the model has none to tell). Then a coarse search: ``HEADING_OFFSETS_DEG`` about that
@@ -67,11 +71,11 @@ from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
 
 from . import anthropometry as anth
-from .body import (ANGLES, N_POINTS, N_STATE, PART_INDEX, POINT_INDEX, Q, T, BodyModel, angle_index,
-                   angle_limits, zero_state)
+from .body import (ANGLES, AXES, AXIS_INDEX, CHAINS, N_POINTS, N_STATE, PART_INDEX, POINT_INDEX, Q, T, BodyModel,
+                   angle_index, angle_limits, zero_state)
 from .config import TrackerConfig
 from .grid import VoxelGrid
-from .kinematics import points_and_jacobian
+from .kinematics import joint_transforms, points_and_jacobian
 from .rotations import hat, matrix_to_quat, quat_to_matrix, yaw_pitch_roll_matrix
 from .tracker import Estimate
 
@@ -94,12 +98,18 @@ LEG_START_DEG = 8.0
 #: the feet: the voxels below this fraction of the stature above the lowest voxel (the ankle is
 #: at 0.039 H, anthropometry); the shins: from 2 to 5 times that
 FOOT_BAND_FRACTION = 0.04
+#: first frame: times the stature is read again in the fitted pose
+STATURE_ITERATIONS = 2
 #: least-squares stopping: at most this many evaluations per fit, tolerances
 MAX_NFEV = 25
 TOL = 1e-4
 
 _LO, _HI = angle_limits()
 _P = POINT_INDEX
+_OMEGA = np.array([a.omega for a in AXES], float)
+#: each axis' proximal slot in kinematics.joint_transforms (16: the torso)
+_PARENT_SLOT = [AXIS_INDEX[a.parent] if a.parent else 16 for a in AXES]
+_CALF_AXES = {s: [AXIS_INDEX[n] for n in CHAINS[f"{s}_calf"]] for s in "lr"}
 
 
 # ----------------------------------------------------------------------------- rotations
@@ -120,7 +130,8 @@ def left_jacobian(phi: np.ndarray) -> np.ndarray:
 class _Shape:
     """The fit's shape of one body as linear combinations of the 23 model points.
 
-    A (C, 23), B (C, 23): capsule ends; radius (C,); part (C,) PART_NAMES index of each capsule;
+    A (C, 23), B (C, 23): capsule ends; radius (C,); part (C,) PART_NAMES index of each capsule
+    (then the two feet, ``foot``, ``foot_radius``, rigid to the calves);
     W_in (S, 23) inside samples, depth (S,) their depth in the part; torso (λT0, λT1, λT2), and
     the weights that give the torso's y axis from the shoulders (ey_scale).
     """
@@ -133,6 +144,8 @@ class _Shape:
     depth: np.ndarray
     torso_half: np.ndarray
     ey_scale: float
+    foot: np.ndarray          # (2, 3) heel and toe capsule ends from the ankle, calf frame at zero
+    foot_radius: float
 
 
 def _e(name: str) -> np.ndarray:
@@ -158,12 +171,11 @@ def _shape(body: BodyModel) -> _Shape:
     A, B, rad, part, W, depth = [], [], [], [], [], []
     fr = (0.15, 0.38, 0.62, 0.85)                       # inside samples along each capsule's axis
     hand = anth.HAND_LENGTH_FRACTION / anth.LENGTH_FRACTION["lower_arm"]
-    ankle = anth.ANKLE_HEIGHT_FRACTION / anth.LENGTH_FRACTION["calf"]
     for s in "lr":
         for p, j0, j1, extend in ((f"{s}_upper_arm", f"{s}_shoulder", f"{s}_elbow", 0.0),
                                   (f"{s}_lower_arm", f"{s}_elbow", f"{s}_hand", hand),
                                   (f"{s}_thigh", f"{s}_hip", f"{s}_knee", 0.0),
-                                  (f"{s}_calf", f"{s}_knee", f"{s}_foot", ankle)):
+                                  (f"{s}_calf", f"{s}_knee", f"{s}_foot", 0.0)):
             a, b = _e(j0), _e(j1)
             r, L = lam[PART_INDEX[p]][0], 2 * lam[PART_INDEX[p]][2]
             A.append(a)
@@ -196,8 +208,14 @@ def _shape(body: BodyModel) -> _Shape:
     for a, b in ab:
         W.append(tc + a * T2 * ez + b * T1 * ey)
     depth.extend(_ellipsoid_depth(np.array([(0.0, b * T1, a * T2) for a, b in ab]), np.array([T0, T1, T2])))
+    # the feet: a capsule under each ankle from heel to toe, rigid to the calf (the body model
+    # has no foot; the table's foot length and ankle height, a quarter of the foot behind the ankle)
+    H = body.stature() / (1 - anth.ANKLE_HEIGHT_FRACTION)
+    fl, ah = anth.FOOT_LENGTH_FRACTION * H, anth.ANKLE_HEIGHT_FRACTION * H
+    rf = 0.5 * ah
+    foot = np.array([[-fl / 4 + rf, 0.0, -rf], [3 * fl / 4 - rf, 0.0, -rf]])
     return _Shape(np.array(A), np.array(B), np.array(rad), np.array(part), np.array(W), np.array(depth),
-                  np.array([T0, T1, T2]), 1.0 / (2 * ys))
+                  np.array([T0, T1, T2]), 1.0 / (2 * ys), foot, rf)
 
 
 # ----------------------------------------------------------------------------- the hull
@@ -275,6 +293,7 @@ class FitProblem:
         self.occupied = np.asarray(grid.centers(idx))
         self.w_in = float(np.sqrt(len(self.hull) / len(self.shape.W_in)))
         self.depth = np.maximum(self.shape.depth - 0.5 * self.s, 0.0)
+        self._radius = np.append(self.shape.radius, [self.shape.foot_radius] * 2)
 
     def with_body(self, body: BodyModel) -> "FitProblem":
         """Returns the same frame's problem for another body (the hull's data shared)."""
@@ -282,6 +301,7 @@ class FitProblem:
         out.__dict__.update(self.__dict__)
         out.body, out.shape = body, _shape(body)
         out.depth = np.maximum(out.shape.depth - 0.5 * self.s, 0.0)
+        out._radius = np.append(out.shape.radius, [out.shape.foot_radius] * 2)
         return out
 
     # -- the state of z ----------------------------------------------------------------
@@ -304,21 +324,50 @@ class FitProblem:
         Jp[:, :, 6:] = J[:, :, 7:]
         return p, Jp
 
-    # -- distances to the shape ---------------------------------------------------------
-    def distances(self, p: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """Returns (n, C + 1) the distance of points v (n, 3) to each capsule and (last) the
-        torso ellipsoid, negative inside, for model points p (23, 3)."""
-        return self._distances(p, v)[0]
-
-    def _distances(self, p, v):
+    def _capsules(self, z: np.ndarray):
+        """Returns (p, Jp, a (K, 3), b (K, 3), Ja (K, 3, 22), Jb, radius (K,)): the model points
+        and every capsule's ends with their derivatives in z (the shape's C, then the feet)."""
         sh = self.shape
-        a, b = sh.A @ p, sh.B @ p                            # (C, 3)
+        p, Jp = self._points(z)
+        a, b = sh.A @ p, sh.B @ p
+        Ja, Jb = np.einsum("ci,ikj->ckj", sh.A, Jp), np.einsum("ci,ikj->ckj", sh.B, Jp)
+        R_tor, _ = joint_transforms(self.body, z[6:])
+        R0 = Rotation.from_rotvec(z[3:6]).as_matrix() @ self.R_ref
+        Jl = left_jacobian(z[3:6])
+        fa, fb, Jfa, Jfb = [], [], [], []
+        for side in "lr":
+            axes = _CALF_AXES[side]
+            R_calf = R0 @ R_tor[axes[-1]]
+            w = np.array([R0 @ R_tor[_PARENT_SLOT[j]] @ _OMEGA[j] for j in axes])       # (3, 3)
+            f = p[_P[f"{side}_foot"]]
+            for o_loc, ends, jends in ((sh.foot[0], fa, Jfa), (sh.foot[1], fb, Jfb)):
+                o = R_calf @ o_loc
+                J = Jp[_P[f"{side}_foot"]].copy()
+                J[:, 3:6] += -hat(o) @ Jl
+                J[:, 6 + np.array(axes)] += np.cross(w, o).T
+                ends.append(f + o)
+                jends.append(J)
+        a = np.concatenate([a, fa])
+        b = np.concatenate([b, fb])
+        Ja = np.concatenate([Ja, np.array(Jfa)])
+        Jb = np.concatenate([Jb, np.array(Jfb)])
+        return p, Jp, a, b, Ja, Jb, self._radius
+
+    # -- distances to the shape ---------------------------------------------------------
+    def distances(self, z: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Returns (n, K + 1) the distance of points v (n, 3) to each capsule and (last) the
+        torso ellipsoid, negative inside, for parameters z."""
+        p, _, a, b, _, _, rad = self._capsules(z)
+        return self._distances(p, a, b, rad, v)[0]
+
+    def _distances(self, p, a, b, radius, v):
+        sh = self.shape
         ab = b - a
         w = v[:, None, :] - a[None]                          # (n, C, 3)
         t = np.clip(np.einsum("nck,ck->nc", w, ab) / np.einsum("ck,ck->c", ab, ab), 0.0, 1.0)
         diff = w - t[..., None] * ab[None]
         dn = np.sqrt(np.einsum("nck,nck->nc", diff, diff))
-        d_caps = dn - sh.radius[None]
+        d_caps = dn - radius[None]
         # torso ellipsoid in the frame read off the points
         c = p[_P["torso_c"]]
         ez = (p[_P["neck"]] - c) / sh.torso_half[2]
@@ -334,10 +383,10 @@ class FitProblem:
     # -- residuals ----------------------------------------------------------------------
     def residuals(self, z: np.ndarray, jac: bool = False):
         """Returns the residual vector (and with jac its (n, 22) Jacobian)."""
-        p, Jp = self._points(z)
+        p, Jp, a, b, Ja_all, Jb_all, rad = self._capsules(z)
         sh = self.shape
         # hull explained
-        D, (t, diff, dn, u, loc, g, f, ex, ey, ez) = self._distances(p, self.hull)
+        D, (t, diff, dn, u, loc, g, f, ex, ey, ez) = self._distances(p, a, b, rad, self.hull)
         k = np.argmin(D, axis=1)
         n = len(self.hull)
         rows = np.arange(n)
@@ -355,14 +404,13 @@ class FitProblem:
         if not jac:
             return r
         J_out = np.zeros((n, 22))
-        C = len(sh.radius)
+        C = len(rad)
         caps = active & (k < C)
         if caps.any():
             kc = k[caps]
             nrm = diff[rows[caps], kc] / np.maximum(dn[rows[caps], kc], 1e-12)[:, None]     # (m, 3)
             tt = t[rows[caps], kc]
-            Ja = np.einsum("ci,ikj->ckj", sh.A, Jp)[kc]                                      # (m, 3, 22)
-            Jb = np.einsum("ci,ikj->ckj", sh.B, Jp)[kc]
+            Ja, Jb = Ja_all[kc], Jb_all[kc]                                                  # (m, 3, 22)
             J_out[caps] = -np.einsum("mk,mkj->mj", nrm, (1 - tt)[:, None, None] * Ja + tt[:, None, None] * Jb)
         tor = active & (k == C)
         if tor.any():
@@ -385,14 +433,12 @@ class FitProblem:
 
     def explained(self, z: np.ndarray) -> float:
         """Returns the fraction of sampled hull voxels within EXPLAIN_VOXELS voxels of the model."""
-        p, _ = self._points(z)
-        return float(np.mean(self.distances(p, self.hull).min(axis=1) <= EXPLAIN_VOXELS * self.s))
+        return float(np.mean(self.distances(z, self.hull).min(axis=1) <= EXPLAIN_VOXELS * self.s))
 
     def labels(self, z: np.ndarray) -> np.ndarray:
         """Returns (M,) int8: the nearest part of every occupied voxel (grid order)."""
-        p, _ = self._points(z)
-        D = self.distances(p, self.occupied)
-        part = np.append(self.shape.part, PART_INDEX["torso"])
+        D = self.distances(z, self.occupied)
+        part = np.concatenate([self.shape.part, [PART_INDEX["l_calf"], PART_INDEX["r_calf"], PART_INDEX["torso"]]])
         return part[np.argmin(D, axis=1)].astype(np.int8)
 
     def fit(self, z0: np.ndarray) -> tuple[np.ndarray, float, int]:
@@ -417,49 +463,12 @@ class FitProblem:
 
 # ----------------------------------------------------------------------------- sizes
 
-#: the length groups refined on the first frame, each scaled as one (a straight limb shows no
-#: border between its parts, so only its total length is seen; the split is the table's)
-LENGTH_GROUPS = {"torso": ("torso",), "head": ("head",),
-                 "arms": ("l_upper_arm", "r_upper_arm", "l_lower_arm", "r_lower_arm"),
-                 "legs": ("l_thigh", "r_thigh", "l_calf", "r_calf")}
-#: the refined scales stay within this fraction of the stature's prior (a few LENGTH_CV)
-LENGTH_SCALE_RANGE = 0.15
-
-
-def scaled_body(body: BodyModel, k: np.ndarray) -> BodyModel:
-    """Returns body with each LENGTH_GROUPS group's lengths times k (4,)."""
-    return body.with_lengths({p: body.length(p) * float(s) for s, parts in zip(k, LENGTH_GROUPS.values())
-                              for p in parts})
-
-
-def refine_lengths(prob: FitProblem, z: np.ndarray) -> BodyModel:
-    """Returns prob's body with its LENGTH_GROUPS scaled to fit prob's hull, the pose fitted
-    jointly from z (the pose's Jacobian analytic, the scales' by finite differences)."""
-    body0 = prob.body
-    n = len(LENGTH_GROUPS)
-    cache: dict = {}
-
-    def both(w):
-        key = w.tobytes()
-        if key not in cache:
-            cache.clear()
-            pk = prob.with_body(scaled_body(body0, w[22:]))
-            r, J = pk.residuals(w[:22], jac=True)
-            Jk = np.empty((len(r), n))
-            for j in range(n):
-                d = np.zeros(n)
-                d[j] = 1e-4
-                Jk[:, j] = (prob.with_body(scaled_body(body0, w[22:] + d)).residuals(w[:22]) - r) / 1e-4
-            cache[key] = (r, np.concatenate([J, Jk], axis=1))
-        return cache[key]
-
-    lo = np.concatenate([np.full(6, -np.inf), _LO, np.full(n, 1 - LENGTH_SCALE_RANGE)])
-    hi = np.concatenate([np.full(6, np.inf), _HI, np.full(n, 1 + LENGTH_SCALE_RANGE)])
-    w0 = np.concatenate([z, np.ones(n)])
-    w0[6:22] = np.clip(w0[6:22], _LO + 1e-6, _HI - 1e-6)
-    res = least_squares(lambda w: both(w)[0], w0, jac=lambda w: both(w)[1], bounds=(lo, hi), method="trf",
-                        loss="soft_l1", f_scale=prob.s, max_nfev=2 * MAX_NFEV, xtol=TOL, ftol=TOL, gtol=TOL)
-    return scaled_body(body0, res.x[22:])
+def model_extent(prob: "FitProblem", z: np.ndarray) -> float:
+    """Returns the vertical extent (m) of the fit's shape at z: its capsules' highest top to
+    lowest bottom (the head's top to the soles)."""
+    _, _, a, b, _, _, rad = prob._capsules(z)
+    ends = np.concatenate([a[:, 2] + rad, b[:, 2] + rad, a[:, 2] - rad, b[:, 2] - rad])
+    return float(ends.max() - ends.min())
 
 
 # ----------------------------------------------------------------------------- the tracker
@@ -549,9 +558,13 @@ class FitTracker:
         z0 = np.concatenate([z[:3], np.zeros(3), z[6:]])
         z, _, _ = prob.fit(z0)
         if refine:
-            self.body = refine_lengths(prob, z)
-            prob = prob.with_body(self.body)
-            z, _, _ = prob.fit(z)
+            # the stature read again in the fitted pose (legs apart, head bent: shorter than
+            # standing straight), twice: the hull's extent over the model's times the stature
+            for _ in range(STATURE_ITERATIONS):
+                H *= (z_high - z_low + grid.voxel_size) / model_extent(prob, z)
+                self.body = anth.average_body(H)
+                prob = prob.with_body(self.body)
+                z, _, _ = prob.fit(z)
         return z, prob
 
     def _estimate(self, x, labels, mode, timings) -> Estimate:
