@@ -13,7 +13,9 @@ capsule goes on past the wrist so that its round end reaches the fingertips at t
 length, and under each ankle a foot capsule rigid to the calf runs from heel to toe (the table's
 foot length and ankle height; the hull holds hands and feet, the body model does not); the head a capsule on its axis
 (neck to top, radius λH0, total half-length λH2); the torso the ellipsoid (λT0, λT1, λT2) at its
-centroid. Every capsule end and every sample below is a fixed linear combination of the 23
+centroid, with two capsules of torso flesh it leaves out: the shoulder girdle (shoulder to
+shoulder, the ellipsoid's depth at that height) and the pelvis (hip to hip, the thigh's radius).
+Every capsule end and every sample below is a fixed linear combination of the 23
 model points (``_Shape``), so its Jacobian is that of the points (``kinematics``); the torso's
 frame is read off the points too (z from the centroid to the neck, y from shoulder to shoulder).
 
@@ -100,9 +102,13 @@ LEG_START_DEG = 8.0
 FOOT_BAND_FRACTION = 0.04
 #: first frame: times the stature is read again in the fitted pose
 STATURE_ITERATIONS = 2
+#: limb repair: at least this many hull samples (of N_HULL) farther than REPAIR_VOXELS voxels
+#: from the model start it
+REPAIR_MIN = 10
+REPAIR_VOXELS = 3.0
 #: least-squares stopping: at most this many evaluations per fit, tolerances
 MAX_NFEV = 25
-TOL = 1e-4
+TOL = 1e-3
 
 _LO, _HI = angle_limits()
 _P = POINT_INDEX
@@ -200,6 +206,15 @@ def _shape(body: BodyModel) -> _Shape:
     # torso are rounder at the ends than the capsule; a depth the body has not would pull)
     depth.extend(_ellipsoid_depth(np.stack([0 * head_z, 0 * head_z, head_z], 1), np.array([H0, H0, H2])))
     T0, T1, T2 = lam[PART_INDEX["torso"]]
+    # the torso's flesh the ellipsoid leaves out, as capsules between the joints: the shoulder
+    # girdle with the ellipsoid's depth at the shoulders' height (the shoulders stand out of it),
+    # the pelvis with the thigh's radius (the hips sit at the ellipsoid's lower tip)
+    for j0, j1, r in (("l_shoulder", "r_shoulder", T0 * np.sqrt(1 - body.h_shoulder ** 2)),
+                      ("l_hip", "r_hip", lam[PART_INDEX["l_thigh"]][0])):
+        A.append(_e(j0))
+        B.append(_e(j1))
+        rad.append(r)
+        part.append(PART_INDEX["torso"])
     ys = body.d_shoulder * T1
     tc = _e("torso_c")
     ez = (_e("neck") - tc) / T2                         # unit vectors as point combinations
@@ -363,11 +378,14 @@ class FitProblem:
     def _distances(self, p, a, b, radius, v):
         sh = self.shape
         ab = b - a
-        w = v[:, None, :] - a[None]                          # (n, C, 3)
-        t = np.clip(np.einsum("nck,ck->nc", w, ab) / np.einsum("ck,ck->c", ab, ab), 0.0, 1.0)
-        diff = w - t[..., None] * ab[None]
-        dn = np.sqrt(np.einsum("nck,nck->nc", diff, diff))
+        # |v - a - t ab|² from (n, C) products alone (no (n, C, 3) array): w = v - a
+        ab2 = np.sum(ab * ab, axis=1)
+        w_ab = v @ ab.T - np.sum(a * ab, axis=1)
+        w2 = np.sum(v * v, axis=1)[:, None] - 2 * v @ a.T + np.sum(a * a, axis=1)
+        t = np.clip(w_ab / ab2, 0.0, 1.0)
+        dn = np.sqrt(np.maximum(w2 - 2 * t * w_ab + t * t * ab2, 0.0))
         d_caps = dn - radius[None]
+        diff = None                                          # v - closest point: rows on demand
         # torso ellipsoid in the frame read off the points
         c = p[_P["torso_c"]]
         ez = (p[_P["neck"]] - c) / sh.torso_half[2]
@@ -408,8 +426,9 @@ class FitProblem:
         caps = active & (k < C)
         if caps.any():
             kc = k[caps]
-            nrm = diff[rows[caps], kc] / np.maximum(dn[rows[caps], kc], 1e-12)[:, None]     # (m, 3)
             tt = t[rows[caps], kc]
+            diff = self.hull[caps] - a[kc] - tt[:, None] * (b - a)[kc]
+            nrm = diff / np.maximum(np.linalg.norm(diff, axis=1), 1e-12)[:, None]           # (m, 3)
             Ja, Jb = Ja_all[kc], Jb_all[kc]                                                  # (m, 3, 22)
             J_out[caps] = -np.einsum("mk,mkj->mj", nrm, (1 - tt)[:, None, None] * Ja + tt[:, None, None] * Jb)
         tor = active & (k == C)
@@ -494,6 +513,54 @@ def initial_heading(pts: np.ndarray, z_low: float, stature: float) -> float:
     return float(np.arctan2(fwd[1], fwd[0]))
 
 
+def _limb_seeds() -> dict[str, tuple[np.ndarray, list[np.ndarray]]]:
+    """Returns limb -> (its angles' indices in θ, the REPAIR seeds of those angles)."""
+    out = {}
+    for s in "lr":
+        arm = [AXIS_INDEX[f"{s}_shoulder_abd"], AXIS_INDEX[f"{s}_shoulder_flex"], AXIS_INDEX[f"{s}_elbow_flex"]]
+        out[f"{s}_arm"] = (np.array(arm), [np.radians([a, f, e]) for a in (-75.0, -30.0) for f in (-30.0, 0.0, 40.0)
+                                           for e in (15.0,)])
+        leg = [AXIS_INDEX[f"{s}_hip_flex"], AXIS_INDEX[f"{s}_knee_flex"]]
+        out[f"{s}_leg"] = (np.array(leg), [np.radians([f, k]) for f in (-20.0, 10.0, 40.0) for k in (5.0, 50.0)])
+    return out
+
+
+_LIMB_SEEDS = _limb_seeds()
+_LIMB_ROOT = {"l_arm": "l_shoulder", "r_arm": "r_shoulder", "l_leg": "l_hip", "r_leg": "r_hip"}
+_LIMB_REACH = {"l_arm": ("l_upper_arm", "l_lower_arm"), "r_arm": ("r_upper_arm", "r_lower_arm"),
+               "l_leg": ("l_thigh", "l_calf"), "r_leg": ("r_thigh", "r_calf")}
+
+
+def repair_limbs(prob: FitProblem, z: np.ndarray, cost: float) -> np.ndarray:
+    """Returns z, or a fit from a re-seeded limb where that explains the hull better.
+
+    A limb caught in a local minimum (an arm left inside the torso's hull while the hull's arm
+    hangs beside it) leaves hull voxels unexplained: when at least ``REPAIR_MIN`` of the
+    sampled hull voxels lie farther than ``REPAIR_VOXELS`` voxels from the model, each limb whose
+    reach (its two lengths and a third more, from its root joint) holds that many of them is
+    refitted (all of z) from each of its seeds (``_limb_seeds``), in turn; the lowest cost wins.
+    """
+    p, _ = prob._points(z)
+    far = prob.hull[prob.distances(z, prob.hull).min(axis=1) > REPAIR_VOXELS * prob.s]
+    if len(far) < REPAIR_MIN:
+        return z
+    counts = {limb: int(np.sum(np.linalg.norm(far - p[_P[_LIMB_ROOT[limb]]], axis=1)
+                               < 1.33 * sum(prob.body.length(q) for q in _LIMB_REACH[limb])))
+              for limb in _LIMB_SEEDS}
+    best, best_cost = z, cost
+    for limb, n in counts.items():
+        if n < REPAIR_MIN:
+            continue
+        idx, seeds = _LIMB_SEEDS[limb]
+        for seed in seeds:
+            zs = best.copy()
+            zs[6 + idx] = seed
+            zs, c, _ = prob.fit(zs)
+            if c < best_cost:
+                best, best_cost = zs, c
+    return best
+
+
 class FitTracker:
     """The model-to-hull fitting tracker (see the module docstring)."""
 
@@ -520,7 +587,8 @@ class FitTracker:
         else:
             prob = FitProblem(self.body, grid, quat_to_matrix(self.x[Q]), self.x[ANGLES])
             z0 = np.concatenate([self.x[T], np.zeros(3), self.x[ANGLES]])
-            z, _, _ = prob.fit(z0)
+            z, cost, _ = prob.fit(z0)
+            z = repair_limbs(prob, z, cost)
             timings["fit"] = 1e3 * (time.perf_counter() - t0)
         self.x = prob.state(z)
         self.lost = prob.explained(z) < LOST_EXPLAINED

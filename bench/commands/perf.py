@@ -11,7 +11,7 @@ from bench.perf import MODULES
 
 def add_arguments(p) -> None:
     p.add_argument("--only", action="append", default=[], metavar="AREA",
-                   help="run only this area (kinematics, motions, render, hull, tracker, scoring, throughput); repeatable")
+                   help="run only this area (kinematics, motions, render, hull, tracker, fit, scoring, throughput); repeatable")
     p.add_argument("--quick", action="store_true", help="fewer repetitions")
     p.add_argument("--json", metavar="FILE", help="also write the rows as JSON")
 

@@ -5,4 +5,4 @@ Each module here defines ``run(quick: bool) -> list[dict]``; a row has ``name``,
 ``ratio`` (baseline / ours, measured in the same run) and ``note``.
 """
 
-MODULES = ("kinematics", "motions", "render", "hull", "tracker", "scoring", "throughput")
+MODULES = ("kinematics", "motions", "render", "hull", "tracker", "fit", "scoring", "throughput")
