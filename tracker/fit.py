@@ -34,10 +34,15 @@ Objective (residuals, metres)
 * *temporal*: ``W_TEMPORAL`` (m per rad) times each angle's change from the previous frame, so
   that what the hull does not determine (a straight arm's axial rotation) stays put.
 
-``scipy.optimize.least_squares`` (trf, soft-L1 loss with a scale of one voxel, bounds = the
+``scipy.optimize.least_squares`` (trf with LSMR steps, soft-L1 loss with a scale of one voxel, bounds = the
 joint limits), parameters z = (t (3, m), δ (3, rotation vector: R = exp(δ) R_prev), θ (16)), the
 analytic Jacobian (checked against finite differences in tests/test_fit_tracker.py),
 warm-started from the previous frame.
+
+Limb repair (``repair_limbs``): a fit that leaves at least ``REPAIR_MIN`` sampled hull voxels
+farther than ``REPAIR_VOXELS`` voxels from the model is refitted from a few seeds of each limb
+whose reach holds them (an arm left inside the torso's hull, the hull's arm beside it:
+articulated ICP's classic local minimum); the lowest cost wins.
 
 First frame (and the frame after a loss)
 ----------------------------------------
@@ -109,6 +114,10 @@ REPAIR_VOXELS = 3.0
 #: least-squares stopping: at most this many evaluations per fit, tolerances
 MAX_NFEV = 25
 TOL = 1e-3
+#: the trust-region subproblem by LSMR: the exact solver's SVD of the (n, 22) Jacobian goes
+#: through multi-threaded LAPACK and was measured 5x slower per frame on a busy 2-core machine
+#: (326 against 66 ms, walk, 25 frames), at the same accuracy (18.2 against 17.7 mm)
+TR_SOLVER = "lsmr"
 
 _LO, _HI = angle_limits()
 _P = POINT_INDEX
@@ -475,7 +484,7 @@ class FitProblem:
                 cache[key] = self.residuals(z, jac=True)
             return cache[key]
 
-        res = least_squares(lambda z: both(z)[0], z0, jac=lambda z: both(z)[1], bounds=(lo, hi), method="trf",
+        res = least_squares(lambda z: both(z)[0], z0, jac=lambda z: both(z)[1], bounds=(lo, hi), method="trf", tr_solver=TR_SOLVER,
                             loss="soft_l1", f_scale=self.s, max_nfev=MAX_NFEV, xtol=TOL, ftol=TOL, gtol=TOL)
         return res.x, float(res.cost), int(res.nfev)
 
