@@ -34,8 +34,8 @@ Objective (residuals, metres)
 * *temporal*: ``W_TEMPORAL`` (m per rad) times each angle's change from the previous frame, so
   that what the hull does not determine (a straight arm's axial rotation) stays put.
 
-``scipy.optimize.least_squares`` (trf with LSMR steps, soft-L1 loss with a scale of one voxel, bounds = the
-joint limits), parameters z = (t (3, m), δ (3, rotation vector: R = exp(δ) R_prev), θ (16)), the
+``scipy.optimize.least_squares`` (trf with LSMR steps, soft-L1 loss with a scale of one voxel,
+bounds = the joint limits), parameters z = (t (3, m), δ (3, rotation vector: R = exp(δ) R_prev), θ (16)), the
 analytic Jacobian (checked against finite differences in tests/test_fit_tracker.py),
 warm-started from the previous frame.
 
@@ -87,7 +87,8 @@ from .rotations import hat, matrix_to_quat, quat_to_matrix, yaw_pitch_roll_matri
 from .tracker import Estimate
 
 __all__ = ["FitTracker", "FitProblem", "N_HULL", "W_TEMPORAL", "LOST_EXPLAINED", "EXPLAIN_VOXELS",
-           "HEADING_OFFSETS_DEG", "ARM_STARTS_DEG", "FOOT_BAND_FRACTION", "left_jacobian"]
+           "HEADING_OFFSETS_DEG", "ARM_STARTS_DEG", "FOOT_BAND_FRACTION", "REPAIR_MIN", "REPAIR_VOXELS",
+           "STATURE_ITERATIONS", "left_jacobian", "initial_heading", "model_extent", "repair_limbs"]
 
 #: most hull surface voxels sampled for the "hull explained" residuals (evenly, by index)
 N_HULL = 500
@@ -449,7 +450,8 @@ class FitProblem:
             Jez = (Jp[_P["neck"]] - Jc) / sh.torso_half[2]
             Jey = (Jp[_P["l_shoulder"]] - Jp[_P["r_shoulder"]]) * sh.ey_scale
             uu = u[tor]
-            d_ux = -ex @ Jc + np.einsum("mk,kj->mj", np.cross(ez, uu), Jey) + np.einsum("mk,kj->mj", np.cross(uu, ey), Jez)
+            d_ux = (-ex @ Jc + np.einsum("mk,kj->mj", np.cross(ez, uu), Jey)
+                    + np.einsum("mk,kj->mj", np.cross(uu, ey), Jez))
             d_uy = -ey @ Jc + uu @ Jey
             d_uz = -ez @ Jc + uu @ Jez
             J_out[tor] = gl[:, :1] * d_ux + gl[:, 1:2] * d_uy + gl[:, 2:] * d_uz
@@ -484,8 +486,8 @@ class FitProblem:
                 cache[key] = self.residuals(z, jac=True)
             return cache[key]
 
-        res = least_squares(lambda z: both(z)[0], z0, jac=lambda z: both(z)[1], bounds=(lo, hi), method="trf", tr_solver=TR_SOLVER,
-                            loss="soft_l1", f_scale=self.s, max_nfev=MAX_NFEV, xtol=TOL, ftol=TOL, gtol=TOL)
+        res = least_squares(lambda z: both(z)[0], z0, jac=lambda z: both(z)[1], bounds=(lo, hi), method="trf",
+                            tr_solver=TR_SOLVER, loss="soft_l1", f_scale=self.s, max_nfev=MAX_NFEV, xtol=TOL, ftol=TOL, gtol=TOL)
         return res.x, float(res.cost), int(res.nfev)
 
 
