@@ -188,3 +188,18 @@ def test_walking_against_the_papers_tracker_on_the_same_voxels(tmp_path):
     assert fit["acquisition_mpjpe_mm"] < 25.0
     assert fit["mpjpe_mm"] < 1.5 * paper["mpjpe_mm"]
     assert json.loads((tmp_path / "fit" / "metrics.json").read_text())["mpjpe_mm"] == fit["mpjpe_mm"]
+
+
+def test_a_frame_the_model_cannot_explain_is_lost_and_the_next_starts_again(body):
+    x = _acquisition_state(body, 0.5)
+    g = _synthetic_hull(body, x, 0.025)
+    tr = FitTracker(body=body)
+    tr.step(g)
+    # segmentation noise and no person: 300 voxels scattered over the whole grid, which no pose
+    # of a body brings within two voxels of more than a few of them
+    rng = np.random.default_rng(5)
+    noise = np.zeros_like(g.occupancy)
+    noise.flat[rng.choice(noise.size, 300, replace=False)] = True
+    assert tr.step(VoxelGrid(noise, g.origin, g.voxel_size)).mode == "lost"
+    est = tr.step(g)                                  # found again from the hull alone
+    assert est.mode == "tracking" and _mpjpe_mm(body, est.x, body, x) < RECOVERY_BOUND_MM
