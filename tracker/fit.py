@@ -112,6 +112,8 @@ STATURE_ITERATIONS = 2
 #: from the model start it
 REPAIR_MIN = 10
 REPAIR_VOXELS = 3.0
+#: ... and each seed is fitted with at most this many evaluations, the best one then to the end
+REPAIR_NFEV = 6
 #: least-squares stopping: at most this many evaluations per fit, tolerances
 MAX_NFEV = 25
 TOL = 1e-3
@@ -305,7 +307,8 @@ class FitProblem:
         self.R_ref = np.asarray(R_ref, float)
         self.theta_prev = np.asarray(theta_prev, float)
         occ = np.asarray(grid.occupancy, bool)
-        idx = np.argwhere(occ)
+        # flatnonzero + unravel is argwhere's C order (occupied_indices), several times faster
+        idx = np.stack(np.unravel_index(np.flatnonzero(occ), occ.shape), axis=1)
         lo = idx.min(axis=0) - 2
         local = idx - lo
         box = np.zeros(tuple(local.max(axis=0) + 3), bool)
@@ -471,8 +474,9 @@ class FitProblem:
         part = np.concatenate([self.shape.part, [PART_INDEX["l_calf"], PART_INDEX["r_calf"], PART_INDEX["torso"]]])
         return part[np.argmin(D, axis=1)].astype(np.int8)
 
-    def fit(self, z0: np.ndarray) -> tuple[np.ndarray, float, int]:
-        """Returns (z, cost, evaluations): the bounded robust least-squares fit from z0."""
+    def fit(self, z0: np.ndarray, max_nfev: int = 0) -> tuple[np.ndarray, float, int]:
+        """Returns (z, cost, evaluations): the bounded robust least-squares fit from z0 (at most
+        max_nfev evaluations, MAX_NFEV when 0)."""
         lo = np.concatenate([np.full(6, -np.inf), _LO])
         hi = np.concatenate([np.full(6, np.inf), _HI])
         z0 = np.asarray(z0, float).copy()
@@ -487,7 +491,8 @@ class FitProblem:
             return cache[key]
 
         res = least_squares(lambda z: both(z)[0], z0, jac=lambda z: both(z)[1], bounds=(lo, hi), method="trf",
-                            tr_solver=TR_SOLVER, loss="soft_l1", f_scale=self.s, max_nfev=MAX_NFEV, xtol=TOL, ftol=TOL, gtol=TOL)
+                            tr_solver=TR_SOLVER, loss="soft_l1", f_scale=self.s, max_nfev=max_nfev or MAX_NFEV,
+                            xtol=TOL, ftol=TOL, gtol=TOL)
         return res.x, float(res.cost), int(res.nfev)
 
 
@@ -549,7 +554,8 @@ def repair_limbs(prob: FitProblem, z: np.ndarray, cost: float) -> np.ndarray:
     hangs beside it) leaves hull voxels unexplained: when at least ``REPAIR_MIN`` of the
     sampled hull voxels lie farther than ``REPAIR_VOXELS`` voxels from the model, each limb whose
     reach (its two lengths and a third more, from its root joint) holds that many of them is
-    refitted (all of z) from each of its seeds (``_limb_seeds``), in turn; the lowest cost wins.
+    refitted (all of z) from each of its seeds (``_limb_seeds``; each briefly, ``REPAIR_NFEV``
+    evaluations, the best of them to the end), in turn; the lower cost wins.
     """
     p, _ = prob._points(z)
     far = prob.hull[prob.distances(z, prob.hull).min(axis=1) > REPAIR_VOXELS * prob.s]
@@ -563,12 +569,15 @@ def repair_limbs(prob: FitProblem, z: np.ndarray, cost: float) -> np.ndarray:
         if n < REPAIR_MIN:
             continue
         idx, seeds = _LIMB_SEEDS[limb]
+        # each seed fitted briefly, the best of them to the end
+        tries = []
         for seed in seeds:
             zs = best.copy()
             zs[6 + idx] = seed
-            zs, c, _ = prob.fit(zs)
-            if c < best_cost:
-                best, best_cost = zs, c
+            tries.append(prob.fit(zs, max_nfev=REPAIR_NFEV)[:2])
+        zs, c, _ = prob.fit(min(tries, key=lambda t: t[1])[0])
+        if c < best_cost:
+            best, best_cost = zs, c
     return best
 
 
