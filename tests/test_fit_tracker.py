@@ -182,7 +182,7 @@ def test_walking_against_the_papers_tracker_on_the_same_voxels(tmp_path):
     fit = retrack_run(tmp_path / "paper", tmp_path / "fit", tracker_factory=FitTracker, figures="none")
     modes = pd.read_parquet(tmp_path / "fit" / "estimates.parquet")["mode"]
     assert set(modes) == {"tracking"}
-    # measured (these 20 frames): fit 18.2 mm MPJPE, 17.4 mm on the acquisition frames; the
+    # measured (these 20 frames): fit 17.8 mm MPJPE, 14.2 mm on the acquisition frames; the
     # paper's tracker 15.6 / 15.1 mm. Bounds: the acquisition pose within 25 mm (a voxel) and
     # the whole run within 1.5x the paper's tracker's MPJPE on the same voxels
     assert fit["acquisition_mpjpe_mm"] < 25.0
