@@ -258,12 +258,22 @@ def test_walking_with_bgsub_runs_and_is_scored_beside_exact(tmp_path):
     from bench.runner import run_scenario
     small = {"frames": 10, "cameras.width": 320, "cameras.height": 240, "cameras.focal_px": 210.0, "studio.spp": 1}
     runs = {}
-    for mode in ("exact", "bgsub"):
-        s = load_scenario(WALK, overrides={**small, "silhouettes.mode": mode})
-        runs[mode] = run_scenario(s, tmp_path / mode, figures="none")
-    ex, bg = runs["exact"], runs["bgsub"]
-    print(f"MPJPE exact {ex['mpjpe_mm']:.1f} mm, bgsub {bg['mpjpe_mm']:.1f} mm; bgsub silhouette IoU mean "
-          f"{bg['silhouette_iou']:.3f}, min {bg['silhouette_iou_min']:.3f}")
+    for name, mode, calibration in (("exact", "exact", "true"), ("bgsub", "bgsub", "true")):
+        s = load_scenario(WALK, overrides={**small, "silhouettes.mode": mode, "cameras.calibration": calibration})
+        runs[name] = run_scenario(s, tmp_path / name, figures="none")
+    # the whole studio chain: silhouettes from background subtraction carved with the cameras
+    # calibrated from rendered ChArUco boards (at the rig's own 640 x 480: at 320 x 240 the floor
+    # board's squares are too small to detect), scored like the others
+    s = load_scenario(WALK, overrides={"frames": 10, "studio.spp": 1, "silhouettes.mode": "bgsub",
+                                       "cameras.calibration": "charuco"})
+    runs["charuco"] = run_scenario(s, tmp_path / "charuco", figures="none")
+    ex, bg, ch = runs["exact"], runs["bgsub"], runs["charuco"]
+    print(f"MPJPE exact {ex['mpjpe_mm']:.1f} mm, bgsub {bg['mpjpe_mm']:.1f} mm (320 x 240), bgsub + charuco "
+          f"{ch['mpjpe_mm']:.1f} mm (640 x 480); bgsub silhouette IoU mean {bg['silhouette_iou']:.3f}, min "
+          f"{bg['silhouette_iou_min']:.3f}")
+    assert np.isfinite(ch["mpjpe_mm"]) and ch["lost_frames"] == 0 and ch["silhouette_iou"] > 0.9
+    cal = json.loads((tmp_path / "charuco" / "cameras" / "calibration.json").read_text())
+    assert len(cal["cameras"]) == 6
     assert ex["silhouette_iou"] == 1.0 and ex["silhouette_iou_min"] == 1.0 and ex["silhouette_fp_rate"] == 0.0
     assert 0.6 < bg["silhouette_iou_min"] <= bg["silhouette_iou"] < 1.0
     assert np.isfinite(bg["mpjpe_mm"]) and np.isfinite(ex["mpjpe_mm"])
