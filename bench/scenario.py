@@ -519,11 +519,6 @@ def _check_cross(s: Scenario, where: str) -> None:
     _check_silhouettes(s, where)
     _check_studio(s, where)
     _check_calibration(s, where)
-    if (s.studio.images or s.silhouettes.mode == "bgsub") and any(s.cameras.distortion):
-        # the studio renders pinhole images; the lens is applied to the ray-cast masks only
-        raise ScenarioError(f"cameras.distortion must be zeros when the colour studio is rendered "
-                            f"(silhouettes.mode = \"bgsub\" or studio.images = true): its images have no lens "
-                            f"model yet, got {list(s.cameras.distortion)} ({where})")
     _check_rig(s, where)
 
 

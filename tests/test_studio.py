@@ -286,10 +286,33 @@ def test_walking_with_bgsub_runs_and_is_scored_beside_exact(tmp_path):
     assert len(t) == 10 * 6 and np.isclose(t["iou"].mean(), bg["silhouette_iou"])
 
 
-def test_the_studio_with_a_lens_is_refused_in_one_line():
-    # the studio's colour images are pinhole renders: with a lens they would disagree with the
-    # distorted masks and the carve, so the scenario is refused before anything runs
-    from bench.scenario import ScenarioError, scenario_from_dict
-    with pytest.raises(ScenarioError, match="cameras.distortion must be zeros when the colour studio"):
-        scenario_from_dict({"silhouettes": {"mode": "bgsub"}, "cameras": {"distortion": [0.1, 0.0, 0.0, 0.0, 0.0]}})
-    scenario_from_dict({"cameras": {"distortion": [0.1, 0.0, 0.0, 0.0, 0.0]}})         # ray-cast only: fine
+@needs_colour
+def test_the_studio_through_a_lens_undistorts_to_the_pinhole_studio():
+    # the colour images through the lens (bench.sensing.lens.LensStudio), undistorted by OpenCV
+    # (initUndistortRectifyMap, an independent inverse), are the pinhole studio's images but for
+    # the renders' own sample noise (1 spp); the distorted images themselves are not.
+    # Measured when written: 2.4 grey levels mean against 12 for the distorted ones.
+    import cv2
+    from bench.sensing.cameras import make_rig, volume_center
+    from bench.sensing.lens import LensStudio, studio_renderer
+    from bench.sensing.studio import StudioRenderer
+    from bench.world.sequence import generate_sequence
+    s = load_scenario(WALK, overrides={"frames": 2, "cameras.width": 320, "cameras.height": 240, "cameras.focal_px": 210.0,
+                                       "studio.spp": 1, "studio.noise_std": 0.0,
+                                       "cameras.distortion": [-0.3, 0.1, 0.0, 0.0, 0.0]})
+    seq = generate_sequence(s)
+    cc = s.cameras
+    rig = make_rig(cc, s.voxels.bounds)[:2]
+    pinhole = [dataclasses.replace(c, dist=np.zeros(5)) for c in rig]
+    args = (cc.width, cc.height, seq.humanoid.geoms, s.studio, volume_center(s.voxels.bounds), s.seed)
+    lens = studio_renderer(rig, *args)
+    assert isinstance(lens, LensStudio) and not isinstance(studio_renderer(pinhole, *args), LensStudio)
+    pose = (seq.geom_xpos[0], seq.geom_xmat[0], 0, 0.0)
+    img, ref = lens.render(*pose), StudioRenderer(pinhole, *args).render(*pose)
+    for k, cam in enumerate(rig):
+        m1, m2 = cv2.initUndistortRectifyMap(cam.K, np.asarray(cam.dist, float), None, cam.K, (cc.width, cc.height),
+                                             cv2.CV_32FC1)
+        undistorted = cv2.remap(img[k], m1, m2, cv2.INTER_LINEAR)
+        after = np.abs(undistorted.astype(int) - ref[k]).mean()
+        before = np.abs(img[k].astype(int) - ref[k]).mean()
+        assert after < 4.0 and after < 0.35 * before, (after, before)

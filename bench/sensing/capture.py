@@ -45,10 +45,10 @@ from bench.fileio import write_json_atomic
 from bench.run_folder import SILHOUETTE_SCORES, frame_file, image_file, silhouette_file, write_voxel_truth
 from bench.sensing.calibration import tracker_rig
 from bench.sensing.cameras import make_rig, read_rig_files, volume_center
-from bench.sensing.lens import lens_renderer
+from bench.sensing.lens import lens_renderer, studio_renderer
 from bench.sensing.render import SEAT
 from bench.sensing.silhouettes import RenderedView, make_silhouette_model, silhouette_scores
-from bench.sensing.studio import StudioRenderer, studio_renders
+from bench.sensing.studio import studio_renders
 from bench.sensing.voxel_truth import voxel_truth
 from tracker.body import PART_NAMES
 from tracker.cameras import Camera, write_rig
@@ -113,9 +113,9 @@ class Capture:
         self.studio = self.empty_studio = None
         if studio_renders(scenario):
             centre = volume_center(vc.bounds)
-            self.studio = StudioRenderer(self.true_cameras, cc.width, cc.height, geoms, scenario.studio, centre,
+            self.studio = studio_renderer(self.true_cameras, cc.width, cc.height, geoms, scenario.studio, centre,
                                          scenario.seed, scenario.render.variant, visible)
-            empty = StudioRenderer(self.true_cameras, cc.width, cc.height, geoms, scenario.studio, centre,
+            empty = studio_renderer(self.true_cameras, cc.width, cc.height, geoms, scenario.studio, centre,
                                    scenario.seed, scenario.render.variant, visible, person=False)
             primes = hasattr(self.silhouette_model, "prime")
             plates = list(empty.plates(scenario.silhouettes.bgsub_prime_frames if primes else 1,

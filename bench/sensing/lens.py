@@ -7,6 +7,8 @@ point of every pixel centre with ``cv2.undistortPoints`` (iterated until it proj
 within 1e-6 px); ``LensRenderer`` renders the pinhole image on a canvas wide enough to hold
 every such point (barrel distortion looks beyond the pinhole image's border) and remaps it
 through the camera (``cv2.remap``, nearest neighbour: masks and part ids are labels).
+``LensStudio`` does the same for the colour studio (bilinear, on the linear render, before the
+sensor noise, so that the noise stays per pixel).
 """
 
 from __future__ import annotations
@@ -19,9 +21,10 @@ import cv2
 import numpy as np
 
 from bench.sensing.render import cached_renderer
+from bench.sensing.studio import StudioRenderer
 from tracker.cameras import Camera
 
-__all__ = ["undistortion_rays", "is_distorted", "LensRenderer", "lens_renderer"]
+__all__ = ["undistortion_rays", "is_distorted", "LensRenderer", "lens_renderer", "LensStudio", "studio_renderer"]
 
 #: undistortPoints stops when a point projects back within this many px (or after 200 steps)
 _UNDISTORT_CRITERIA = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 200, 1e-6)
@@ -127,3 +130,28 @@ def lens_renderer(cameras: Sequence[Camera], width: int, height: int, geoms, var
     if not any(is_distorted(c) for c in cameras):
         return cached_renderer(cameras, width, height, geoms, variant, visible)
     return LensRenderer(cameras, width, height, geoms, variant, visible)
+
+
+class LensStudio(StudioRenderer):
+    """The colour studio (bench.sensing.studio.StudioRenderer) seen through the cameras'
+    lenses: each camera's linear render on the pinhole canvas, remapped through its
+    distortion (bilinear) before the sensor noise; same interface and arguments."""
+
+    def __init__(self, cameras: Sequence[Camera], width: int, height: int, geoms, studio, centre, seed: int,
+                 variant: str = "llvm_ad_rgb", visible=None, person: bool = True):
+        render_cams, W, H, maps = _pinhole_canvas(list(cameras))
+        super().__init__(render_cams, W, H, geoms, studio, centre, seed, variant, visible, person=person)
+        self._maps = maps
+
+    def render_linear(self, cam: int, frame: int) -> np.ndarray:
+        """Returns camera cam's (H, W, 3) linear RGB render through its lens."""
+        img = np.ascontiguousarray(super().render_linear(cam, frame), np.float32)
+        return cv2.remap(img, self._maps[cam], None, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+
+
+def studio_renderer(cameras: Sequence[Camera], width: int, height: int, geoms, studio, centre, seed: int,
+                    variant: str = "llvm_ad_rgb", visible=None, person: bool = True):
+    """Returns the colour studio of these cameras: a StudioRenderer when none is distorted,
+    else a LensStudio."""
+    cls = LensStudio if any(is_distorted(c) for c in cameras) else StudioRenderer
+    return cls(cameras, width, height, geoms, studio, centre, seed, variant, visible, person=person)
