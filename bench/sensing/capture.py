@@ -38,10 +38,9 @@ import numpy as np
 import pandas as pd
 
 from bench.errors import InputError
-from bench.fileio import atomic_path
+from bench.fileio import atomic_path, write_json_atomic
 from bench.plotting import pyplot
 from bench.progress import report
-from bench.fileio import write_json_atomic
 from bench.run_folder import SILHOUETTE_SCORES, frame_file, image_file, silhouette_file, write_voxel_truth
 from bench.sensing.calibration import tracker_rig
 from bench.sensing.cameras import make_rig, read_rig_files, volume_center
@@ -108,15 +107,15 @@ class Capture:
         geoms = seq.humanoid.geoms
         visible = [g.part != SEAT or seat_is_rendered(scenario, seq) for g in geoms]
         self.renderer = lens_renderer(self.true_cameras, cc.width, cc.height, geoms, scenario.render.variant,
-                                        visible)
+                                      visible)
         self.silhouette_model = make_silhouette_model(scenario.silhouettes, scenario.seed, cc.count)
         self.studio = self.empty_studio = None
         if studio_renders(scenario):
             centre = volume_center(vc.bounds)
             self.studio = studio_renderer(self.true_cameras, cc.width, cc.height, geoms, scenario.studio, centre,
-                                         scenario.seed, scenario.render.variant, visible)
+                                          scenario.seed, scenario.render.variant, visible)
             empty = studio_renderer(self.true_cameras, cc.width, cc.height, geoms, scenario.studio, centre,
-                                   scenario.seed, scenario.render.variant, visible, person=False)
+                                    scenario.seed, scenario.render.variant, visible, person=False)
             primes = hasattr(self.silhouette_model, "prime")
             plates = list(empty.plates(scenario.silhouettes.bgsub_prime_frames if primes else 1,
                                        seq.geom_xpos[0], seq.geom_xmat[0]))
