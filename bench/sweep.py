@@ -49,12 +49,12 @@ from bench.progress import Progress, report
 from bench.run_folder import (RESULTS_COLUMNS, RESULTS_DIR, RESULTS_TABLE, SWEEP_MANIFEST, check_figures, format_value,
                               read_manifest, read_records, safe_name)
 from bench.plugins import tracker_label
-from bench.runner import run_scenario
+from bench.runner import retrack_run, run_scenario
 from bench.sensing.llvm import prepare_environment
-from bench.scenario import scenario_from_dict, scenario_hash, scenario_to_toml
+from bench.scenario import load_scenario, scenario_from_dict, scenario_hash, scenario_to_toml
 
 __all__ = ["SweepTask", "plan_sweep", "run_sweep", "execute_task", "read_records", "read_manifest",
-           "results_table", "point_label", "format_value", "SWEEP_MANIFEST",
+           "retrack_sweep", "results_table", "point_label", "format_value", "SWEEP_MANIFEST",
            "RESULTS_DIR", "RESULTS_TABLE", "default_sweep_dir"]
 
 #: run_fn(scenario, out_dir) -> metrics dict; must be picklable (a module-level function)
@@ -223,6 +223,13 @@ def run_sweep(sweep, out_dir, *, executor: str = "local", workers: int | None = 
         if old.get("name") != sweep.name:
             raise InputError(f"{out_dir} holds sweep {old.get('name')!r}, not {sweep.name!r}; choose another --out")
     write_json_atomic(manifest_path, _manifest(sweep, tasks))
+    return _execute(tasks, records, out_dir, executor=executor, workers=workers, scheduler=scheduler,
+                    retry_failed=retry_failed, progress=progress, run_fn=run_fn)
+
+
+def _execute(tasks, records, out_dir: Path, *, executor, workers, scheduler, retry_failed, progress, run_fn):
+    """Runs the tasks that have no record (or a failed one, with retry_failed) and returns the
+    results table (``run_sweep``, ``retrack_sweep``)."""
     known = {t.hash for t in tasks}
     records = {h: r for h, r in records.items() if h in known}
     todo = [t for t in tasks if t.hash not in records or (retry_failed and records[t.hash]["status"] != "ok")]
@@ -245,6 +252,52 @@ def run_sweep(sweep, out_dir, *, executor: str = "local", workers: int | None = 
     else:
         _run_dask(todo, n, scheduler, run_fn, finished)
     return _read_table(out_dir)
+
+
+def _retrack_fn(scenario, run_dir, *, source: str, sets: tuple, figures: str):
+    # a sweep task's run_fn (picklable): the source run is the one of the same name in the source sweep
+    return retrack_run(Path(source) / "runs" / Path(run_dir).name, run_dir, list(sets), figures=figures)
+
+
+def retrack_sweep(source_dir, out_dir, sets: list[str], *, executor: str = "local", workers: int | None = None,
+                  scheduler: str | None = None, resume: bool = False, progress: Optional[Progress] = None,
+                  figures: str = "summary"):
+    """Runs the tracker again on every finished run of the sweep folder source_dir (its voxels;
+    ``bench.runner.retrack_run``) with ``[tracker]`` changed by ``sets``, into the sweep folder
+    out_dir: the same points, seeds and run names, so that the two tables compare row by row,
+    and none of the world or the rendering is run again. Returns the results DataFrame; its
+    manifest names the source (``retracked_from``) and the changes (``sets``). A run the source
+    did not finish is left out."""
+    check_figures(figures)
+    src = Path(source_dir).resolve()
+    man = read_manifest(src)
+    done_src = {h for h, r in read_records(src).items() if r["status"] == "ok"}
+    out_dir = Path(out_dir).resolve()
+    if out_dir == src:
+        raise InputError(f"--out must be another folder than the sweep re-tracked ({src})")
+    records = read_records(out_dir)
+    if records and not resume:
+        raise InputError(f"{out_dir} already holds {len(records)} run results; pass --resume to continue "
+                         f"that re-tracking or choose another --out")
+    tasks = []
+    for pt in man["points"]:
+        if pt["hash"] not in done_src:
+            continue
+        run_src = src / pt["run_dir"]
+        scen = load_scenario(run_src / "scenario.toml", list(sets))
+        tasks.append(SweepTask(hash=pt["hash"], label=pt["label"], grid=pt["grid"], scenario_toml=scenario_to_toml(scen),
+                               run_dir=pt["run_dir"], out_dir=str(out_dir), point=pt.get("point", pt["label"]),
+                               seed=pt.get("seed", 0), tracker=tracker_label(scen.tracker)))
+    if not tasks:
+        raise InputError(f"{src} holds no finished run to re-track")
+    manifest = dict(man, retracked_from=str(src), sets=list(sets),
+                    points=[{"hash": t.hash, "label": t.label, "point": t.point, "seed": t.seed, "grid": t.grid,
+                             "run_dir": t.run_dir, "tracker": t.tracker} for t in tasks])
+    out_dir.mkdir(parents=True, exist_ok=True)
+    write_json_atomic(out_dir / SWEEP_MANIFEST, manifest)
+    run_fn = functools.partial(_retrack_fn, source=str(src), sets=tuple(sets), figures=figures)
+    return _execute(tasks, records, out_dir, executor=executor, workers=workers, scheduler=scheduler,
+                    retry_failed=True, progress=progress, run_fn=run_fn)
 
 
 def _read_table(out_dir: Path):

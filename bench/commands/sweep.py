@@ -26,7 +26,6 @@ def add_arguments(p) -> None:
 def run(args) -> int:
     # bench's modules load when the command runs (mujoco, scipy, pandas, the tracker: seconds), not for --help
     from bench.fileio import check_out_dir
-    from bench.judge.report import write_sweep_report
     from bench.progress import cli_progress
     from bench.sweep_file import load_sweep
     from bench.sweep import default_sweep_dir, run_sweep
@@ -48,9 +47,17 @@ def run(args) -> int:
     finally:
         if progress:
             progress.close()
+    return report_sweep(df, out)
+
+
+def report_sweep(df, out: Path, what: str = "runs") -> int:
+    """Writes the sweep folder's report, prints its summary lines (counts, each failure, the
+    report) and returns the exit status: 1 when a run failed."""
+    from bench.judge.report import write_sweep_report
+
     html = write_sweep_report(out)
     n_ok = int((df["status"] == "ok").sum())
-    print(f"{len(df)} runs ({n_ok} ok, {len(df) - n_ok} failed): {out / 'results.parquet'}")
+    print(f"{len(df)} {what} ({n_ok} ok, {len(df) - n_ok} failed): {out / 'results.parquet'}")
     for _, row in df[df["status"] != "ok"].iterrows():
         print(f"  failed {row['label']}: {row['error']}")
     print(f"report: {html}")
