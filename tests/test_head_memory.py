@@ -33,11 +33,10 @@ def _unchunked_scores(vs, surf, cand, rin, rout, rcol):
     return open_bins + tie, crust
 
 
-@pytest.fixture(scope="module")
-def person():
-    """A blobby standing person on a 30 mm grid: an ellipsoid torso, a ball head, two legs."""
+def _person(voxel_size: float) -> VoxelSet:
+    """A blobby standing person: an ellipsoid torso, a ball head, two legs."""
     from tracker.grid import VoxelGrid
-    g = VoxelGrid.empty_like((-0.6, -0.6, 0.0), (0.6, 0.6, 2.0), 0.03)
+    g = VoxelGrid.empty_like((-0.6, -0.6, 0.0), (0.6, 0.6, 2.0), voxel_size)
     c = g.origin + (np.indices(g.shape).reshape(3, -1).T + 0.5) * g.voxel_size
     torso = ((c[:, 0] / 0.12) ** 2 + (c[:, 1] / 0.18) ** 2 + ((c[:, 2] - 1.25) / 0.32) ** 2) <= 1
     head_ = np.linalg.norm(c - [0.0, 0.0, 1.72], axis=1) <= 0.11
@@ -46,6 +45,12 @@ def person():
     noise = rng.random(len(c)) < 0.002              # a few stray voxels
     occ = (torso | head_ | legs | noise).reshape(g.shape)
     return VoxelSet(VoxelGrid(occ, g.origin, g.voxel_size))
+
+
+@pytest.fixture(scope="module")
+def person():
+    """The blobby person on a 30 mm grid."""
+    return _person(0.03)
 
 
 @pytest.mark.parametrize("chunk", [1, 7 * 1000, 1 << 22])
@@ -58,7 +63,21 @@ def test_chunked_scores_equal_the_unchunked_ones_bit_for_bit(person, monkeypatch
     cand = np.arange(vs.M)
     want = _unchunked_scores(vs, vs.surface(), cand, rin, rout, rcol)
     monkeypatch.setattr(head, "SCORE_CHUNK_ELEMENTS", chunk)
-    got = head._scores(vs, vs.surface(), cand, rin, rout, rcol)
+    got = head._scores(vs, *head._state_box(vs, rcol), cand, rin, rout, rcol)
+    np.testing.assert_array_equal(got[0], want[0])
+    np.testing.assert_array_equal(got[1], want[1])
+
+
+@pytest.mark.parametrize("voxel_size, r_in, r_out", [(0.03, 0.125, 0.125), (0.06, 0.08, 0.125), (0.12, 0.08, 0.125)])
+def test_scores_equal_the_unchunked_ones_at_other_sizes(voxel_size, r_in, r_out):
+    # coarse voxels and a crust of zero width: few lattice offsets per direction bin
+    vs = _person(voxel_size)
+    s = vs.voxel_size
+    rin, rout = max(r_in - s, 0.0), r_out + 0.5 * s
+    rcol = rout + max(1.5 * s, 0.3 * rout)
+    cand = np.arange(vs.M)
+    want = _unchunked_scores(vs, vs.surface(), cand, rin, rout, rcol)
+    got = head._scores(vs, *head._state_box(vs, rcol), cand, rin, rout, rcol)
     np.testing.assert_array_equal(got[0], want[0])
     np.testing.assert_array_equal(got[1], want[1])
 
@@ -82,10 +101,10 @@ def test_the_score_holds_at_most_one_chunk_at_a_time(person, monkeypatch):
     rcol = rout + max(1.5 * s, 0.3 * rout)
     cand = np.arange(vs.M)
     K = len(head._stencil(s, rcol)[0])
-    vs.padded_lookup(int(np.ceil(rcol / s)))       # cached outside the measurement
+    box, R = head._state_box(vs, rcol)              # built outside the measurement
     monkeypatch.setattr(head, "SCORE_CHUNK_ELEMENTS", 20 * K)
     tracemalloc.start()
-    head._scores(vs, vs.surface(), cand, rin, rout, rcol)
+    head._scores(vs, box, R, cand, rin, rout, rcol)
     _, peak = tracemalloc.get_traced_memory()
     tracemalloc.stop()
     assert len(cand) * K * 8 > 20 * peak           # one (n, K) int64 array alone would be 20x the peak

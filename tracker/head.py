@@ -87,8 +87,10 @@ from .voxels import VoxelSet
 __all__ = ["HeadResult", "find_head", "head_profile", "UP"]
 
 REFINE_TOP = 5
-#: most (candidate, offset) pairs the crust score holds at once (``_scores``)
-SCORE_CHUNK_ELEMENTS = 1 << 22
+#: most (candidate, offset) pairs the crust score holds at once (``_scores``): its memory is
+#: bounded, and a chunk of 32 K pairs (about 0.6 MB of look-up addresses) stays in cache (with
+#: the 4 M pairs of issue 11 the look-ups at 25 mm took about twice as long)
+SCORE_CHUNK_ELEMENTS = 1 << 15
 UP = np.array([0.0, 0.0, 1.0])          # the world's up (voxel grids: z up, floor at z = 0)
 UPRIGHT_MARGIN = 2.0
 NECK_CUT_ITERATIONS = 3      # passes of each centre cut (module docstring)
@@ -134,20 +136,20 @@ def find_head(vs: VoxelSet, r_in: float, r_out: float, *, near: np.ndarray | Non
     s = vs.voxel_size
     rin, rout = max(r_in - s, 0.0), r_out + 0.5 * s
     rcol = rout + max(1.5 * s, 0.3 * rout)
-    surf = vs.surface()
+    box, R = _state_box(vs, rcol)
     allowed = np.ones(vs.M, bool) if exclude is None else ~exclude
     region = allowed
     if near is not None:
-        region = allowed & (np.linalg.norm(vs.pts - near, axis=1) <= search_radius)
+        region = allowed & (vs.distances(near) <= search_radius)
     if up is not None:
         h = vs.pts @ np.asarray(up, float)
         upper = region & (h >= 0.5 * (h.min() + h.max()))
         region = upper if upper.any() else region
-    coarse = region & np.all(vs.idx % 2 == 0, axis=1)
+    coarse = region & (((vs.idx[:, 0] | vs.idx[:, 1] | vs.idx[:, 2]) & 1) == 0)
     cand = np.flatnonzero(coarse if coarse.any() else region)
     if cand.size == 0:
         return None
-    score, crust = _scores(vs, surf, cand, rin, rout, rcol)
+    score, crust = _scores(vs, box, R, cand, rin, rout, rcol)
     # refine around the best coarse candidates at full resolution
     order = np.argsort(-score)[:REFINE_TOP]
     if up is not None:
@@ -158,7 +160,7 @@ def find_head(vs: VoxelSet, r_in: float, r_out: float, *, near: np.ndarray | Non
     near_top = np.concatenate([top, vs.neighbours_of(top, 26).ravel()])
     near_top = np.unique(near_top[near_top >= 0])
     cand = near_top[region[near_top]]
-    score, crust = _scores(vs, surf, cand, rin, rout, rcol)
+    score, crust = _scores(vs, box, R, cand, rin, rout, rcol)
     best = int(np.argmax(score))
     if up is not None:
         close = np.flatnonzero(score >= score[best] - UPRIGHT_MARGIN)
@@ -166,9 +168,9 @@ def find_head(vs: VoxelSet, r_in: float, r_out: float, *, near: np.ndarray | Non
     centre = vs.pts[cand[best]]
     # head voxels: inside the outer sphere; centre recomputed; sphere re-cut once around it
     r_lab = r_out if label_radius is None else label_radius
-    mask = np.linalg.norm(vs.pts - centre, axis=1) <= r_lab
+    mask = vs.distances(centre) <= r_lab
     centre = vs.pts[mask].mean(axis=0)
-    mask = np.linalg.norm(vs.pts - centre, axis=1) <= r_lab
+    mask = vs.distances(centre) <= r_lab
     if mask.any():
         centre = vs.pts[mask].mean(axis=0)
     border = vs.touching(mask, ~mask)
@@ -176,7 +178,7 @@ def find_head(vs: VoxelSet, r_in: float, r_out: float, *, near: np.ndarray | Non
     if centre_cuts:
         if neck is not None:
             centre = _centre_above_neck(vs.pts, mask, centre, neck, r_out)
-        centre = _centre_free_of_body(vs, mask, centre, 0.5 * (r_in + r_out), rout, rcol)
+        centre = _centre_free_of_body(vs, box, R, mask, centre, 0.5 * (r_in + r_out), rout, rcol)
     return HeadResult(centre, neck, mask, float(crust[best]), int(score[best]))
 
 
@@ -259,43 +261,67 @@ def _centre_above_neck(pts: np.ndarray, mask: np.ndarray, centre: np.ndarray, ne
     return centre
 
 
-def _scores(vs: VoxelSet, surf: np.ndarray, cand: np.ndarray, rin: float,
+def _state_box(vs: VoxelSet, rcol: float) -> tuple[np.ndarray, int]:
+    """Returns (box, R): the voxels' states (0 empty, 1 occupied, 2 surface) in ``vs.lookup``'s
+    box padded by R empty voxels on every side (uint8), R the stencil's reach (``_stencil``)."""
+    R = int(np.max(np.abs(_stencil(vs.voxel_size, rcol)[0]), initial=0))
+    box = np.zeros(tuple(np.array(vs.lookup.shape) + 2 * R), np.uint8)
+    box[tuple((vs.local + R).T)] = 1 + vs.surface()
+    return box, R
+
+
+def _scores(vs: VoxelSet, box: np.ndarray, R: int, cand: np.ndarray, rin: float,
             rout: float, rcol: float) -> tuple[np.ndarray, np.ndarray]:
     """Returns (score, crust count) of candidate voxels ``cand`` (see the module docstring).
 
-    Dense stencil: every lattice offset within rcol is looked up in the occupancy box, with its
-    distance and direction bin precomputed, for ``SCORE_CHUNK_ELEMENTS`` (candidate, offset)
-    pairs at a time (about 30 bytes each at the peak: ~120 MB).
+    Dense stencil: the lattice offsets in the crust (rin, rout] and in the collar (rout, rcol]
+    (``_shells``; those inside rin count for nothing) are looked up in the voxels' state box
+    (``_state_box``, padded by R), ``SCORE_CHUNK_ELEMENTS`` (candidate, offset) pairs at a time
+    (a chunk stays in cache); a hit is a surface voxel in the crust or an occupied one in the
+    collar.
     """
-    off, dist, dbin = _stencil(vs.voxel_size, rcol)
-    R = int(np.max(np.abs(off)))
-    padded = vs.padded_lookup(R)
-    strides = np.array([padded.shape[1] * padded.shape[2], padded.shape[2], 1])
-    flat, step = padded.ravel(), off @ strides
-    surf_ext = np.concatenate([surf, [False]])
-    crust_k = (dist > rin) & (dist <= rout)                             # (K,)
-    collar_k = dist > rout
+    off, min_state, starts, groups, n_crust = _shells(vs.voxel_size, rin, rout, rcol)
+    strides = np.array([box.shape[1] * box.shape[2], box.shape[2], 1])
+    flat, steps = box.ravel(), off @ strides
     n = len(cand)
-    # candidates in chunks of at most SCORE_CHUNK_ELEMENTS (candidate, offset) pairs: each
-    # candidate's counts are its own, so chunking changes no result, only the peak memory
-    # (unchunked, 5 mm voxels needed 69 GiB here)
-    rows = max(1, SCORE_CHUNK_ELEMENTS // max(len(off), 1))
+    # each candidate's counts are its own, so chunking changes no result, only the memory
+    rows = max(1, SCORE_CHUNK_ELEMENTS // max(len(steps), 1))
     crust = np.empty(n, np.int64)
-    open_bins = np.empty(n, np.int64)
+    hit_bins = np.zeros((n, 52), bool)                    # crust bins, then collar bins
     for a in range(0, n, rows):
         c = cand[a:a + rows]
-        m = len(c)
-        nb = flat[((vs.local[c] + R) @ strides)[:, None] + step[None, :]]  # (m, K) voxel numbers
-        occ = nb >= 0
-        in_crust = surf_ext[nb] & occ & crust_k                          # (m, K)
-        in_collar = occ & collar_k
-        code = np.arange(m)[:, None] * 26 + dbin[None, :]                # (m, K) row-major bin id
-        s_b = np.bincount(code[in_crust], minlength=26 * m).reshape(m, 26)
-        o_b = np.bincount(code[in_collar], minlength=26 * m).reshape(m, 26)
-        crust[a:a + m] = s_b.sum(axis=1)
-        open_bins[a:a + m] = ((s_b > 0) & (o_b == 0)).sum(axis=1)
+        hit = flat[((vs.local[c] + R) @ strides)[:, None] + steps[None, :]] >= min_state   # (m, K)
+        crust[a:a + len(c)] = np.count_nonzero(hit[:, :n_crust], axis=1)
+        if len(groups) == 52:
+            hit_bins[a:a + len(c)] = np.logical_or.reduceat(hit, starts, axis=1)
+        elif len(groups):                                 # a shell too thin for some bins
+            hit_bins[a:a + len(c), groups] = np.logical_or.reduceat(hit, starts, axis=1)
+    open_bins = np.count_nonzero(hit_bins[:, :26] & ~hit_bins[:, 26:], axis=1).astype(np.int64)
     tie = crust / (crust.max() + 1.0)
     return open_bins + tie, crust
+
+
+_SHELLS: dict = {}
+
+
+def _shells(s: float, rin: float, rout: float, rcol: float):
+    """Returns (offsets (K, 3) int, the state each must reach to count (K,) uint8, the first
+    column of each non-empty (shell, direction bin) group, those groups (of 52: the crust's 26
+    bins, then the collar's), how many offsets are the crust's): the stencil's offsets
+    (``_stencil``) in the crust (rin, rout] (a hit: a surface voxel, state 2) then in the collar
+    (rout, rcol] (a hit: any occupied voxel, state 1), each shell's by direction bin and
+    within a bin by address (the look-ups then walk the box in order)."""
+    key = (round(s, 9), round(rin, 9), round(rout, 9), round(rcol, 9))
+    if key not in _SHELLS:
+        off, dist, dbin = _stencil(s, rcol)
+        k = np.flatnonzero(dist > rin)
+        group = dbin[k] + 26 * (dist[k] > rout)
+        k = k[np.lexsort((off[k, 2], off[k, 1], off[k, 0], group))]
+        group = dbin[k] + 26 * (dist[k] > rout)
+        groups, starts = np.unique(group, return_index=True)
+        _SHELLS[key] = (off[k], np.where(group >= 26, 1, 2).astype(np.uint8), starts, groups,
+                        int(np.sum(group < 26)))
+    return _SHELLS[key]
 
 
 _STENCILS: dict = {}
@@ -317,22 +343,20 @@ def _stencil(s: float, rcol: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]
 
 
 
-def _centre_free_of_body(vs: VoxelSet, mask: np.ndarray, centre: np.ndarray, cut: float,
-                         rout: float, rcol: float) -> np.ndarray:
+def _centre_free_of_body(vs: VoxelSet, box: np.ndarray, R: int, mask: np.ndarray, centre: np.ndarray,
+                         cut: float, rout: float, rcol: float) -> np.ndarray:
     """Returns the head centre recomputed from the head voxels within ``cut`` of the centre
     along every closed direction bin (collar occupied: the body continues there), iterated
-    ``NECK_CUT_ITERATIONS`` times (module docstring)."""
+    ``NECK_CUT_ITERATIONS`` times (module docstring); box, R: the voxels' states (``_state_box``)."""
     off, dist, dbin = _stencil(vs.voxel_size, rcol)
-    R = int(np.max(np.abs(off)))
-    padded = vs.padded_lookup(R)
-    strides = np.array([padded.shape[1] * padded.shape[2], padded.shape[2], 1])
-    flat, step = padded.ravel(), off @ strides
+    strides = np.array([box.shape[1] * box.shape[2], box.shape[2], 1])
+    flat, step = box.ravel(), off @ strides
     collar = dist > rout
     hp = vs.pts[mask]
     for _ in range(NECK_CUT_ITERATIONS):
-        k = int(np.argmin(np.sum((vs.pts - centre) ** 2, axis=1)))      # nearest voxel
+        k = vs.nearest(centre)
         nb = flat[(vs.local[k] + R) @ strides + step]
-        closed = np.unique(dbin[(nb >= 0) & collar])
+        closed = np.unique(dbin[(nb > 0) & collar])
         if closed.size == 0:
             break
         core = np.all((hp - centre) @ _DIRS[closed].T <= cut, axis=1)

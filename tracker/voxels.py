@@ -3,7 +3,7 @@
 Symbols
 -------
 idx : (M, 3) int, occupied voxel indices in ``VoxelGrid.occupied_indices()`` order
-pts : (M, 3) their world centres (m)
+pts : (M, 3) their world centres (m); xyz : (3, M) the same, coordinate by coordinate
 lookup : the occupancy of the bounding box (plus one voxel of margin) as voxel numbers, -1 empty
 
 The surface voxels (paper section 3: the head template counts *surface* voxels) are the
@@ -34,6 +34,9 @@ class VoxelSet:
         occ = np.asarray(grid.occupancy)
         self.idx = true_indices(occ)
         self.pts = grid.centers(self.idx)
+        # one contiguous row per coordinate: per-voxel distances computed coordinate by
+        # coordinate (``distances``) are several times faster than on the (M, 3) rows
+        self.xyz = np.ascontiguousarray(self.pts.T)
         self.M = len(self.idx)
         if self.M:
             self.lo = self.idx.min(axis=0) - 1
@@ -49,8 +52,43 @@ class VoxelSet:
         self._flat_lookup = self.lookup.ravel()
         self.flat = self.local @ self._strides
         self._padded: dict[int, np.ndarray] = {}
-        self._nbr6: np.ndarray | None = None
         self._nbr26: np.ndarray | None = None
+        self._surface: np.ndarray | None = None
+
+    def squared_distances(self, p: np.ndarray) -> np.ndarray:
+        """Returns (M,) |pts - p|², bit for bit ``np.sum((pts - p) ** 2, axis=1)`` (the same
+        operations per voxel: the three squares added left to right)."""
+        p = np.asarray(p, float)
+        x, y, z = self.xyz[0] - p[0], self.xyz[1] - p[1], self.xyz[2] - p[2]
+        return x * x + y * y + z * z
+
+    def distances(self, p: np.ndarray) -> np.ndarray:
+        """Returns (M,) |pts - p|, bit for bit ``np.linalg.norm(pts - p, axis=1)``."""
+        return np.sqrt(self.squared_distances(p))
+
+    def nearest(self, p: np.ndarray) -> int:
+        """Returns the voxel number nearest to p (3,), the first of equals: bit for bit
+        ``argmin(np.sum((pts - p) ** 2, axis=1))``, computed on the voxels of the block of the
+        lookup box that holds every voxel as near as the nearest in p's 3³ cells (the whole set
+        when those are empty)."""
+        if self.M == 0:
+            raise ValueError("nearest voxel of an empty voxel set")
+        p = np.asarray(p, float)
+        cell = np.floor((p - np.asarray(self.grid.origin)) / self.voxel_size).astype(np.int64) - self.lo
+        near = self._block(cell, 1)
+        if near.size == 0:
+            return int(np.argmin(self.squared_distances(p)))
+        d = np.sqrt(np.min(np.sum((self.pts[near] - p) ** 2, axis=1)))
+        # a voxel centre within d of p lies within ceil(d / s) + 1 cells of p's cell (slack >= 0.5)
+        near = np.sort(self._block(cell, int(np.ceil(d / self.voxel_size)) + 1))
+        return int(near[np.argmin(np.sum((self.pts[near] - p) ** 2, axis=1))])
+
+    def _block(self, cell: np.ndarray, w: int) -> np.ndarray:
+        """Returns the voxel numbers within w cells (in each index) of box cell ``cell`` (3,)."""
+        lo = np.clip(cell - w, 0, self.lookup.shape)
+        hi = np.clip(cell + w + 1, 0, self.lookup.shape)
+        block = self.lookup[lo[0]:hi[0], lo[1]:hi[1], lo[2]:hi[2]]
+        return block[block >= 0]
 
     def occupied_near(self, points: np.ndarray, reach: int = 1) -> np.ndarray:
         """Returns (n,) bool: whether an occupied voxel lies within ``reach`` voxels (in each
@@ -79,9 +117,7 @@ class VoxelSet:
     def neighbours(self, connectivity: int = 6) -> np.ndarray:
         """Returns (M, 6) or (M, 26) neighbour voxel numbers, -1 where empty."""
         if connectivity == 6:
-            if self._nbr6 is None:
-                self._nbr6 = self._gather(_N6)
-            return self._nbr6
+            return self._gather(_N6)
         if self._nbr26 is None:
             self._nbr26 = self._gather(_N26)
         return self._nbr26
@@ -98,8 +134,20 @@ class VoxelSet:
         return self._flat_lookup[self.flat[:, None] + (offsets @ self._strides)[None, :]]
 
     def surface(self) -> np.ndarray:
-        """Returns (M,) bool: voxels with an empty 6-neighbour."""
-        return (self.neighbours(6) < 0).any(axis=1)
+        """Returns (M,) bool: voxels with an empty 6-neighbour (from the occupancy box's six
+        shifts; the box's margin of one empty voxel holds every neighbour)."""
+        if self._surface is None:
+            occ = self.lookup >= 0
+            inner = occ[1:-1, 1:-1, 1:-1].copy()
+            for ax in range(3):
+                for sl in (slice(2, None), slice(None, -2)):
+                    cut = [slice(1, -1)] * 3
+                    cut[ax] = sl
+                    inner &= occ[tuple(cut)]
+            interior = np.zeros_like(occ)
+            interior[1:-1, 1:-1, 1:-1] = inner
+            self._surface = ~interior.ravel()[self.flat]
+        return self._surface
 
     def touching(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         """Returns (M,) bool: voxels in mask a with a 26-neighbour in mask b."""

@@ -1,0 +1,43 @@
+"""VoxelSet's fast look-ups give what the plain formulas over every voxel give, bit for bit (the
+tracker's estimates must not move when a look-up is made faster)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from tracker.grid import VoxelGrid
+from tracker.voxels import VoxelSet
+
+
+def _random_set(rng: np.random.Generator, voxel_size: float, fill: float) -> VoxelSet:
+    occ = rng.random((14, 11, 17)) < fill
+    return VoxelSet(VoxelGrid(occ, np.array([-0.4, 0.3, 0.0]), voxel_size))
+
+
+@pytest.mark.parametrize("fill", [0.05, 0.5, 0.95])
+def test_surface_is_the_voxels_with_an_empty_six_neighbour(fill):
+    vs = _random_set(np.random.default_rng(3), 0.025, fill)
+    want = (vs.neighbours(6) < 0).any(axis=1)
+    np.testing.assert_array_equal(vs.surface(), want)
+
+
+def test_distances_equal_the_norm_of_the_rows():
+    rng = np.random.default_rng(5)
+    vs = _random_set(rng, 0.025, 0.3)
+    for p in rng.uniform(-1.0, 1.0, (20, 3)):
+        np.testing.assert_array_equal(vs.distances(p), np.linalg.norm(vs.pts - p, axis=1))
+        np.testing.assert_array_equal(vs.squared_distances(p), np.sum((vs.pts - p) ** 2, axis=1))
+
+
+@pytest.mark.parametrize("fill", [0.01, 0.05, 0.6])
+def test_nearest_is_the_first_argmin_over_every_voxel(fill):
+    rng = np.random.default_rng(7)
+    # voxels of 0.25 m at the origin: centres and midpoints are exact in binary, so exact ties
+    # between voxels (a point half-way between centres) occur and the first must win
+    vs = VoxelSet(VoxelGrid(rng.random((9, 8, 10)) < fill, np.zeros(3), 0.25))
+    assert vs.M > 0
+    inside = rng.uniform(-0.5, 2.7, (300, 3))
+    halfway = np.floor(rng.uniform(0, 8, (100, 3))) * 0.25 + rng.integers(0, 2, (100, 3)) * 0.125
+    for p in np.concatenate([inside, halfway, vs.pts[:20] + 0.125]):
+        assert vs.nearest(p) == int(np.argmin(np.sum((vs.pts - p) ** 2, axis=1)))
