@@ -41,3 +41,16 @@ def test_nearest_is_the_first_argmin_over_every_voxel(fill):
     halfway = np.floor(rng.uniform(0, 8, (100, 3))) * 0.25 + rng.integers(0, 2, (100, 3)) * 0.125
     for p in np.concatenate([inside, halfway, vs.pts[:20] + 0.125]):
         assert vs.nearest(p) == int(np.argmin(np.sum((vs.pts - p) ** 2, axis=1)))
+
+
+@pytest.mark.parametrize("fill", [0.05, 0.5, 0.95])
+def test_touching_is_the_look_up_of_the_26_neighbours(fill):
+    rng = np.random.default_rng(13)
+    vs = _random_set(rng, 0.025, fill)
+    # the oracle's neighbours from a second set (the first then has none cached, as in tracking)
+    nb = np.concatenate([VoxelSet(vs.grid).neighbours(26), np.full((1, 26), -1)])   # row -1: none
+    for fa, fb in ((0.02, 0.3), (0.6, 0.3), (0.9, 0.9), (1.0, 0.0)):
+        a, b = rng.random(vs.M) < fa, rng.random(vs.M) < fb           # overlapping masks too
+        bb = np.concatenate([b, [False]])
+        want = a & bb[nb[:vs.M]].any(axis=1)
+        np.testing.assert_array_equal(vs.touching(a, b), want)

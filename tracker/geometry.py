@@ -56,5 +56,7 @@ def normalised_distances(pts: np.ndarray, body: BodyModel, x: np.ndarray, margin
             half[0], half[1] = lam[i][0], lam[i][1]
         else:
             half[others] = lam[i][0]
-        out[:, k] = np.sqrt(np.sum((loc / (half + margin)) ** 2, axis=1))
+        q = loc / (half + margin)
+        # the squares added left to right: bit for bit np.sum(q ** 2, axis=1), 3-4x faster
+        out[:, k] = np.sqrt(q[:, 0] * q[:, 0] + q[:, 1] * q[:, 1] + q[:, 2] * q[:, 2])
     return out

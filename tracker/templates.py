@@ -76,16 +76,23 @@ def perpendicular(a: np.ndarray, hint: np.ndarray | None = None) -> np.ndarray:
 
 def inside(pts: np.ndarray, t: Template) -> np.ndarray:
     """Returns (N,) bool: points inside template t."""
-    d = pts - t.anchor
+    return _inside(pts - t.anchor, t)[0]
+
+
+def _inside(d: np.ndarray, t: Template) -> tuple[np.ndarray, np.ndarray]:
+    """Returns ((N,) bool inside template t, (N,) the distances along its axis) of the points'
+    offsets d (N, 3) from its anchor."""
     s = d @ t.axis
     pu = d @ t.u
     pv = d @ t.v
-    return (s >= 0.0) & (s <= t.length) & ((pu / t.r_u) ** 2 + (pv / t.r_v) ** 2 <= 1.0)
+    return (s >= 0.0) & (s <= t.length) & ((pu / t.r_u) ** 2 + (pv / t.r_v) ** 2 <= 1.0), s
 
 
-def _aim(pts: np.ndarray, t: Template, mask: np.ndarray, skip: float = 0.0) -> Template:
+def _aim(pts: np.ndarray, t: Template, mask: np.ndarray, along: np.ndarray, skip: float = 0.0) -> Template:
+    """Returns t aimed through the centroid of the points in mask (along: their distances along
+    t's axis, ``_inside``) beyond ``skip``."""
     if skip > 0:
-        mask = mask & (((pts - t.anchor) @ t.axis) >= skip)
+        mask = mask & (along >= skip)
         if mask.sum() < 3:
             return t
     c = pts[mask].mean(axis=0)
@@ -105,15 +112,16 @@ def fit(pts: np.ndarray, t: Template, max_iter: int = FIT_MAX_ITER,
     axis (a limb's joint is wrapped in flesh the torso template left over, which would pull a
     limb template toward the torso's surface); they are still inside the template.
     """
-    mask = inside(pts, t)
+    d = pts - t.anchor                      # the anchor stays: the offsets serve every step
+    mask, along = _inside(d, t)
     cos_tol = np.cos(np.radians(FIT_TOL_DEG))
     for _ in range(max_iter):
         if not mask.any():
             break
-        t2 = _aim(pts, t, mask, skip)
+        t2 = _aim(pts, t, mask, along, skip)
         moved = float(t2.axis @ t.axis) < cos_tol
         t = t2
-        mask = inside(pts, t)
+        mask, along = _inside(d, t)
         if not moved:
             break
     return t, mask

@@ -150,16 +150,36 @@ class VoxelSet:
         return self._surface
 
     def touching(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-        """Returns (M,) bool: voxels in mask a with a 26-neighbour in mask b."""
+        """Returns (M,) bool: voxels in mask a with a 26-neighbour in mask b.
+
+        Few voxels in a: their 26 neighbours looked up. Many: b dilated by the 3³ block in the
+        occupancy box, one axis at a time (the box's empty margin takes the shifts), read at a's
+        voxels; a voxel of a that is in b itself is then looked up (the block holds it)."""
         ia = np.flatnonzero(a)
         out = np.zeros(self.M, bool)
         if ia.size == 0:
+            return out
+        bb = np.concatenate([b, [False]])                          # index -1 -> False
+        if self._nbr26 is None and 26 * ia.size > self.lookup.size // 8:
+            box = np.zeros(self.lookup.size, bool)
+            box[self.flat[np.flatnonzero(b)]] = True
+            box = box.reshape(self.lookup.shape)
+            for ax in range(3):
+                grown = box.copy()
+                lo, hi = [slice(None)] * 3, [slice(None)] * 3
+                lo[ax], hi[ax] = slice(None, -1), slice(1, None)
+                grown[tuple(lo)] |= box[tuple(hi)]
+                grown[tuple(hi)] |= box[tuple(lo)]
+                box = grown
+            out[ia] = box.ravel()[self.flat[ia]]
+            own = ia[bb[ia]]
+            if own.size:
+                out[own] = bb[self._flat_lookup[self.flat[own][:, None] + (_N26 @ self._strides)[None, :]]].any(axis=1)
             return out
         if self._nbr26 is not None:
             nb = self._nbr26[ia]
         else:
             nb = self._flat_lookup[self.flat[ia][:, None] + (_N26 @ self._strides)[None, :]]
-        bb = np.concatenate([b, [False]])                          # index -1 -> False
         out[ia] = bb[nb].any(axis=1)
         return out
 
