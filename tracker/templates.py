@@ -95,7 +95,7 @@ def _aim(pts: np.ndarray, t: Template, mask: np.ndarray, along: np.ndarray, skip
         mask = mask & (along >= skip)
         if mask.sum() < 3:
             return t
-    c = pts[mask].mean(axis=0)
+    c = np.add.reduce(pts[mask], axis=0) / np.count_nonzero(mask)      # bit for bit .mean(axis=0)
     a = c - t.anchor
     n = np.linalg.norm(a)
     if n < 1e-9:
@@ -132,11 +132,13 @@ def cross_section_axes(pts: np.ndarray, t: Template, mask: np.ndarray) -> tuple[
     the ratio of the principal standard deviations (>= 1; 1 when round or too few points)."""
     if mask.sum() < 5:
         return t.u, 1.0
-    d = pts[mask] - pts[mask].mean(axis=0)
+    pm = pts[mask]
+    d = pm - pm.mean(axis=0)
     d = d - np.outer(d @ t.axis, t.axis)
     e1, e2 = t.u, t.v
-    C = np.array([[np.mean((d @ e1) ** 2), np.mean((d @ e1) * (d @ e2))],
-                  [np.mean((d @ e1) * (d @ e2)), np.mean((d @ e2) ** 2)]])
+    d1, d2 = d @ e1, d @ e2
+    c12 = np.mean(d1 * d2)
+    C = np.array([[np.mean(d1 ** 2), c12], [c12, np.mean(d2 ** 2)]])
     w, V = np.linalg.eigh(C)
     u = V[0, 1] * e1 + V[1, 1] * e2
     if u @ t.u < 0:
