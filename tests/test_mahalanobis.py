@@ -115,3 +115,26 @@ def test_limb_fits_for_the_refinement_are_the_model_s_joints_and_axes():
             d = (p[POINT_INDEX[v]] - p[POINT_INDEX[u]]) / np.linalg.norm(p[POINT_INDEX[v]] - p[POINT_INDEX[u]])
             assert float(a @ d) >= np.cos(np.radians(10.0)), (limb, np.degrees(np.arccos(a @ d)))
         assert fl.limb_masks[limb].sum() > 0
+
+
+@pytest.mark.parametrize("parts", [None, (2, 4, 6, 8)])
+def test_normalised_distances_are_the_per_part_formula_bit_for_bit(parts):
+    # the oracle: each part's ellipsoid in its own frame, one part at a time, as the docstring
+    # says (u / (λ + margin), squared, summed, rooted)
+    from tracker.body import PART_NAMES
+    from tracker.geometry import long_axis_local, part_frames
+    rng = np.random.default_rng(17)
+    x = _walk_state(rng)
+    pts = x[:3] + rng.uniform(-0.8, 0.8, (3000, 3))
+    R, c, _ = part_frames(BODY, x)
+    idx = range(len(PART_NAMES)) if parts is None else parts
+    want = np.empty((len(pts), len(idx)))
+    for k, i in enumerate(idx):
+        lam = BODY.lam_array[i]
+        ax = int(np.argmax(np.abs(long_axis_local(PART_NAMES[i]))))
+        half = np.full(3, lam[0])
+        half[ax] = lam[2]
+        if PART_NAMES[i] == "torso":
+            half[:2] = lam[0], lam[1]
+        want[:, k] = np.sqrt(np.sum((((pts - c[i]) @ R[i]) / (half + 0.025)) ** 2, axis=1))
+    np.testing.assert_array_equal(normalised_distances(pts, BODY, x, 0.025, parts), want)

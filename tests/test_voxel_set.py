@@ -54,3 +54,20 @@ def test_touching_is_the_look_up_of_the_26_neighbours(fill):
         bb = np.concatenate([b, [False]])
         want = a & bb[nb[:vs.M]].any(axis=1)
         np.testing.assert_array_equal(vs.touching(a, b), want)
+
+
+@pytest.mark.parametrize("fill", [0.05, 0.5, 0.95])
+def test_components_are_the_labels_of_the_whole_box(fill):
+    from scipy import ndimage
+    rng = np.random.default_rng(11)
+    vs = _random_set(rng, 0.025, fill)
+    for frac in (0.0, 0.002, 0.1, 0.5, 1.0):
+        mask = rng.random(vs.M) < frac
+        box = np.zeros(vs.lookup.shape, bool)
+        box[tuple(vs.local[mask].T)] = True
+        lab, n = ndimage.label(box, structure=np.ones((3, 3, 3), bool))
+        want = lab[tuple(vs.local.T)]
+        want[~mask] = 0
+        got, n_got = vs.components(mask)
+        assert n_got == n
+        np.testing.assert_array_equal(got, want)            # the same numbering too

@@ -42,21 +42,25 @@ def normalised_distances(pts: np.ndarray, body: BodyModel, x: np.ndarray, margin
     the inflated surface. ``parts``: PART_NAMES indices (all when None).
     """
     R, c, _ = part_frames(body, x)
+    parts = list(range(len(PART_NAMES))) if parts is None else list(parts)
+    half = _half_axes(body)[parts] + margin                                     # (P, 3)
+    # coordinates along each part's zero-config torso axes, all parts at once (the stacked
+    # product is one (N, 3) @ (3, 3) per part, as a loop over the parts would compute it)
+    loc = (pts[None, :, :] - c[parts][:, None, :]) @ R[parts]                   # (P, N, 3)
+    q = loc / half[:, None, :]
+    # the squares added left to right: bit for bit np.sum(q ** 2, axis=-1), 3-4x faster
+    return np.sqrt(q[..., 0] * q[..., 0] + q[..., 1] * q[..., 1] + q[..., 2] * q[..., 2]).T
+
+
+def _half_axes(body: BodyModel) -> np.ndarray:
+    """Returns (10, 3): each part's half-axes along its zero-config torso axes (the long axis
+    λ2; across it λ0, the torso's λ0 and λ1)."""
     lam = body.lam_array
-    parts = tuple(range(len(PART_NAMES))) if parts is None else parts
-    out = np.empty((len(pts), len(parts)))
-    for k, i in enumerate(parts):
-        name = PART_NAMES[i]
-        loc = (pts - c[i]) @ R[i]                 # coordinates along the zero-config torso axes
-        half = np.empty(3)
+    out = np.empty((len(PART_NAMES), 3))
+    for i, name in enumerate(PART_NAMES):
         ax = int(np.argmax(np.abs(long_axis_local(name))))
-        others = [a for a in range(3) if a != ax]
-        half[ax] = lam[i][2]
+        out[i] = lam[i][0]
+        out[i, ax] = lam[i][2]
         if name == "torso":
-            half[0], half[1] = lam[i][0], lam[i][1]
-        else:
-            half[others] = lam[i][0]
-        q = loc / (half + margin)
-        # the squares added left to right: bit for bit np.sum(q ** 2, axis=1), 3-4x faster
-        out[:, k] = np.sqrt(q[:, 0] * q[:, 0] + q[:, 1] * q[:, 1] + q[:, 2] * q[:, 2])
+            out[i, :2] = lam[i][0], lam[i][1]
     return out

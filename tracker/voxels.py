@@ -184,10 +184,17 @@ class VoxelSet:
         return out
 
     def components(self, mask: np.ndarray) -> tuple[np.ndarray, int]:
-        """Returns (labels (M,) int, 0 outside mask, 1..n the 26-connected components, n)."""
-        sub = np.zeros(self.lookup.shape, dtype=bool)
-        sub[tuple(self.local[mask].T)] = True
+        """Returns (labels (M,) int, 0 outside mask, 1..n the 26-connected components, n),
+        labelled in the mask's own bounding box (plus a margin): the same labels as in the
+        whole box, on fewer cells."""
+        loc = self.local[mask]
+        if loc.size == 0:
+            return np.zeros(self.M, np.int32), 0
+        lo = loc.min(axis=0) - 1
+        loc = tuple((loc - lo).T)
+        sub = np.zeros(tuple(np.max(loc, axis=1) + 2), dtype=bool)
+        sub[loc] = True
         lab, n = ndimage.label(sub, structure=np.ones((3, 3, 3), bool))
-        out = lab[tuple(self.local.T)]
-        out[~mask] = 0
+        out = np.zeros(self.M, lab.dtype)
+        out[mask] = lab[loc]
         return out, n
