@@ -18,7 +18,17 @@ def true_indices(mask: np.ndarray) -> np.ndarray:
     ``np.argwhere`` does, 10-20 times faster on a voxel grid (argwhere goes through
     ``nonzero``'s per-axis pass; one flat search and ``unravel_index`` do not)."""
     mask = np.asarray(mask)
-    return np.stack(np.unravel_index(np.flatnonzero(mask), mask.shape), axis=1)
+    if mask.ndim < 2 or mask.size == 0:
+        return np.stack(np.unravel_index(np.flatnonzero(mask), mask.shape), axis=1)
+    # only the slabs (first index) that hold a True entry are searched: a person fills a
+    # fraction of the capture volume's slabs; the order and the indices are unchanged
+    rows = np.flatnonzero(mask.reshape(mask.shape[0], -1).any(axis=1))
+    if rows.size == 0:
+        return np.zeros((0, mask.ndim), np.int64)
+    a, b = int(rows[0]), int(rows[-1]) + 1
+    out = np.stack(np.unravel_index(np.flatnonzero(mask[a:b]), (b - a,) + mask.shape[1:]), axis=1)
+    out[:, 0] += a
+    return out
 
 
 @dataclass(frozen=True, eq=False)

@@ -184,17 +184,18 @@ def label_paper(vs: VoxelSet, body: BodyModel, x_pred: np.ndarray, *, head_searc
         if np.linalg.norm(a0) > 1e-9:
             down = a0 / np.linalg.norm(a0)
     t_round = tp.Template(neck, down, tp.perpendicular(down, left_pred), 2 * T2, T1, T1)
-    t_fit, in_round = tp.fit(pts[ri], t_round)
+    pts_rest = pts[ri]
+    t_fit, in_round = tp.fit(pts_rest, t_round)
     axis = t_fit.axis
     u = tp.perpendicular(axis, left_pred)
     if sw.torso_elliptic:
         t_ell = tp.Template(neck, axis, u, 2 * T2, T1 + 0.5 * s, T0 + 0.5 * s)
-        in_ell = tp.inside(pts[ri], t_ell)
-        u_pca, elong = tp.cross_section_axes(pts[ri], t_ell, in_ell)
+        in_ell = tp.inside(pts_rest, t_ell)
+        u_pca, elong = tp.cross_section_axes(pts_rest, t_ell, in_ell)
         if elong >= TWIST_MIN_ELONGATION:
             u = u_pca
             t_ell = tp.Template(neck, axis, u, 2 * T2, T1 + 0.5 * s, T0 + 0.5 * s)
-            in_ell = tp.inside(pts[ri], t_ell)
+            in_ell = tp.inside(pts_rest, t_ell)
     else:
         in_ell = in_round                   # the paper: the voxels inside the round template
     torso_mask = np.zeros(vs.M, bool)
@@ -367,10 +368,11 @@ def _fit_part(pts: np.ndarray, anchor: np.ndarray, a_pred: np.ndarray, length: f
     if len(pts) > RESTART_MAX_FLESH * flesh > 0:
         return best
     dv = pts - anchor
-    dist = np.linalg.norm(dv, axis=1)
+    dist = np.sqrt(dv[:, 0] * dv[:, 0] + dv[:, 1] * dv[:, 1] + dv[:, 2] * dv[:, 2])   # = norm(dv, axis=1)
     near = (dist <= length) & (dist > skip)
-    if near.sum() >= MIN_VOXELS:
-        a = dv[near].mean(axis=0)
+    n_near = np.count_nonzero(near)
+    if n_near >= MIN_VOXELS:
+        a = np.add.reduce(dv[near], axis=0) / n_near                                # = .mean(axis=0)
         na = np.linalg.norm(a)
         if na > 1e-9 and float(a @ best[0].axis) / na < np.cos(np.radians(10.0)):
             a = a / na

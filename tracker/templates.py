@@ -63,10 +63,13 @@ def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
 
 
+_FALLBACK_HINTS = (np.array([1.0, 0, 0]), np.array([0, 1.0, 0]))
+
+
 def perpendicular(a: np.ndarray, hint: np.ndarray | None = None) -> np.ndarray:
     """Returns a unit vector ⟂ a, as close to ``hint`` as possible (any, when hint is None or ∥ a)."""
     a = a / np.linalg.norm(a)
-    for h in ([hint] if hint is not None else []) + [np.array([1.0, 0, 0]), np.array([0, 1.0, 0])]:
+    for h in ((hint,) if hint is not None else ()) + _FALLBACK_HINTS:
         w = h - (h @ a) * a
         n = np.linalg.norm(w)
         if n > 1e-6:
