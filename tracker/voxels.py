@@ -68,20 +68,28 @@ class VoxelSet:
 
     def nearest(self, p: np.ndarray) -> int:
         """Returns the voxel number nearest to p (3,), the first of equals: bit for bit
-        ``argmin(np.sum((pts - p) ** 2, axis=1))``, computed on the voxels of the block of the
-        lookup box that holds every voxel as near as the nearest in p's 3³ cells (the whole set
-        when those are empty)."""
+        ``argmin(np.sum((pts - p) ** 2, axis=1))``, computed on the voxels of a block of the
+        lookup box around p's cell grown until it holds every voxel as near as its nearest (the
+        whole set when the box holds p far from every voxel)."""
         if self.M == 0:
             raise ValueError("nearest voxel of an empty voxel set")
         p = np.asarray(p, float)
         cell = np.floor((p - np.asarray(self.grid.origin)) / self.voxel_size).astype(np.int64) - self.lo
-        near = self._block(cell, 1)
-        if near.size == 0:
-            return int(np.argmin(self.squared_distances(p)))
-        d = np.sqrt(np.min(np.sum((self.pts[near] - p) ** 2, axis=1)))
-        # a voxel centre within d of p lies within ceil(d / s) + 1 cells of p's cell (slack >= 0.5)
-        near = np.sort(self._block(cell, int(np.ceil(d / self.voxel_size)) + 1))
-        return int(near[np.argmin(np.sum((self.pts[near] - p) ** 2, axis=1))])
+        w = 2
+        while w <= 8:
+            near = self._block(cell, w)
+            if near.size:
+                d2 = np.sum((self.pts[near] - p) ** 2, axis=1)
+                # a voxel centre within d of p lies within ceil(d / s) + 1 cells of p's cell
+                # (in each index; slack >= half a cell), so a block that wide holds them all
+                need = int(np.ceil(np.sqrt(np.min(d2)) / self.voxel_size)) + 1
+                if need <= w:
+                    order = np.argsort(near, kind="stable")             # the first of equals
+                    return int(near[order][np.argmin(d2[order])])
+                w = need
+            else:
+                w *= 2
+        return int(np.argmin(self.squared_distances(p)))
 
     def _block(self, cell: np.ndarray, w: int) -> np.ndarray:
         """Returns the voxel numbers within w cells (in each index) of box cell ``cell`` (3,)."""
