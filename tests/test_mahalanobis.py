@@ -138,3 +138,13 @@ def test_normalised_distances_are_the_per_part_formula_bit_for_bit(parts):
             half[:2] = lam[0], lam[1]
         want[:, k] = np.sqrt(np.sum((((pts - c[i]) @ R[i]) / (half + 0.025)) ** 2, axis=1))
     np.testing.assert_array_equal(normalised_distances(pts, BODY, x, 0.025, parts), want)
+
+
+def test_near_some_part_is_the_minimum_distance_within_the_gate():
+    from tracker.geometry import near_some_part
+    rng = np.random.default_rng(19)
+    x = _walk_state(rng)
+    pts = x[:3] + rng.uniform(-1.0, 1.0, (4000, 3))
+    d = normalised_distances(pts, BODY, x, 0.03).min(axis=1)
+    for gate in (0.5, 1.5, 3.0, float(np.median(d))):      # the median: a point right at the gate
+        np.testing.assert_array_equal(near_some_part(pts, BODY, x, 0.03, gate), d <= gate)

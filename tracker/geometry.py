@@ -12,7 +12,7 @@ import numpy as np
 from .body import PART_NAMES, BodyModel
 from .kinematics import part_poses
 
-__all__ = ["long_axis_local", "part_frames", "normalised_distances"]
+__all__ = ["long_axis_local", "part_frames", "normalised_distances", "near_some_part"]
 
 #: the long axis of each part in the zero configuration (torso frame), proximal -> distal
 _LONG = {"torso": (0, 0, 1), "head": (0, 0, 1),
@@ -43,13 +43,32 @@ def normalised_distances(pts: np.ndarray, body: BodyModel, x: np.ndarray, margin
     """
     R, c, _ = part_frames(body, x)
     parts = list(range(len(PART_NAMES))) if parts is None else list(parts)
-    half = _half_axes(body)[parts] + margin                                     # (P, 3)
-    # coordinates along each part's zero-config torso axes, all parts at once (the stacked
-    # product is one (N, 3) @ (3, 3) per part, as a loop over the parts would compute it)
-    loc = (pts[None, :, :] - c[parts][:, None, :]) @ R[parts]                   # (P, N, 3)
-    q = loc / half[:, None, :]
-    # the squares added left to right: bit for bit np.sum(q ** 2, axis=-1), 3-4x faster
-    return np.sqrt(q[..., 0] * q[..., 0] + q[..., 1] * q[..., 1] + q[..., 2] * q[..., 2]).T
+    half = _half_axes(body) + margin                                            # (10, 3)
+    out = np.empty((len(parts), len(pts)))
+    for k, i in enumerate(parts):
+        # coordinates along the part's zero-config torso axes, scaled by its half-axes
+        q = (((pts - c[i]) @ R[i]) / half[i]).T
+        # the squares added left to right: bit for bit np.sum(q ** 2, axis=1), 3-4x faster
+        out[k] = np.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2])
+    return out.T
+
+
+def near_some_part(pts: np.ndarray, body: BodyModel, x: np.ndarray, margin: float, gate: float) -> np.ndarray:
+    """Returns (N,) bool: whether a point's normalised distance (``normalised_distances``) to
+    some part is at most ``gate``; each part's distances are computed only for the points no
+    earlier part took (the same per-point arithmetic: the same answer as the minimum over all)."""
+    R, c, _ = part_frames(body, x)
+    half = _half_axes(body) + margin
+    out = np.zeros(len(pts), bool)
+    rest = np.arange(len(pts))
+    for i in range(len(PART_NAMES)):
+        q = (((pts[rest] - c[i]) @ R[i]) / half[i]).T
+        near = np.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2]) <= gate
+        out[rest[near]] = True
+        rest = rest[~near]
+        if rest.size == 0:
+            break
+    return out
 
 
 def _half_axes(body: BodyModel) -> np.ndarray:

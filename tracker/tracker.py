@@ -79,7 +79,7 @@ from .body import N_POINTS, N_STATE, PART_INDEX, POINT_INDEX, T, BodyModel, angl
 from .config import TrackerConfig
 from .ekf import EKF, ekf_params
 from .estimate import Estimate
-from .geometry import normalised_distances
+from .geometry import near_some_part
 from .grid import VoxelGrid
 from .head import find_head
 from .kinematics import points as model_points
@@ -385,8 +385,7 @@ class Tracker:
         if vs.M == 0 or self.body is None:
             return 0.0
         pts = vs.pts[::EXPLAIN_STRIDE]            # a fraction needs no more than a sample
-        d = normalised_distances(pts, self.body, x, vs.voxel_size)
-        return float(np.mean(d.min(axis=1) <= EXPLAIN_GATE))
+        return float(np.mean(near_some_part(pts, self.body, x, vs.voxel_size, EXPLAIN_GATE)))
 
     def _is_lost(self, fl: FrameLabels, explained: float, nis: float) -> bool:
         c = self.config
