@@ -34,14 +34,15 @@ def part_frames(body: BodyModel, x: np.ndarray) -> tuple[np.ndarray, np.ndarray,
 
 
 def normalised_distances(pts: np.ndarray, body: BodyModel, x: np.ndarray, margin: float,
-                         parts: tuple[int, ...] | None = None) -> np.ndarray:
+                         parts: tuple[int, ...] | None = None, frames: tuple | None = None) -> np.ndarray:
     """Returns (N, P) Mahalanobis-like distances of points to the model's parts.
 
     Each part is an ellipsoid at its centroid with half-axes λ + margin in its own frame (the
     long axis λ2, the others λ0, λ1); the distance is sqrt(Σ (u_k / (λ_k + margin))²), 1 on
-    the inflated surface. ``parts``: PART_NAMES indices (all when None).
+    the inflated surface. ``parts``: PART_NAMES indices (all when None). ``frames``:
+    ``part_frames(body, x)`` when the caller has it already.
     """
-    R, c, _ = part_frames(body, x)
+    R, c, _ = part_frames(body, x) if frames is None else frames
     parts = list(range(len(PART_NAMES))) if parts is None else list(parts)
     half = _half_axes(body) + margin                                            # (10, 3)
     out = np.empty((len(parts), len(pts)))

@@ -219,11 +219,12 @@ def label_paper(vs: VoxelSet, body: BodyModel, x_pred: np.ndarray, *, head_searc
     if rem.size == 0:
         return out
     limb_parts = tuple(PART_INDEX[p] for limb in LIMBS.values() for p in limb[:2])
-    d = normalised_distances(pts[rem], body, x_mod, s, limb_parts)
+    frames_mod = part_frames(body, x_mod)
+    d = normalised_distances(pts[rem], body, x_mod, s, limb_parts, frames=frames_mod)
     d_limb = np.minimum(d[:, 0::2], d[:, 1::2])                     # (n, 4) per limb
     limb_of, ok = _assign_limbs(vs, rem, torso_mask, d_limb, p_mod, limb_gate, attach=sw.limb_attachment,
                                 reach=_limb_reach(body, s))
-    _, _, long_mod = part_frames(body, x_mod)
+    long_mod = frames_mod[2]
     for k, (limb, (up, low, j0, j1, j2)) in enumerate(LIMBS.items()):
         members = rem[ok & (limb_of == k)]
         mask = np.zeros(vs.M, bool)
