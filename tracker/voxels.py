@@ -8,7 +8,8 @@ lookup : the occupancy of the bounding box (plus one voxel of margin) as voxel n
 
 The surface voxels (paper section 3: the head template counts *surface* voxels) are the
 occupied voxels with at least one empty 6-neighbour. They are computed here from the
-occupancy alone by index look-ups in the cropped box, which costs O(M) and not O(volume).
+occupancy alone, by shifts of the cropped box (the voxels' bounding box, not the capture
+volume).
 """
 
 from __future__ import annotations
