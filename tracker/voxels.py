@@ -156,6 +156,7 @@ class VoxelSet:
             interior = np.zeros_like(occ)
             interior[1:-1, 1:-1, 1:-1] = inner
             self._surface = ~interior.ravel()[self.flat]
+            self._surface.flags.writeable = False        # shared by every caller of this frame
         return self._surface
 
     def touching(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
