@@ -7,7 +7,7 @@ import numpy as np
 from scipy import stats
 
 from tracker.anthropometry import average_body
-from tracker.body import ANGLES, N_POINTS, N_STATE, Q, angle_limits, zero_state
+from tracker.body import ANGLES, N_POINTS, N_STATE, Q, angle_index, angle_limits, zero_state
 from tracker.config import TrackerConfig
 from tracker.ekf import EKF as _EKF, ekf_params
 from tracker.kinematics import points
@@ -153,3 +153,54 @@ def test_iterated_update_fits_exact_points():
     ekf = EKF(x0, P0, r_point_m=0.001)
     ekf.update(BODY, points(BODY, truth), np.ones(N_POINTS, bool), iterations=15)
     assert np.abs(points(BODY, ekf.x) - points(BODY, truth)).max() < 0.005
+
+
+def test_converged_update_is_the_posterior_mode_from_a_far_prediction():
+    # A take-off seen at 10 fps: predicted crouched (torso 0.2 m low, knees 60 deg and hips 30 deg
+    # more bent, the arms 80 deg lower), measured standing. The iterated EKF's fixed point is a
+    # mode of prior x measurements, argmin |L^-1 (x - x_pred)|^2 + |z - h(x)|^2 / r^2 (P = L L^T),
+    # found here independently by scipy's trust-region least squares from the same start.
+    # Iterated to convergence the update reaches it; the full profile's two iterations stop short.
+    from scipy.optimize import least_squares
+
+    rng = np.random.default_rng(6)
+    truth = zero_state((0.0, 0.0, 1.2))
+    truth[ANGLES] = np.radians([0, 0, 60, 20, 0, 60, -20, 0, 10, 10, 10, 5, 10, -5, 10, 10])
+    x_pred = truth.copy()
+    x_pred[2] -= 0.2
+    for name, deg in (("knee_flex", 60), ("hip_flex", 30), ("shoulder_flex", -80)):
+        for side in "lr":
+            x_pred[angle_index(f"{side}_{name}")] += np.radians(deg)
+    P = np.diag(np.concatenate([np.full(3, 0.07 ** 2), np.full(4, 0.07 ** 2), np.full(16, 0.45 ** 2)]))
+    r = 0.03
+    z = points(BODY, truth) + rng.normal(0, r / 3, (N_POINTS, 3))
+    mask = np.ones(N_POINTS, bool)
+    Li = np.linalg.inv(np.linalg.cholesky(P))
+
+    def residual(x):
+        return np.concatenate([Li @ (x - x_pred), (z - points(BODY, x)).ravel() / r])
+
+    mode = least_squares(residual, x_pred, xtol=1e-12, ftol=1e-12, gtol=1e-12).x
+    lo, hi = angle_limits()
+    assert np.all((mode[ANGLES] > lo) & (mode[ANGLES] < hi))          # no clamp in play
+    out = {}
+    for converge in (False, True):
+        ekf = EKF(x_pred, P, r_point_m=r, angle_prior=None)
+        out[converge] = ekf.update(BODY, z, mask, iterations=2, converge=converge)
+    err = {k: np.abs(points(BODY, x) - points(BODY, mode)).max() for k, x in out.items()}
+    assert err[True] < 1e-3, err                  # the mode, to CONVERGED_STEP's millimetre
+    assert err[False] > 0.03, err                 # two iterations: 84 mm short (measured)
+    cost = {k: float(np.sum(residual(x) ** 2)) for k, x in out.items()}
+    assert cost[True] < cost[False]
+
+
+def test_converge_leaves_a_converged_update_alone():
+    # From a prediction at the truth the first iterations already converge: converge=True gives
+    # the plain iterated update's result, bit for bit in the iterations both run.
+    rng = np.random.default_rng(7)
+    x0 = _walk_pose()
+    P0 = np.diag(np.concatenate([np.full(3, 0.05 ** 2), np.full(4, 0.05 ** 2), np.full(16, 0.3 ** 2)]))
+    z = points(BODY, x0) + rng.normal(0, 0.003, (N_POINTS, 3))
+    plain = EKF(x0, P0).update(BODY, z, np.ones(N_POINTS, bool), iterations=6)
+    conv = EKF(x0, P0).update(BODY, z, np.ones(N_POINTS, bool), iterations=1, converge=True)
+    np.testing.assert_allclose(conv, plain, atol=2e-3)

@@ -142,6 +142,29 @@ def test_ekf_iterations_is_the_number_of_tracking_relinearisations(frames, monke
         assert len(calls) == n
 
 
+def test_ekf_converge_follows_a_jumps_take_off():
+    # A jump at 10 fps on the geoms' voxels (25 mm, paper.toml's): between the crouch and the
+    # take-off frame the torso rises about 0.2 m, the knees straighten and the arms swing up.
+    # The labeling measures the take-off well; two EKF iterations from the crouched prediction
+    # leave the model far from those points, iterated to convergence it reaches them
+    # (tracker.ekf). On this sequence: 24 mm against 85 mm at the take-off (measured).
+    n = 30
+    seq = generate_sequence(Scenario(frames=n, fps=10.0, motion=MotionConfig(kind="jump")))
+    lo, hi = np.array([-1.5, -1.5, -0.05]), np.array([1.5, 1.5, 2.4])
+    grids = [voxelize_geoms(seq.humanoid.geoms, seq.geom_xpos[i], seq.geom_xmat[i], (lo, hi), 0.025)[0]
+             for i in range(n)]
+    take_off = int(np.argmax(np.diff(seq.states[:, 2]))) + 1           # the torso's largest rise
+    assert np.diff(seq.states[:, 2])[take_off - 1] > 0.1
+    err = {}
+    for cfg in (FULL, _off("ekf_converge")):
+        tr = Tracker(cfg)
+        for g in grids[:take_off + 1]:
+            est = tr.step(g)
+        err[cfg.ekf_converge] = 1e3 * np.mean(np.linalg.norm(model_points(est.body, est.x) - seq.points[take_off], axis=1))
+    assert err[True] < 40.0, err                  # the issue's bound on a run's MPJPE
+    assert err[False] > 2 * err[True], err
+
+
 def test_limb_repair_repose_a_limb_the_ekf_left_on_the_wrong_side(frames, acquired):
     # The left arm predicted raised above the head (abduction +80 deg) with a tight covariance,
     # the voxels showing it lowered: the EKF alone stays near the prediction, the repair

@@ -99,6 +99,10 @@ class TrackerConfig:
     #: beyond the paper: iterations of the EKF update, the iterated EKF (relinearised about
     #: each iterate); the paper's EKF linearises once about the prediction (1)
     ekf_iterations: int | None = field(default=None, metadata={"range": (1, 20)})
+    #: beyond the paper: after ekf_iterations, the iterated EKF goes on until its iterate has
+    #: converged (``tracker.ekf``: a prediction far from the points, a jump's take-off at 10 fps,
+    #: needs more than two steps); the paper's EKF linearises once
+    ekf_converge: bool | None = None
     #: beyond the paper: after the update, a limb left far from its own measured points is
     #: re-posed by a multi-start fit of its angles alone (``Tracker._repair_limbs``)
     limb_repair: bool | None = None
@@ -183,7 +187,7 @@ class TrackerConfig:
 #: options); None there means the default tracker and no options, not "as the profile says"
 BENCH_KEYS: tuple[str, ...] = ("impl", "options")
 #: the switch fields: the additions beyond the paper, in the order of the dataclass
-SWITCHES: tuple[str, ...] = ("ekf_iterations", "limb_repair", "limb_attachment", "head_fallback", "lost_track",
+SWITCHES: tuple[str, ...] = ("ekf_iterations", "ekf_converge", "limb_repair", "limb_attachment", "head_fallback", "lost_track",
                              "cheap_reacquisition", "torso_from_prediction", "torso_elliptic",
                              "joint_flesh_to_torso", "part_fit_restart", "head_centre_cuts", "head_profile",
                              "torso_width_run", "torso_width_fine", "joined_limbs", "joint_on_limb_axis",

@@ -36,6 +36,17 @@ about the current iterate); n = 1 is the plain EKF of the paper. The tracker's n
 switch ``TrackerConfig.ekf_iterations`` (the iterated EKF is beyond the paper: profile ``paper``
 1, ``full`` 2).
 
+Beyond the paper (switch ``TrackerConfig.ekf_converge``, ``update(converge=True)``): after those
+iterations the iterated EKF goes on until its iterate has converged (no state value moved by
+more than ``CONVERGED_STEP`` in the last iteration; at most ``MAX_ITERATIONS``). Two
+Gauss-Newton steps are enough when the prediction is near the points; they are not when it is
+far from them, which at 10 fps is a jump's take-off: the torso rises 0.2 m, the knees
+straighten by 1 rad and the arms swing up by 2.5 rad between two frames. On a paper.toml jump
+the points were measured within 5-50 mm of the truth and the second iterate still left the
+torso 95 mm and a hand 720 mm off; the next frame, labeled from that state, then measured
+the legs on the arms' voxels, and the torso turned over (110 deg) for the rest of the run
+(MPJPE 124 mm; 27 mm iterated to convergence).
+
 The shoulders' axial rotation
 -----------------------------
 While an elbow is straight the arm's four points (upper_arm_c, elbow, lower_arm_c, hand) lie on
@@ -76,7 +87,13 @@ from .body import ANGLES, N_ANGLES, N_POINTS, N_STATE, Q, BodyModel, angle_index
 from .config import TrackerConfig
 from .kinematics import points_and_jacobian
 
-__all__ = ["EKF", "ekf_params", "TWIST_ANGLES"]
+__all__ = ["EKF", "ekf_params", "TWIST_ANGLES", "CONVERGED_STEP", "MAX_ITERATIONS"]
+
+#: ``update(converge=True)``: the iterated EKF has converged when no state value moved by more
+#: than this in its last iteration (m for the position, unitless for the quaternion, rad for the
+#: angles: a millimetre, a milliradian), and gives up after ``MAX_ITERATIONS``
+CONVERGED_STEP = 1e-3
+MAX_ITERATIONS = 10
 
 #: the angles of ``q_twist_scale`` and ``twist_prior``: the shoulders' axial rotations
 TWIST_ANGLES: tuple[str, ...] = ("l_shoulder_rot", "r_shoulder_rot")
@@ -191,11 +208,14 @@ class EKF:
         return self.x
 
     def update(self, body: BodyModel, z_points: np.ndarray, mask: np.ndarray,
-               iterations: int = 1, r_scale: np.ndarray | None = None) -> np.ndarray:
+               iterations: int = 1, r_scale: np.ndarray | None = None,
+               converge: bool = False) -> np.ndarray:
         """Updates with measured points; returns the (23,) posterior state.
 
         z_points : (23, 3) world points, rows where ``mask`` (23,) bool is False are ignored.
         r_scale : optional (23,) factors on r (a point measured less reliably gets a larger r).
+        converge : after ``iterations``, go on relinearising while an iteration still moves a
+        state value by more than ``CONVERGED_STEP``, up to ``MAX_ITERATIONS`` (module docstring).
         """
         mask = np.asarray(mask, dtype=bool)
         if not mask.any():
@@ -209,7 +229,8 @@ class EKF:
         x_prior = self.xa.copy()
         P_prior = self.Pa
         xi = x_prior.copy()
-        for it in range(max(1, int(iterations))):
+        it = 0
+        while True:
             p, J = points_and_jacobian(body, xi[:N_STATE])
             Hs = J[rows]
             H = np.zeros((len(rows), n))
@@ -219,10 +240,15 @@ class EKF:
             PHt = P_prior @ H.T
             S = H @ PHt + np.diag(Rdiag)
             K = np.linalg.solve(S, PHt.T).T
-            xi = x_prior + K @ innov
+            x_next = x_prior + K @ innov
+            step, xi = x_next - xi, x_next
             if it == 0:
                 self.last_nis = float(innov @ np.linalg.solve(S, innov))
                 self.last_dof = len(rows)
+            it += 1
+            if it >= max(1, int(iterations)) and (not converge or it >= MAX_ITERATIONS
+                                                  or np.max(np.abs(step[:N_STATE])) <= CONVERGED_STEP):
+                break
         IKH = np.eye(n) - K @ H
         Pn = IKH @ P_prior @ IKH.T + (K * Rdiag) @ K.T          # Joseph form
         if self.angle_prior is not None:

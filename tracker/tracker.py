@@ -20,7 +20,7 @@
   refined are kept through a loss.
 
 Profiles (``tracker.config``): the tracker runs ``config.resolved()``. Beyond the paper, each
-with its switch: the iterated EKF (``ekf_iterations``), limb repair (``limb_repair``), the
+with its switch: the iterated EKF (``ekf_iterations``, to convergence: ``ekf_converge``), limb repair (``limb_repair``), the
 lost-track test and re-acquisition (``lost_track``), the cheap route (``cheap_reacquisition``),
 and the labeling's and acquisition's own (``labeling``, ``acquisition``). With ``lost_track``
 off (the paper) no frame with voxels is lost: it is tracked from the prediction; an empty frame
@@ -155,7 +155,8 @@ class Tracker:
         fl = self._label(vs, x_pred)
         timings["label"] = 1e3 * (time.perf_counter() - t)
         t = time.perf_counter()
-        x = self.ekf.update(self.body, fl.points, fl.measured, iterations=c.ekf_iterations)
+        x = self.ekf.update(self.body, fl.points, fl.measured, iterations=c.ekf_iterations,
+                            converge=c.ekf_converge)
         if c.limb_repair:
             x = self._repair_limbs(x, fl.points, fl.measured, vs)
         timings["ekf"] = 1e3 * (time.perf_counter() - t)
