@@ -99,9 +99,9 @@ class TrackerConfig:
     #: beyond the paper: iterations of the EKF update, the iterated EKF (relinearised about
     #: each iterate); the paper's EKF linearises once about the prediction (1)
     ekf_iterations: int | None = field(default=None, metadata={"range": (1, 20)})
-    #: beyond the paper: after ekf_iterations, the iterated EKF goes on until its iterate has
-    #: converged (``tracker.ekf``: a prediction far from the points, a jump's take-off at 10 fps,
-    #: needs more than two steps); the paper's EKF linearises once
+    #: beyond the paper: after ekf_iterations (and the acquisition fit's three), the iterated EKF
+    #: goes on until its iterate has converged (``tracker.ekf``: a prediction far from the points,
+    #: a jump's take-off at 10 fps, needs more than two steps); the paper's EKF linearises once
     ekf_converge: bool | None = None
     #: beyond the paper: after the update, a limb left far from its own measured points is
     #: re-posed by a multi-start fit of its angles alone (``Tracker._repair_limbs``)

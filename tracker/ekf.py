@@ -45,7 +45,8 @@ straighten by 1 rad and the arms swing up by 2.5 rad between two frames. On a pa
 the points were measured within 5-50 mm of the truth and the second iterate still left the
 torso 95 mm and a hand 720 mm off; the next frame, labeled from that state, then measured
 the legs on the arms' voxels, and the torso turned over (110 deg) for the rest of the run
-(MPJPE 124 mm; 27 mm iterated to convergence).
+(MPJPE 124 mm; 27 mm iterated to convergence). The tracker's acquisition fit uses it too
+(``tracker.tracker``).
 
 The shoulders' axial rotation
 -----------------------------

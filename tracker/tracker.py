@@ -33,7 +33,9 @@ Choices where the paper is silent (the same in both profiles): the length measur
 frames measures nothing, so a cap is needed for "stop changing" to be decided); the
 acquisition's model fitted to its points by three rounds of three-iteration updates (the paper:
 "adjusted to the data using the EKF", from a zero-angle start that one linearisation cannot
-reach).
+reach); with ``ekf_converge`` (beyond the paper) each round is iterated to convergence: on a
+held-out walk the three rounds left a hand 180 mm from its acquired point (measured within
+45 mm), and the first tracked frame then labeled the arm from there.
 
 Length measurements during refinement (the paper leaves them to the labeling): for each limb
 whose fitted lower axis is bent by more than ``BENT_DEG`` = 20° from its upper axis (a straight
@@ -214,7 +216,7 @@ class Tracker:
         self.ekf = EKF(acq.x, acq.P, **self._ekf_kwargs)
         # fit the (possibly refined) model to the acquisition's points
         for _ in range(3):
-            self.ekf.update(self.body, acq.points, acq.measured, iterations=3)
+            self.ekf.update(self.body, acq.points, acq.measured, iterations=3, converge=c.ekf_converge)
         timings["acquire"] = 1e3 * (time.perf_counter() - t)
         x = self.ekf.x
         t = time.perf_counter()
@@ -225,7 +227,7 @@ class Tracker:
             # in tracking (the acquisition's straight-limb split is the table's, no measurement)
             self._apply_lengths(self.network.update(self._measurements(vs, fl), self.height_m))
             for _ in range(3):
-                self.ekf.update(self.body, acq.points, acq.measured, iterations=3)
+                self.ekf.update(self.body, acq.points, acq.measured, iterations=3, converge=c.ekf_converge)
             x = self.ekf.x
         explained = self._explained(vs, x)
         if c.lost_track and explained < c.lost_explained_fraction:
