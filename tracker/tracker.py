@@ -20,7 +20,7 @@
   refined are kept through a loss.
 
 Profiles (``tracker.config``): the tracker runs ``config.resolved()``. Beyond the paper, each
-with its switch: the iterated EKF (``ekf_iterations``), limb repair (``limb_repair``), the
+with its switch: the iterated EKF (``ekf_iterations``, to convergence: ``ekf_converge``), limb repair (``limb_repair``), the
 lost-track test and re-acquisition (``lost_track``), the cheap route (``cheap_reacquisition``),
 and the labeling's and acquisition's own (``labeling``, ``acquisition``). With ``lost_track``
 off (the paper) no frame with voxels is lost: it is tracked from the prediction; an empty frame
@@ -33,7 +33,9 @@ Choices where the paper is silent (the same in both profiles): the length measur
 frames measures nothing, so a cap is needed for "stop changing" to be decided); the
 acquisition's model fitted to its points by three rounds of three-iteration updates (the paper:
 "adjusted to the data using the EKF", from a zero-angle start that one linearisation cannot
-reach).
+reach); with ``ekf_converge`` (beyond the paper) each round is iterated to convergence: on a
+held-out walk the three rounds left a hand 180 mm from its acquired point (measured within
+45 mm), and the first tracked frame then labeled the arm from there.
 
 Length measurements during refinement (the paper leaves them to the labeling): for each limb
 whose fitted lower axis is bent by more than ``BENT_DEG`` = 20° from its upper axis (a straight
@@ -155,7 +157,8 @@ class Tracker:
         fl = self._label(vs, x_pred)
         timings["label"] = 1e3 * (time.perf_counter() - t)
         t = time.perf_counter()
-        x = self.ekf.update(self.body, fl.points, fl.measured, iterations=c.ekf_iterations)
+        x = self.ekf.update(self.body, fl.points, fl.measured, iterations=c.ekf_iterations,
+                            converge=c.ekf_converge)
         if c.limb_repair:
             x = self._repair_limbs(x, fl.points, fl.measured, vs)
         timings["ekf"] = 1e3 * (time.perf_counter() - t)
@@ -213,7 +216,7 @@ class Tracker:
         self.ekf = EKF(acq.x, acq.P, **self._ekf_kwargs)
         # fit the (possibly refined) model to the acquisition's points
         for _ in range(3):
-            self.ekf.update(self.body, acq.points, acq.measured, iterations=3)
+            self.ekf.update(self.body, acq.points, acq.measured, iterations=3, converge=c.ekf_converge)
         timings["acquire"] = 1e3 * (time.perf_counter() - t)
         x = self.ekf.x
         t = time.perf_counter()
@@ -224,7 +227,7 @@ class Tracker:
             # in tracking (the acquisition's straight-limb split is the table's, no measurement)
             self._apply_lengths(self.network.update(self._measurements(vs, fl), self.height_m))
             for _ in range(3):
-                self.ekf.update(self.body, acq.points, acq.measured, iterations=3)
+                self.ekf.update(self.body, acq.points, acq.measured, iterations=3, converge=c.ekf_converge)
             x = self.ekf.x
         explained = self._explained(vs, x)
         if c.lost_track and explained < c.lost_explained_fraction:
