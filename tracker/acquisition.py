@@ -40,13 +40,22 @@ Each step is a function of its own, fed the previous steps' results: ``find_head
    sampled every s/4, + s/4: the last occupied sample lies on average a quarter voxel inside
    the surface) when that is wider than the grown template and within the width cap (an arm
    resting against the torso continues the run, hits the cap, and the grown width is kept).
+   Lateral is the longer of the runs along the template's two cross-section axes
+   (``_width_axes``): a template grown round inside the torso has arbitrary principal axes, and
+   the run along its u was, in a tenth of the first frames of paper.toml (jumps and sits, arms
+   at the sides), the torso's depth (widths 20-45 mm short, shoulders as far in).
    Beyond the paper (switch ``torso_width_fine``): also when the run lies within one growth
    step (a voxel) below the grown width. Growth steps whole voxels from a start a quarter of the
    average torso's width, so the grown width lies on a lattice that moves with that average
    (held-out 25 mm captures: the grown width up to a voxel wider than the run, e.g. 191 against
    162-178 mm on 168-177 mm torsos); the run, sampled every quarter voxel, resolves within a step.
-   (The average's start also decides, on some frames, whether the template grows wide at the
-   chest and then stops at the waist: a knife-edge this does not remove.)
+   Beyond the paper (switch ``torso_growth_bound``): the runs measured before growth at the
+   average torso's middle bound the growth's half-axes (each run + a voxel, where within the
+   cap); from the bounded template, growth then goes on to the caps (it rarely widens: the band
+   now spans the waist). Arms hanging against the torso and the hull's ghost volume keep the growth band full,
+   so the half-width grew to the cap, which moves with the average; a template grown that wide
+   at the chest then stopped short at the waist (0.2-0.4 m long against 0.55-0.6), the torso's
+   length and the shoulders following the average's shoulder factor.
 4. **Limbs**: the largest 26-connected components of the remaining voxels that touch the
    torso: on its upper half the two largest are the arms, on its lower half the two largest the
    legs (with the torso extended down until the legs part when only one is found below, up to
@@ -159,6 +168,17 @@ def _half_width(vs: VoxelSet, centre: np.ndarray, axis: np.ndarray, u: np.ndarra
     return float(np.median(ext)) if ext else 0.0
 
 
+def _width_axes(vs: VoxelSet, centre: np.ndarray, axis: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, float, float]:
+    """Returns (u_w, width, depth): of u and axis × u the direction along which the torso's run
+    of occupied voxels at centre is the longer (``_half_width``), and the runs along it and
+    across it. The principal axes of a template's voxels do not tell the torso's width from its
+    depth while the template lies inside the torso (its cross-section is then the template's
+    own, round), and a run measured along the depth is no width."""
+    v = np.cross(axis, u)
+    wu, wv = _half_width(vs, centre, axis, u), _half_width(vs, centre, axis, v)
+    return (u, wu, wv) if wu >= wv else (v, wv, wu)
+
+
 @dataclass(frozen=True, eq=False)
 class HeadFound:
     """Step 1: the head. centre, neck (3,) world (m); axis (3,) unit, neck -> centre; mask (M,)
@@ -230,12 +250,23 @@ def fit_torso(vs: VoxelSet, head: HeadFound, switches: TrackerConfig) -> TorsoFi
     stature = float(ext.max() - ext.min() + s)
     avg = anth.average_body(stature)
     lam_torso = avg.half("torso")
-    t_fit, _ = tp.fit(rp, tp.Template(neck, a0, tp.perpendicular(a0), 2 * lam_torso[2], lam_torso[1],
-                                      lam_torso[1]))
+    t_fit, in_fit = tp.fit(rp, tp.Template(neck, a0, tp.perpendicular(a0), 2 * lam_torso[2], lam_torso[1],
+                                           lam_torso[1]))
+    caps = dict(max_length=2.5 * lam_torso[2], max_r_u=anth.WIDTH_CAP * lam_torso[1],
+                max_r_v=anth.WIDTH_CAP * lam_torso[0])
     small = tp.Template(neck, t_fit.axis, t_fit.u, 0.5 * lam_torso[2], 0.25 * lam_torso[1] + s,
                         0.25 * lam_torso[1] + s)
-    t_g, in_torso = tp.grow(rp, small, s, elliptic=True, max_length=2.5 * lam_torso[2],
-                            max_r_u=anth.WIDTH_CAP * lam_torso[1], max_r_v=anth.WIDTH_CAP * lam_torso[0])
+    bound = dict(caps)
+    if switches.torso_growth_bound:
+        u0, _ = tp.cross_section_axes(rp, t_fit, in_fit)
+        _, w0, d0 = _width_axes(vs, neck + lam_torso[2] * t_fit.axis, t_fit.axis, u0)
+        if 0.0 < w0 <= caps["max_r_u"]:
+            bound["max_r_u"] = w0 + s
+        if 0.0 < d0 <= caps["max_r_v"]:
+            bound["max_r_v"] = d0 + s
+    t_g, in_torso = tp.grow(rp, small, s, elliptic=True, **bound)
+    if bound != caps:           # the length reached, growth goes on to the caps
+        t_g, in_torso = tp.grow(rp, t_g, s, elliptic=True, **caps)
     axis = t_g.axis
     up = -axis
     ext = pts @ up
@@ -243,12 +274,16 @@ def fit_torso(vs: VoxelSet, head: HeadFound, switches: TrackerConfig) -> TorsoFi
     torso_mask = np.zeros(vs.M, bool)
     torso_mask[rest[in_torso]] = True
     t_centre = neck + 0.5 * t_g.length * axis
+    w = 0.0
+    if switches.torso_width_run:
+        u_w, w, _ = _width_axes(vs, t_centre, axis, t_g.u)
+        if u_w is not t_g.u:            # the same ellipse, its half-axes named along the width
+            t_g = tp.Template(t_g.anchor, axis, u_w, t_g.length, t_g.r_v, t_g.r_u)
     r_u = t_g.r_u
-    w = _half_width(vs, t_centre, axis, t_g.u) if switches.torso_width_run else 0.0
     low = r_u - s if switches.torso_width_fine else r_u
     if low < w <= anth.WIDTH_CAP * lam_torso[1]:
         r_u = w
-    lamT = tuple(sorted((t_g.r_v, r_u)) + [max(t_g.length / 2, r_u)])
+    lamT = tuple(sorted((t_g.r_v, r_u)) + [max(t_g.length / 2, r_u, t_g.r_v)])
     return TorsoFit(template=t_g, mask=torso_mask, rest=rest, centre=t_centre, up=up, lam=lamT,
                     stature=stature, lam_avg=lam_torso)
 

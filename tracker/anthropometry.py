@@ -24,8 +24,8 @@ ankle                0.039
 so head (neck joint to top) = 0.130, torso (hip to neck) = 0.340, thigh = 0.245,
 calf = 0.246, upper arm 0.186, forearm 0.146, hand 0.108, foot length 0.152, shoulder
 width 0.259, hip width 0.191 (all Winter). The model places the shoulder joints at
-±d_shoulder·λT1 (``BodyModel``, 1.36), so the shoulder width would fix λT1 = 0.259 / (2·1.36) H;
-the average torso uses 1.44 in its place (``TORSO_HALF_FRACTION``: why).
+±d_shoulder·λT1 (``BodyModel``, ``body.D_SHOULDER`` = 1.36), so the shoulder width fixes the
+average torso's λT1 = 0.259 / (2·1.36) H (``TORSO_HALF_FRACTION``).
 
 Widths (radii) are not in Winter's figure. They only size the first frame's templates (the
 tracker measures every width from the data, paper 4.2), so approximate values suffice:
@@ -43,7 +43,7 @@ from __future__ import annotations
 
 from types import MappingProxyType
 
-from .body import BodyModel
+from .body import D_SHOULDER, BodyModel
 
 __all__ = ["LENGTH_FRACTION", "RADIUS_FRACTION", "TORSO_HALF_FRACTION", "ANKLE_HEIGHT_FRACTION",
            "HAND_LENGTH_FRACTION", "FOOT_LENGTH_FRACTION", "LENGTH_CV", "WIDTH_CV", "WIDTH_CAP", "REFERENCE_STATURE_M",
@@ -68,13 +68,13 @@ RADIUS_FRACTION = MappingProxyType({
     "calf": 0.38 / 6.2832 / 1.756,
 })
 
-#: Torso half-depth (x) and half-width (y) as fractions of stature. The half-width is still the
-#: table's shoulder width over 2·1.44, not the model's d_shoulder = 1.36 (issue 12 item 4, open):
-#: with 1.36 and ``torso_width_fine`` (the acquired width no longer widen-only), 30 held-out runs
-#: (5 motions x statures 1450-1850) gained (mean MPJPE 23.2 -> 21.5 mm) but paper.toml's 74 lost
-#: (22.8 -> 25.5 mm; its 1619, 1651 and 1879 mm subjects 5-8 mm each): the acquisition's growth
-#: in whole voxels from a start set by this width still flips with the stature.
-TORSO_HALF_FRACTION = (0.25 / 2 / 1.756, 0.259 / (2 * 1.44))
+#: Torso half-depth (x) and half-width (y) as fractions of stature: the chest depth, and the
+#: shoulder width through the model's own shoulder factor (``body.D_SHOULDER``), so that the
+#: average body's shoulders lie the table's shoulder width apart. (Until issue 12 the width used
+#: 1.44, because the acquisition's torso growth followed the average's width: with 1.36 it grew
+#: to the width cap at the chest and stopped short; ``acquisition.fit_torso`` now measures the
+#: width across the body and bounds the growth by the hull's own runs.)
+TORSO_HALF_FRACTION = (0.25 / 2 / 1.756, 0.259 / (2 * D_SHOULDER))
 
 ANKLE_HEIGHT_FRACTION = 0.039          # Winter: ankle joint above the floor
 HAND_LENGTH_FRACTION = 0.108           # Winter: wrist to fingertip

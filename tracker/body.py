@@ -73,6 +73,7 @@ from typing import Mapping
 import numpy as np
 
 __all__ = [
+    "D_SHOULDER",
     "PART_NAMES",
     "ANGLE_NAMES",
     "STATE_NAMES",
@@ -233,6 +234,12 @@ POINT_PART: dict[str, str] = {
 POINT_CHAIN: dict[str, tuple[str, ...]] = {p: CHAINS[POINT_PART[p]] for p in POINT_NAMES}
 
 
+#: the shoulder joints' lateral offset in torso half-widths (±d_shoulder·λT1): Winter's shoulder
+#: width 0.259 H over twice a torso half-width of 0.095 H; the tracker's average torso
+#: (``anthropometry``) takes its half-width from the same two numbers
+D_SHOULDER = 1.36
+
+
 @dataclass(frozen=True)
 class BodyModel:
     """Part half-dimensions (metres) and joint-placement constants of one person.
@@ -244,10 +251,10 @@ class BodyModel:
 
     lam: tuple[tuple[float, float, float], ...]
     # Model constants (the same for everyone), from the proportions of Drillis & Contini
-    # (Winter, table 4.1): shoulder width 0.259 H over a torso half-width of 0.095 H;
-    # shoulders at 0.818 H on a torso from the hips (0.530 H) to the chin (0.870 H);
-    # hip-joint centres about 0.11 H apart.
-    d_shoulder: float = 1.36
+    # (Winter, table 4.1): shoulder width 0.259 H over a torso half-width of 0.095 H
+    # (``D_SHOULDER``); shoulders at 0.818 H on a torso from the hips (0.530 H) to the chin
+    # (0.870 H); hip-joint centres about 0.11 H apart.
+    d_shoulder: float = D_SHOULDER
     h_shoulder: float = 0.69
     d_hip: float = 0.58
 

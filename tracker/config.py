@@ -136,13 +136,20 @@ class TrackerConfig:
     #: profile (``head.head_profile``); the paper: the head voxels' extent from the neck
     head_profile: bool | None = None
     #: beyond the paper: acquisition widens the grown torso to the run of occupied voxels at its
-    #: middle (``acquisition._half_width``); the paper: the grown template's width
+    #: middle, across the body (``acquisition._half_width``, ``_width_axes``); the paper: the
+    #: grown template's width
     torso_width_run: bool | None = None
     #: beyond the paper (with torso_width_run): the run of occupied voxels also narrows the grown
     #: torso when it lies within one growth step (a voxel) below the grown width
     #: (``acquisition.fit_torso``): growth measures in whole voxels from a start set by the average
     #: torso, the run in quarter voxels; without it the width is widened only
     torso_width_fine: bool | None = None
+    #: beyond the paper: before growth, the runs of occupied voxels at the average torso's middle
+    #: bound the grown half-axes (each run + a voxel; then on to the caps; ``acquisition.fit_torso``): arms hanging
+    #: against the torso and the hull's ghost volume beside it keep the band full, so the width
+    #: grows to the cap, which moves with the average, and a template grown wide at the chest then
+    #: stops short at the waist; without it the cap alone bounds the growth
+    torso_growth_bound: bool | None = None
     #: beyond the paper: acquisition parts two limbs joined by torso flesh outside the grown
     #: template by giving that flesh to the torso (``acquisition._joined``)
     joined_limbs: bool | None = None
@@ -186,7 +193,7 @@ BENCH_KEYS: tuple[str, ...] = ("impl", "options")
 SWITCHES: tuple[str, ...] = ("ekf_iterations", "limb_repair", "limb_attachment", "head_fallback", "lost_track",
                              "cheap_reacquisition", "torso_from_prediction", "torso_elliptic",
                              "joint_flesh_to_torso", "part_fit_restart", "head_centre_cuts", "head_profile",
-                             "torso_width_run", "torso_width_fine", "joined_limbs", "joint_on_limb_axis",
+                             "torso_width_run", "torso_width_fine", "torso_growth_bound", "joined_limbs", "joint_on_limb_axis",
                              "length_error_model", "stature_prior", "twist_prior",
                              "torso_velocity")
 #: each switch's value per profile: "paper" turns every addition off, "full" turns it on

@@ -32,7 +32,7 @@ from scipy.optimize import least_squares
 from bench.errors import InputError
 from bench.world.humanoid import build_humanoid
 from bench.world.subject import TABLE, subject_from_stature
-from tracker.body import N_STATE, POINT_NAMES, Q, BodyModel, angle_index, angle_limits
+from tracker.body import D_SHOULDER, N_STATE, POINT_NAMES, Q, angle_index, angle_limits
 from tracker.kinematics import points, points_and_jacobian
 from tracker.rotations import matrix_to_quat
 
@@ -285,7 +285,7 @@ def subject_from_clip(clip: BvhClip):
     table_sum = TABLE["thigh_length"] + TABLE["calf_length"] + TABLE["torso_length"] + TABLE["head_length"]
     height = model_sum / table_sum
     half_shoulders = 0.5 * d("LeftShoulder", "RightShoulder")
-    d_sh = BodyModel.__dataclass_fields__["d_shoulder"].default
+    d_sh = D_SHOULDER
     factor = (half_shoulders / d_sh) / (TABLE["torso_half_width"] * height)
     return subject_from_stature(height, {"torso_half_width": factor}, lengths)
 
