@@ -27,7 +27,10 @@ from tracker.rotations import matrix_to_quat, quat_to_matrix
 from tracker.ekf import ekf_params
 from tracker.voxels import VoxelSet
 
-VOXEL = 0.03
+#: the walking frames' voxel size: the paper's 25 mm (at 30 mm this walk's acquisition now misfits
+#: the legs, test_acquisition_steps.test_at_30_mm_the_legs_are_fitted_too, and the repair test
+#: started from that model; the figures in comments were measured at 30 mm)
+VOXEL = 0.025
 PAPER, FULL = TrackerConfig(profile="paper").resolved(), TrackerConfig(profile="full").resolved()
 
 
@@ -328,10 +331,12 @@ def test_head_centre_cuts_off_is_the_head_spheres_mean(frames):
     assert np.linalg.norm(on.centre - t) < np.linalg.norm(off.centre - t)
 
 
-@pytest.mark.parametrize("switch, module, helper", [("head_profile", "acquisition", "head_profile"),
-                                                    ("torso_width_run", "acquisition", "_half_width"),
-                                                    ("joined_limbs", "limb_acquisition", "_joined")])
-def test_acquisition_switches_gate_their_step(frames, monkeypatch, switch, module, helper):
+@pytest.mark.parametrize("switch, module, helper, more", [
+    ("head_profile", "acquisition", "head_profile", {}),
+    # the growth bound measures the same runs before growth: off with it
+    ("torso_width_run", "acquisition", "_half_width", {"torso_growth_bound": False}),
+    ("joined_limbs", "limb_acquisition", "_joined", {})])
+def test_acquisition_switches_gate_their_step(frames, monkeypatch, switch, module, helper, more):
     # the step runs only with the switch on (counted); the head profile changes the head here
     # (the half-width and the join change nothing on this frame: its torso grows to its width
     # and its limbs are apart)
@@ -345,7 +350,7 @@ def test_acquisition_switches_gate_their_step(frames, monkeypatch, switch, modul
               ekf_kwargs=ekf_params(TrackerConfig()))
     on = acq_mod.acquire(vs, switches=FULL, **kw)
     n_on = len(calls)
-    off = acq_mod.acquire(vs, switches=_off(switch), **kw)
+    off = acq_mod.acquire(vs, switches=_off(switch, **more), **kw)
     assert n_on >= 1 and len(calls) == n_on
     if switch == "head_profile":
         assert on.body.lam[PART_NAMES.index("head")] != off.body.lam[PART_NAMES.index("head")]
