@@ -47,10 +47,7 @@ def normalised_distances(pts: np.ndarray, body: BodyModel, x: np.ndarray, margin
     half = _half_axes(body) + margin                                            # (10, 3)
     out = np.empty((len(parts), len(pts)))
     for k, i in enumerate(parts):
-        # coordinates along the part's zero-config torso axes, scaled by its half-axes
-        q = (((pts - c[i]) @ R[i]) / half[i]).T
-        # the squares added left to right: bit for bit np.sum(q ** 2, axis=1), 3-4x faster
-        out[k] = np.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2])
+        out[k] = _part_distances(pts, R[i], c[i], half[i])
     return out.T
 
 
@@ -63,13 +60,21 @@ def near_some_part(pts: np.ndarray, body: BodyModel, x: np.ndarray, margin: floa
     out = np.zeros(len(pts), bool)
     rest = np.arange(len(pts))
     for i in range(len(PART_NAMES)):
-        q = (((pts[rest] - c[i]) @ R[i]) / half[i]).T
-        near = np.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2]) <= gate
+        near = _part_distances(pts[rest], R[i], c[i], half[i]) <= gate
         out[rest[near]] = True
         rest = rest[~near]
         if rest.size == 0:
             break
     return out
+
+
+def _part_distances(pts: np.ndarray, R: np.ndarray, c: np.ndarray, half: np.ndarray) -> np.ndarray:
+    """Returns (N,) the normalised distances of points to one part (frame R (3, 3), centroid c,
+    half-axes + margin half (3,))."""
+    # coordinates along the part's zero-config torso axes, scaled by its half-axes
+    q = (((pts - c) @ R) / half).T
+    # the squares added left to right: bit for bit np.sum(q ** 2, axis=1), 3-4x faster
+    return np.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2])
 
 
 def _half_axes(body: BodyModel) -> np.ndarray:

@@ -316,8 +316,8 @@ def _shells(s: float, rin: float, rout: float, rcol: float):
         off, dist, dbin = _stencil(s, rcol)
         k = np.flatnonzero(dist > rin)
         group = dbin[k] + 26 * (dist[k] > rout)
-        k = k[np.lexsort((off[k, 2], off[k, 1], off[k, 0], group))]
-        group = dbin[k] + 26 * (dist[k] > rout)
+        order = np.lexsort((off[k, 2], off[k, 1], off[k, 0], group))
+        k, group = k[order], group[order]
         groups, starts = np.unique(group, return_index=True)
         _SHELLS[key] = (off[k], np.where(group >= 26, 1, 2).astype(np.uint8), starts, groups,
                         int(np.sum(group < 26)))
