@@ -177,8 +177,18 @@ def _write_table(out_dir: Path, tasks, records) -> None:
 def _manifest(sweep, tasks) -> dict:
     return {"format": "voxbench-sweep/1", "name": sweep.name, "source": str(sweep.source),
             "base": str(sweep.base), "grid": {k: list(v) for k, v in sweep.grid.items()}, "seeds": sweep.seeds,
-            "points": [{"hash": t.hash, "label": t.label, "point": t.point, "seed": t.seed, "grid": t.grid,
-                        "run_dir": t.run_dir, "tracker": t.tracker} for t in tasks]}
+            "points": _manifest_points(tasks)}
+
+
+def _manifest_points(tasks) -> list[dict]:
+    """Returns the manifest's ``points``: each task's hash, labels, seed, grid values, run folder, tracker."""
+    return [{"hash": t.hash, "label": t.label, "point": t.point, "seed": t.seed, "grid": t.grid,
+             "run_dir": t.run_dir, "tracker": t.tracker} for t in tasks]
+
+
+def _check_workers(workers: int | None) -> None:
+    if workers is not None and workers < 1:
+        raise InputError(f"--workers must be at least 1, got {workers}")
 
 
 def _init_local_worker(threads: int) -> None:
@@ -209,8 +219,7 @@ def run_sweep(sweep, out_dir, *, executor: str = "local", workers: int | None = 
     check_figures(figures)
     if run_fn is None:
         run_fn = functools.partial(_default_run_fn, figures=figures)       # picklable
-    if workers is not None and workers < 1:
-        raise InputError(f"--workers must be at least 1, got {workers}")
+    _check_workers(workers)
     out_dir = Path(out_dir).resolve()
     tasks = plan_sweep(sweep, out_dir)
     records = read_records(out_dir)
@@ -269,6 +278,7 @@ def retrack_sweep(source_dir, out_dir, sets: list[str], *, executor: str = "loca
     manifest names the source (``retracked_from``) and the changes (``sets``). A run the source
     did not finish is left out."""
     check_figures(figures)
+    _check_workers(workers)
     src = Path(source_dir).resolve()
     man = read_manifest(src)
     done_src = {h for h, r in read_records(src).items() if r["status"] == "ok"}
@@ -290,9 +300,7 @@ def retrack_sweep(source_dir, out_dir, sets: list[str], *, executor: str = "loca
                                seed=pt.get("seed", 0), tracker=tracker_label(scen.tracker)))
     if not tasks:
         raise InputError(f"{src} holds no finished run to re-track")
-    manifest = dict(man, retracked_from=str(src), sets=list(sets),
-                    points=[{"hash": t.hash, "label": t.label, "point": t.point, "seed": t.seed, "grid": t.grid,
-                             "run_dir": t.run_dir, "tracker": t.tracker} for t in tasks])
+    manifest = dict(man, retracked_from=str(src), sets=list(sets), points=_manifest_points(tasks))
     out_dir.mkdir(parents=True, exist_ok=True)
     write_json_atomic(out_dir / SWEEP_MANIFEST, manifest)
     run_fn = functools.partial(_retrack_fn, source=str(src), sets=tuple(sets), figures=figures)

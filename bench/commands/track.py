@@ -4,8 +4,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from bench.errors import InputError
-
 
 def add_arguments(p) -> None:
     p.add_argument("run_dir", metavar="RUN",
@@ -41,8 +39,6 @@ def _track_sweep(args) -> int:
     from bench.sweep import retrack_sweep
 
     check_out_dir(args.out)
-    if args.workers is not None and args.workers < 1:
-        raise InputError(f"--workers must be at least 1, got {args.workers}")
     progress = cli_progress()
     try:
         df = retrack_sweep(args.run_dir, args.out, args.set, workers=args.workers, resume=args.resume,
