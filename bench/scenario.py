@@ -5,7 +5,9 @@ defaults live only in these dataclasses. Unknown keys, wrong types and out-of-ra
 values raise ``ScenarioError`` with one line naming the file, the key, what was expected
 and what came. ``--set dotted.key=value`` overrides go through the same validation.
 
-Sweep files (a base scenario and a grid of overrides) are ``bench.sweep_file``.
+Reading TOML, the ``--set`` overrides and the checks of each key against its field are
+``bench.toml_schema``'s; sweep files (a base scenario and a grid of overrides) are
+``bench.sweep_file``.
 """
 
 from __future__ import annotations
@@ -14,18 +16,16 @@ import dataclasses
 import hashlib
 import json
 import math
-import tomllib
-import types
-import typing
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
 
 import numpy as np
 
-from bench.errors import InputError
 from bench.run_folder import MAX_NAME
 from bench.sensing.cameras import make_rig, volume_center, volume_corners
+from bench.toml_schema import (ScenarioError, apply_overrides, describe, parse_set, plain, read_toml, toml_value,
+                               validate_dataclass)
 from bench.world.motions import motion_kinds, params_class
 from bench.world.subject import LENGTH_KEYS
 from tracker.body import PART_NAMES
@@ -37,10 +37,6 @@ __all__ = [
     "load_scenario", "scenario_from_dict", "scenario_to_dict", "scenario_to_toml",
     "scenario_hash", "parse_set", "validate_dataclass", "read_toml", "apply_overrides",
 ]
-
-
-class ScenarioError(InputError):
-    """A scenario or sweep file is invalid; the message is one line for the user."""
 
 
 def _r(lo, hi, **kw):
@@ -264,95 +260,11 @@ class Scenario:
 
 # ----------------------------------------------------------------------------- validation
 
-def _type_name(tp) -> str:
-    return getattr(tp, "__name__", str(tp)).replace("typing.", "")
-
-
-def _describe(v) -> str:
-    s = repr(v)
-    return s if len(s) <= 60 else s[:57] + "..."
-
-
-def _convert(value, tp, key: str, where: str):
-    """Returns value checked and converted to type tp, or raises ScenarioError."""
-    origin = typing.get_origin(tp)
-    bad = lambda what: ScenarioError(f"{key} must be {what}, got {_describe(value)} ({where})")
-    if tp is Any:
-        return value
-    if origin in (typing.Union, types.UnionType):
-        args = [a for a in typing.get_args(tp) if a is not type(None)]
-        if value is None:
-            return None
-        return _convert(value, args[0], key, where)
-    if tp is bool:
-        if not isinstance(value, bool):
-            raise bad("true or false")
-        return value
-    if tp is int:
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise bad("an integer")
-        return value
-    if tp is float:
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise bad("a number")
-        if not math.isfinite(value):
-            raise bad("a finite number")
-        return float(value)
-    if tp is str:
-        if not isinstance(value, str):
-            raise bad("a string")
-        return value
-    if origin is tuple:
-        if not isinstance(value, (list, tuple)):
-            raise bad("a list")
-        args = typing.get_args(tp)
-        elem = args[0]
-        return tuple(_convert(v, elem, f"{key}[{i}]", where) for i, v in enumerate(value))
-    if origin is dict:
-        if not isinstance(value, Mapping):
-            raise bad("a table")
-        _, vt = typing.get_args(tp)
-        return {str(k): _convert(v, vt, f"{key}.{k}", where) for k, v in value.items()}
-    if dataclasses.is_dataclass(tp):
-        if not isinstance(value, Mapping):
-            raise bad("a table")
-        return validate_dataclass(tp, value, key, where)
-    raise TypeError(f"unsupported field type {tp!r} for {key}")
-
-
-def validate_dataclass(cls, data: Mapping, prefix: str, where: str, base_dir: Path | None = None):
-    """Returns ``cls(**data)`` with every key checked (names, types, ranges, choices).
-
-    A field with metadata ``path`` is a file path: a relative one is made absolute against
-    base_dir (the scenario file's folder), so the resolved scenario runs from anywhere.
-    """
-    hints = typing.get_type_hints(cls)
-    known = {f.name: f for f in dataclasses.fields(cls) if not f.metadata.get("internal")}
-    kwargs = {}
-    for k, v in data.items():
-        key = f"{prefix}.{k}" if prefix else k
-        if k not in known:
-            raise ScenarioError(f"unknown key {key!r}; expected one of {sorted(known)} ({where})")
-        f = known[k]
-        val = _convert(v, hints[k], key, where)
-        meta = f.metadata
-        if "range" in meta and val is not None:
-            lo, hi = meta["range"]
-            if not (lo <= val <= hi):
-                raise ScenarioError(f"{key} must be in [{lo}, {hi}], got {_describe(v)} ({where})")
-        if "choices" in meta and val not in meta["choices"]:
-            raise ScenarioError(f"{key} must be one of {list(meta['choices'])}, got {_describe(v)} ({where})")
-        if meta.get("path") and val and base_dir is not None and not Path(val).is_absolute():
-            val = str((base_dir / val).resolve())
-        kwargs[k] = val
-    return cls(**kwargs)
-
-
 def _motion_from_dict(d: Mapping, where: str, base_dir: Path | None) -> MotionConfig:
     d = dict(d)
     kind = d.pop("kind", MotionConfig.kind)
     if not isinstance(kind, str):
-        raise ScenarioError(f"motion.kind must be a string, got {_describe(kind)} ({where})")
+        raise ScenarioError(f"motion.kind must be a string, got {describe(kind)} ({where})")
     if kind not in motion_kinds():
         raise ScenarioError(f"motion.kind must be one of {sorted(motion_kinds())}, got {kind!r} ({where})")
     common = {k: d.pop(k) for k in ("acquisition", "acquisition_s") if k in d}
@@ -380,7 +292,7 @@ def scenario_from_dict(d: Mapping, where: str = "<dict>", base_dir: Path | None 
     _calibration_of_old_files(d)
     motion = d.pop("motion", {})
     if not isinstance(motion, Mapping):
-        raise ScenarioError(f"motion must be a table, got {_describe(motion)} ({where})")
+        raise ScenarioError(f"motion must be a table, got {describe(motion)} ({where})")
     s = validate_dataclass(Scenario, d, "", where)
     s = dataclasses.replace(s, motion=_motion_from_dict(motion, where, base_dir), source=str(where))
     _check_cross(s, where)
@@ -392,7 +304,7 @@ def _check_name(s: Scenario, where: str) -> None:
         raise ScenarioError(f"name must be 1 to {MAX_NAME} characters, got {len(s.name)} ({where})")
     ctrl = next((c for c in s.name if ord(c) < 32 or ord(c) == 127), None)
     if ctrl is not None:
-        raise ScenarioError(f"name must not hold control characters, got {ctrl!r} in {_describe(s.name)} ({where})")
+        raise ScenarioError(f"name must not hold control characters, got {ctrl!r} in {describe(s.name)} ({where})")
 
 
 def _check_subject(s: Scenario, where: str) -> None:
@@ -401,7 +313,7 @@ def _check_subject(s: Scenario, where: str) -> None:
             raise ScenarioError(f"subject.length_mm.{k} is not a segment; expected one of {sorted(LENGTH_KEYS)} "
                                 f"({where})")
         if not 10.0 <= mm <= 1500.0:
-            raise ScenarioError(f"subject.length_mm.{k} must be in [10, 1500] mm, got {_describe(mm)} ({where})")
+            raise ScenarioError(f"subject.length_mm.{k} must be in [10, 1500] mm, got {describe(mm)} ({where})")
 
 
 def _check_silhouettes(s: Scenario, where: str) -> None:
@@ -420,15 +332,15 @@ def _check_studio(s: Scenario, where: str) -> None:
         if k not in PART_NAMES:
             raise ScenarioError(f"studio.clothing.{k} is not a part; expected one of {list(PART_NAMES)} ({where})")
         if len(rgb) != 3 or not all(0.0 <= v <= 1.0 for v in rgb):
-            raise ScenarioError(f"studio.clothing.{k} must be [r, g, b] in [0, 1], got {_describe(list(rgb))} "
+            raise ScenarioError(f"studio.clothing.{k} must be [r, g, b] in [0, 1], got {describe(list(rgb))} "
                                 f"({where})")
     for key in ("floor_colours", "wall_colours"):
         rows = getattr(st, key)
         if len(rows) != 2 or any(len(r) != 3 or not all(0.0 <= v <= 1.0 for v in r) for r in rows):
             raise ScenarioError(f"studio.{key} must be two colours [[r, g, b], [r, g, b]] in [0, 1], got "
-                                f"{_describe(rows)} ({where})")
+                                f"{describe(rows)} ({where})")
     if len(st.light_position) != 3:
-        raise ScenarioError(f"studio.light_position must be [x, y, z], got {_describe(st.light_position)} ({where})")
+        raise ScenarioError(f"studio.light_position must be [x, y, z], got {describe(st.light_position)} ({where})")
     if st.images or s.silhouettes.mode == "bgsub":
         # the walls stand around the volume's centre: a camera outside them sees a wall's back
         centre = volume_center(s.voxels.bounds)
@@ -481,7 +393,7 @@ def _check_calibration(s: Scenario, where: str) -> None:
                                 f"\"perturbed\" or the error to 0 ({where})")
     d = c.distortion
     if len(d) != 5:
-        raise ScenarioError(f"cameras.distortion must be 5 numbers [k1, k2, p1, p2, k3], got {_describe(list(d))} "
+        raise ScenarioError(f"cameras.distortion must be 5 numbers [k1, k2, p1, p2, k3], got {describe(list(d))} "
                             f"({where})")
     k1, k2, p1, p2, k3 = d
     if max(abs(k1), abs(k2), abs(k3)) > _MAX_RADIAL or max(abs(p1), abs(p2)) > _MAX_TANGENTIAL:
@@ -500,15 +412,15 @@ def _check_cross(s: Scenario, where: str) -> None:
     b = s.voxels.bounds
     if len(b) != 2 or any(len(r) != 3 for r in b) or any(b[0][i] >= b[1][i] for i in range(3)):
         raise ScenarioError(f"voxels.bounds must be [[xmin, ymin, zmin], [xmax, ymax, zmax]] with min < max, "
-                            f"got {_describe(b)} ({where})")
+                            f"got {describe(b)} ({where})")
     c = s.cameras
     if c.target and len(c.target) != 3:
-        raise ScenarioError(f"cameras.target must be [x, y, z], got {_describe(c.target)} ({where})")
+        raise ScenarioError(f"cameras.target must be [x, y, z], got {describe(c.target)} ({where})")
     if c.layout == "list":
         for key, rows in (("positions", c.positions), ("targets", c.targets)):
             if len(rows) != c.count or any(len(r) != 3 for r in rows):
                 raise ScenarioError(f"cameras.{key} must be {c.count} points [x, y, z] for layout 'list', "
-                                    f"got {_describe(rows)} ({where})")
+                                    f"got {describe(rows)} ({where})")
     if s.voxels.min_views > c.count:
         raise ScenarioError(f"voxels.min_views must be at most cameras.count = {c.count}, "
                             f"got {s.voxels.min_views} ({where})")
@@ -521,56 +433,6 @@ def _check_cross(s: Scenario, where: str) -> None:
     _check_studio(s, where)
     _check_calibration(s, where)
     _check_rig(s, where)
-
-
-def read_toml(path: Path) -> dict:
-    """Returns the parsed TOML file, or raises ScenarioError with one line."""
-    try:
-        with open(path, "rb") as f:
-            return tomllib.load(f)
-    except FileNotFoundError:
-        raise ScenarioError(f"file not found: {path}") from None
-    except IsADirectoryError:
-        raise ScenarioError(f"expected a TOML file, got a directory: {path}") from None
-    except tomllib.TOMLDecodeError as e:
-        raise ScenarioError(f"not valid TOML: {e} ({path})") from None
-    except UnicodeDecodeError:
-        raise ScenarioError(f"not valid TOML: not UTF-8 text ({path})") from None
-
-
-def parse_set(item: str) -> tuple[str, Any]:
-    """Returns (dotted key, value) of a ``--set key=value``; the value is read as TOML,
-    a bare word that is not TOML is taken as a string."""
-    if "=" not in item:
-        raise ScenarioError(f"--set expects key=value, got {item!r}")
-    key, raw = item.split("=", 1)
-    key = key.strip()
-    if not key:
-        raise ScenarioError(f"--set expects key=value, got {item!r}")
-    try:
-        value = tomllib.loads(f"v = {raw}")["v"]
-    except tomllib.TOMLDecodeError:
-        value = raw
-    return key, value
-
-
-def _set_dotted(d: dict, key: str, value, where: str) -> None:
-    parts = key.split(".")
-    node = d
-    for p in parts[:-1]:
-        nxt = node.setdefault(p, {})
-        if not isinstance(nxt, dict):
-            raise ScenarioError(f"{key}: {p!r} is not a table ({where})")
-        node = nxt
-    node[parts[-1]] = value
-
-
-def apply_overrides(d: dict, overrides: Mapping[str, Any], where: str) -> dict:
-    """Returns a deep copy of the TOML dict d with dotted-key overrides applied."""
-    d = json.loads(json.dumps(d))
-    for k, v in overrides.items():
-        _set_dotted(d, k, v, where)
-    return d
 
 
 def load_scenario(path, sets: list[str] | tuple[str, ...] = (), overrides: Mapping[str, Any] | None = None) -> Scenario:
@@ -588,48 +450,23 @@ def load_scenario(path, sets: list[str] | tuple[str, ...] = (), overrides: Mappi
 
 # ----------------------------------------------------------------------------- writing
 
-def _plain(v):
-    if dataclasses.is_dataclass(v):
-        return {f.name: _plain(getattr(v, f.name)) for f in dataclasses.fields(v)
-                if not f.metadata.get("internal") and getattr(v, f.name) is not None}
-    if isinstance(v, (tuple, list)):
-        return [_plain(x) for x in v]
-    if isinstance(v, dict):
-        return {k: _plain(x) for k, x in v.items()}
-    return v
-
-
 def scenario_to_dict(s: Scenario) -> dict:
     """Returns the TOML-shaped dict of a scenario (motion params flattened into [motion])."""
-    d = _plain(s)
+    d = plain(s)
     m = d.pop("motion")
     params = m.pop("params", None) or {}
     d["motion"] = {**m, **params}
     return d
 
 
-def _toml_value(v) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, (int, float)):
-        return repr(v)
-    if isinstance(v, str):
-        return json.dumps(v, ensure_ascii=False)
-    if isinstance(v, list):
-        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
-    if isinstance(v, dict):
-        return "{" + ", ".join(f"{json.dumps(k)} = {_toml_value(x)}" for k, x in v.items()) + "}"
-    raise TypeError(f"cannot write {v!r} as TOML")
-
-
 def scenario_to_toml(s: Scenario) -> str:
     """Returns the fully resolved scenario as TOML text that loads back to the same Scenario."""
     d = scenario_to_dict(s)
-    lines = [f"{k} = {_toml_value(v)}" for k, v in d.items() if not isinstance(v, dict)]
+    lines = [f"{k} = {toml_value(v)}" for k, v in d.items() if not isinstance(v, dict)]
     for k, v in d.items():
         if isinstance(v, dict):
             lines.append(f"\n[{k}]")
-            lines += [f"{kk} = {_toml_value(vv)}" for kk, vv in v.items()]
+            lines += [f"{kk} = {toml_value(vv)}" for kk, vv in v.items()]
     return "\n".join(lines) + "\n"
 
 

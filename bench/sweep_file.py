@@ -15,8 +15,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping
 
-from bench.scenario import Scenario, ScenarioError, apply_overrides, read_toml, scenario_from_dict
-from bench.scenario import _describe    # the scenario errors' way of showing a value, shared
+from bench.scenario import Scenario, scenario_from_dict
+from bench.toml_schema import ScenarioError, apply_overrides, describe, read_toml
 
 __all__ = ["Sweep", "load_sweep", "MAX_SEEDS"]
 
@@ -68,15 +68,15 @@ def load_sweep(path) -> Sweep:
                             f"seeds ({path})")
     seeds = d.get("seeds", 1)
     if isinstance(seeds, bool) or not isinstance(seeds, int) or not 1 <= seeds <= MAX_SEEDS:
-        raise ScenarioError(f"seeds must be an integer in [1, {MAX_SEEDS}], got {_describe(seeds)} ({path})")
+        raise ScenarioError(f"seeds must be an integer in [1, {MAX_SEEDS}], got {describe(seeds)} ({path})")
     if not isinstance(d.get("base"), str):
-        raise ScenarioError(f"base must be the path of a scenario file, got {_describe(d.get('base'))} ({path})")
+        raise ScenarioError(f"base must be the path of a scenario file, got {describe(d.get('base'))} ({path})")
     grid = d.get("grid", {})
     if not isinstance(grid, Mapping) or not grid:
-        raise ScenarioError(f"grid must be a table of dotted keys to lists of values, got {_describe(grid)} ({path})")
+        raise ScenarioError(f"grid must be a table of dotted keys to lists of values, got {describe(grid)} ({path})")
     for k, v in grid.items():
         if not isinstance(v, list) or not v:
-            raise ScenarioError(f"grid.{k!r} must be a non-empty list, got {_describe(v)} ({path})")
+            raise ScenarioError(f"grid.{k!r} must be a non-empty list, got {describe(v)} ({path})")
     if seeds > 1 and "seed" in grid:
         raise ScenarioError(f"a sweep with seeds = {seeds} must not also have 'seed' in its grid ({path})")
     sw = Sweep(name=str(d.get("name", path.stem)), base=(path.parent / d["base"]).resolve(),

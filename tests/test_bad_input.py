@@ -309,11 +309,11 @@ values = st.recursive(scalars, lambda inner: st.lists(inner, max_size=3) | st.di
 
 
 def _toml(sets: dict) -> str:
-    from bench.scenario import _toml_value
+    from bench.toml_schema import toml_value
     lines = []
     for k, v in sets.items():
         try:
-            lines.append(f"{k} = {_toml_value(v)}")
+            lines.append(f"{k} = {toml_value(v)}")
         except TypeError:
             pass
     return "\n".join(lines) + "\n"
