@@ -222,3 +222,42 @@ def test_a_cached_renderer_reused_for_another_subject_renders_as_a_fresh_one():
     fresh_masks, fresh_parts = Renderer(rig, 160, 120, geoms_b).render(xpos_b, xmat_b)
     assert masks.any() and np.array_equal(masks, fresh_masks) and np.array_equal(parts, fresh_parts)
     assert cached_renderer(rig, 160, 120, geoms_b, visible=[False] * len(geoms_b)) is not first
+
+
+def test_tracing_only_the_boxed_pixels_renders_what_tracing_every_pixel_does(humanoid_pose):
+    # the renderer traces only the pixels round each camera's image of the geoms' bounding box;
+    # every other ray must miss. Cross-check: the same frames with every ray traced, on the
+    # shipped rig plus a camera that sees the person cut by its image's edge, on a rig with a
+    # camera close enough to have box corners behind it (every ray traced), with the person
+    # and with the seat plate alone.
+    from tracker.cameras import Camera
+    hum, xpos, xmat = humanoid_pose
+    shipped = list(make_rig(CamerasConfig(), BOUNDS))
+    c0 = shipped[0]
+    K = c0.K.copy()
+    K[0, 2] += c0.width - 1 - c0.project(xpos.mean(0)[None])[0][0, 0]    # the person's middle on the edge
+    edge = Camera(K, c0.dist, c0.R_cam_world, c0.t_cam_world, c0.width, c0.height)
+    middle = xpos.mean(0)
+    toward = (c0.center - middle) / np.linalg.norm(c0.center - middle)
+    near = Camera(c0.K, c0.dist, c0.R_cam_world, -c0.R_cam_world @ (middle + 0.4 * toward), c0.width, c0.height)
+    seat = [g.part == "seat" for g in hum.geoms]
+    for rig, boxed in ((shipped + [edge], True), ([edge, near], False)):
+        for visible in (None, seat):
+            r = Renderer(rig, 640, 480, hum.geoms, visible=visible)
+            for shift in (0.0, 0.4, -0.9):
+                moved = xpos + np.array([shift, -shift / 2, 0.0])
+                picked = r._box_pixels(moved, xmat)
+                if boxed or (visible is None and shift == 0):
+                    assert (picked is not None) == boxed
+                r.cull = True
+                culled = r.render(moved, xmat)[1], r.render_occluders(moved, xmat)
+                r.cull = False
+                full = r.render(moved, xmat)[1], r.render_occluders(moved, xmat)
+                assert np.array_equal(culled[0], full[0]) and np.array_equal(culled[1], full[1])
+                seen = full[1] if visible else full[0] >= 0
+                full = full[0]
+                if boxed:
+                    assert picked is not None and seen.any(axis=(1, 2))[:6].all()       # every shipped camera sees something
+                    assert len(picked) < 0.5 * full.size         # far fewer rays traced
+                    if visible is None and shift == 0:           # the edge camera: cut by the edge
+                        assert (full[-1][:, -1] >= 0).any()

@@ -5,6 +5,7 @@ lines of sight through the shapes."""
 
 import numpy as np
 import pytest
+from scipy import ndimage
 
 from bench.sensing.cameras import make_rig
 from bench.scenario import CamerasConfig
@@ -73,3 +74,35 @@ def test_cleaned_speckle_carves_what_the_clean_silhouettes_carve(rendered):  # n
     # cleaned: only specks touching the outline are left, and they move a few voxels
     assert (clean ^ cleaned).sum() < 0.01 * n, ((clean ^ cleaned).sum(), n)
     assert (cleaned & ~clean).sum() < 0.002 * n
+
+
+def _remove_specks_by_scipy(img: np.ndarray, area: int) -> np.ndarray:
+    # the definition on the whole image, with scipy's labelling: foreground components
+    # (8-connected) under area px cleared, then background components (4-connected) under
+    # area px that do not touch the image's border filled
+    out = img.copy()
+    lab, _ = ndimage.label(out, structure=np.ones((3, 3)))
+    sizes = np.bincount(lab.ravel())
+    out[(sizes[lab] < area) & (lab > 0)] = False
+    lab, _ = ndimage.label(~out)
+    sizes = np.bincount(lab.ravel())
+    border = np.unique(np.concatenate([lab[0], lab[-1], lab[:, 0], lab[:, -1]]))
+    small = (sizes < area)
+    small[0] = False
+    small[border] = False
+    out[small[lab]] = True
+    return out
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_specks_are_those_of_the_whole_image(seed):
+    # remove_specks searches only the foreground's bounding box; the whole image must agree,
+    # blobs near the border, specks far from the person, and an empty image included
+    rng = np.random.default_rng(seed)
+    img = np.zeros((60, 80), bool)
+    for _ in range(rng.integers(0, 4)):
+        r, c = rng.integers(0, 60), rng.integers(0, 80)
+        img[r:r + rng.integers(3, 25), c:c + rng.integers(3, 25)] = True
+    img ^= rng.random(img.shape) < rng.choice([0.0, 0.01, 0.05])
+    for area in (2, 5, 12):
+        np.testing.assert_array_equal(remove_specks(img, area), _remove_specks_by_scipy(img, area))

@@ -55,20 +55,35 @@ def _small_components(mask: np.ndarray, area: int, connectivity: int) -> np.ndar
     return np.take(small, lab) if small.any() else None
 
 
+def _box(mask: np.ndarray):
+    """Returns (r0, r1, c0, c1): the bounding box mask[r0:r1, c0:c1] of its pixels, None when
+    it has none."""
+    rows = np.flatnonzero(mask.any(axis=1))
+    if rows.size == 0:
+        return None
+    cols = np.flatnonzero(mask[rows[0]:rows[-1] + 1].any(axis=0))
+    return rows[0], rows[-1] + 1, cols[0], cols[-1] + 1
+
+
 def remove_specks(silhouette: np.ndarray, area: int) -> np.ndarray:
     """Returns one silhouette (H, W) bool without its specks: foreground components under area
     px cleared, enclosed background components under area px filled (background touching
     the image border is never filled)."""
     out = np.array(silhouette, bool)
-    specks = _small_components(out.view(np.uint8), area, 8)
-    if specks is not None:
-        out &= ~specks
-    rows, cols = np.flatnonzero(out.any(axis=1)), np.flatnonzero(out.any(axis=0))
-    if rows.size == 0:
+    box = _box(out)
+    if box is None:
         return out
+    # every foreground component lies within the foreground's bounding box: only it is searched
+    r0, r1, c0, c1 = box
+    specks = _small_components(out[r0:r1, c0:c1].view(np.uint8), area, 8)
+    if specks is not None:
+        out[r0:r1, c0:c1] &= ~specks
+        box = _box(out)
+        if box is None:
+            return out
     # an enclosed hole lies within the foreground's bounding box: only that box is searched,
     # padded by a pixel of background that joins everything outside it to the border
-    r0, r1, c0, c1 = rows[0], rows[-1] + 1, cols[0], cols[-1] + 1
+    r0, r1, c0, c1 = box
     bg = np.pad(~out[r0:r1, c0:c1], 1, constant_values=True)
     holes = _small_components(bg.view(np.uint8), area, 4)
     if holes is not None:

@@ -12,8 +12,10 @@ mesh in ``params.update()``, a transform ~0.2 ms.
 Cameras are Mitsuba ``perspective`` sensors converted from OpenCV (``../shared/TECH-NOTES.md``).
 On the JIT variants each pixel's ray is generated once by ``sensor.sample_ray`` at the pixel
 centre, all cameras in one batch, and each frame is one ``scene.ray_intersect_preliminary``
-of every ray; the hit shape (or instance) pointer, mapped at run time to the geom, gives the
-part. The scalar fallback renders each camera with the ``aov`` integrator instead.
+of the rays that can meet a geom: those of the pixels inside each camera's image of the posed
+geoms' bounding box (``_box_pixels``; a ray that meets a geom meets it inside the box, so the
+others hit nothing and are not traced: the person covers a tenth of each view); the hit shape
+(or instance) pointer, mapped at run time to the geom, gives the part. The scalar fallback renders each camera with the ``aov`` integrator instead.
 
 A pixel is silhouette when the first surface its centre ray meets belongs to the person;
 the seat (part "seat") occludes the person but is not silhouette.
@@ -238,6 +240,9 @@ class Renderer:
         mi.set_variant(self.variant)
         self._mi, self._dr = mi, dr
         self.n_cameras = len(cameras)
+        self.cameras = tuple(cameras)
+        #: trace only the rays of the pixels inside the geoms' bounding box (the same silhouettes)
+        self.cull = True
 
         scene: dict = {"type": "scene"}
         self._keys: list[list[str]] = []             # per geom: its objects' keys with a to_world
@@ -310,29 +315,80 @@ class Renderer:
         """Returns (masks (C, H, W) bool, part_ids (C, H, W) int8: PART_NAMES index or -1) of the
         geoms posed at xpos (G, 3), xmat (G, 3, 3). frame seeds the renderer (results do not
         depend on it: every pixel is sampled at its centre)."""
-        ids = self._hit_ids(xpos, xmat, frame)
-        part_ids = self._lut[ids].reshape(self.n_cameras, self.height, self.width)
+        part_ids = self._hit_map(self._lut, -1, xpos, xmat, frame)
         return part_ids >= 0, part_ids
 
     def render_occluders(self, xpos: np.ndarray, xmat: np.ndarray) -> np.ndarray:
         """Returns (C, H, W) bool: the pixels whose centre ray first meets the seat (an occluder)."""
-        ids = self._hit_ids(xpos, xmat, 0)
-        return self._occluder_lut[ids].reshape(self.n_cameras, self.height, self.width)
+        return self._hit_map(self._occluder_lut, False, xpos, xmat, 0)
 
-    def _hit_ids(self, xpos, xmat, frame: int) -> np.ndarray:
-        """Returns the flat (C H W) ids of the shape each pixel's centre ray meets first."""
+    def _box_pixels(self, xpos: np.ndarray, xmat: np.ndarray) -> np.ndarray | None:
+        """Returns the flat (C H W) indices of the pixels whose centre ray can meet a visible geom
+        posed at xpos, xmat: per camera the pixel rectangle round the image of the geoms' bounding
+        box, two pixels wider each way; None when every pixel can (a box corner behind a camera)."""
+        lo, hi = _geoms_box(self.geoms, self.visible, xpos, xmat)
+        if lo is None:
+            return np.zeros(0, np.int64)
+        corners = np.array([[(lo, hi)[i >> k & 1][k] for k in range(3)] for i in range(8)])
+        W, H = self.width, self.height
+        out = []
+        for ci, cam in enumerate(self.cameras):
+            uv, z = cam.project(corners)
+            if np.any(z <= 0.05):
+                return None
+            c0, r0 = np.maximum(np.floor(uv.min(0)).astype(int) - 2, 0)
+            c1, r1 = np.minimum(np.ceil(uv.max(0)).astype(int) + 2, (W - 1, H - 1))
+            if c0 > c1 or r0 > r1:
+                continue
+            rows = np.arange(r0, r1 + 1)
+            out.append((ci * H * W + rows[:, None] * W + np.arange(c0, c1 + 1)[None, :]).ravel())
+        return np.concatenate(out) if out else np.zeros(0, np.int64)
+
+    def _hit_map(self, lut: np.ndarray, miss, xpos, xmat, frame: int) -> np.ndarray:
+        """Returns (C, H, W) lut[id of the shape each pixel's centre ray meets first], miss where
+        it meets none (lut[0] is miss too: id 0 is no hit)."""
         self.set_pose(xpos, xmat)
-        C = self.n_cameras
-        if self.jit:
-            mi, dr = self._mi, self._dr
-            pi = self.scene.ray_intersect_preliminary(self._rays)
-            inst = dr.reinterpret_array(mi.UInt32, pi.instance)
-            sid = dr.select(inst != 0, inst, dr.reinterpret_array(mi.UInt32, pi.shape))
-            ids = np.asarray(sid)
-        else:
+        shape = (self.n_cameras, self.height, self.width)
+        if not self.jit:
             ids = np.stack([np.asarray(self._mi.render(self.scene, sensor=i, spp=1, seed=int(frame)))[..., 0]
-                            for i in range(C)]).round().astype(np.int64).ravel()
-        return ids
+                            for i in range(self.n_cameras)]).round().astype(np.int64)
+            return lut[ids]
+        mi, dr = self._mi, self._dr
+        pick = self._box_pixels(np.asarray(xpos, float), np.asarray(xmat, float).reshape(-1, 3, 3)) \
+            if self.cull else None
+        out = np.full(shape, miss, lut.dtype)
+        if pick is not None and len(pick) == 0:
+            return out
+        rays = self._rays if pick is None else dr.gather(mi.Ray3f, self._rays, mi.UInt32(pick.astype(np.uint32)))
+        pi = self.scene.ray_intersect_preliminary(rays)
+        inst = dr.reinterpret_array(mi.UInt32, pi.instance)
+        ids = np.asarray(dr.select(inst != 0, inst, dr.reinterpret_array(mi.UInt32, pi.shape)))
+        if pick is None:
+            return lut[ids].reshape(shape)
+        out.reshape(-1)[pick] = lut[ids]
+        return out
+
+
+def _geoms_box(geoms, visible, xpos: np.ndarray, xmat: np.ndarray):
+    """Returns (lo (3,), hi (3,)) of a box holding every visible geom posed at xpos (G, 3),
+    xmat (G, 3, 3) (MuJoCo sizes; a capsule's two caps, an ellipsoid or box by its oriented
+    half-axes), or (None, None) when none is visible."""
+    los, his = [], []
+    for g, v, p, R in zip(geoms, visible, xpos, xmat):
+        if not v:
+            continue
+        s = np.asarray(g.size, float)
+        if g.type == "sphere":
+            half, ends = np.full(3, s[0]), [p]
+        elif g.type == "capsule":
+            half, ends = np.full(3, s[0]), [p + R[:, 2] * s[1], p - R[:, 2] * s[1]]
+        else:
+            half, ends = np.abs(R) @ s[:3], [p]
+        los.append(np.min(ends, 0) - half)
+        his.append(np.max(ends, 0) + half)
+    if not los:
+        return None, None
+    return np.min(los, 0), np.max(his, 0)
 
 
 #: scenes a process keeps (a run needs at most two: the person's and the seat's background plate)
