@@ -104,3 +104,33 @@ def test_voxel_truth_agrees_with_the_exact_geom_voxels():
     idx = hull.occupied_indices()
     np.testing.assert_array_equal(truth, labels[tuple(idx.T)])
     assert (truth == -1).sum() == hull.occupancy.sum() - exact.occupancy.sum()
+
+
+def test_voxel_truth_of_the_posed_humanoid_is_its_geom_voxels_in_any_point_order():
+    # the geoms of the real humanoid (capsules, ellipsoids, spheres), posed: the labels of a dilated hull's voxels (geom_labels, each geom's box a
+    # slice of the points by x) against the dense voxelisation (voxelize_geoms), and the
+    # same points shuffled
+    from scipy import ndimage
+
+    from bench.scenario import SubjectConfig
+    from bench.sensing.geom_voxels import geom_labels, voxelize_geoms
+    from bench.sensing.voxel_truth import voxel_truth
+    from bench.world.humanoid import build_humanoid
+    from bench.world.subject import make_subject
+    from tracker.body import ANGLES, ANGLE_NAMES, zero_state
+    from tracker.grid import VoxelGrid
+
+    subject = make_subject(SubjectConfig(), seed=5)
+    hum = build_humanoid(subject)
+    x = zero_state((0.2, -0.1, subject.standing_tz()))
+    x[ANGLES] = np.random.default_rng(5).uniform(-0.6, 0.6, len(ANGLE_NAMES))
+    hum.set_state(x)
+    xpos, xmat = hum.geom_poses()
+    assert {g.type for g in hum.geoms} >= {"capsule", "ellipsoid"}
+    exact, labels = voxelize_geoms(hum.geoms, xpos, xmat, ((-1.5, -1.5, 0.0), (1.5, 1.5, 2.4)), 0.025)
+    hull = VoxelGrid(ndimage.binary_dilation(exact.occupancy), exact.origin, exact.voxel_size)
+    truth = voxel_truth(hull, hum.geoms, xpos, xmat)
+    np.testing.assert_array_equal(truth, labels[tuple(hull.occupied_indices().T)])
+    pts = hull.occupied_points()
+    perm = np.random.default_rng(1).permutation(len(pts))
+    np.testing.assert_array_equal(geom_labels(pts[perm], hum.geoms, xpos, xmat), truth[perm])

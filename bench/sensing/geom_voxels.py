@@ -60,9 +60,18 @@ def geom_labels(points: np.ndarray, geoms, xpos: np.ndarray, xmat: np.ndarray) -
     points = np.asarray(points, dtype=float)
     best = np.full(len(points), np.inf)
     label = np.full(len(points), -1, dtype=np.int8)
+    # points by x: each geom's box is then a slice in x, tested in y and z (a grid's occupied
+    # centres in C order are sorted by x already)
+    x = points[:, 0]
+    order = None if np.all(x[1:] >= x[:-1]) else np.argsort(x, kind="stable")
+    xs = x if order is None else x[order]
     for i, g in _person_geoms(geoms):
         lo, hi = geom_aabb(g.type, g.size, xpos[i], xmat[i])
-        sel = np.flatnonzero(np.all((points >= lo) & (points <= hi), axis=1))
+        a, b = np.searchsorted(xs, lo[0], "left"), np.searchsorted(xs, hi[0], "right")
+        yz = points[a:b, 1:] if order is None else points[order[a:b], 1:]
+        sel = a + np.flatnonzero((yz[:, 0] >= lo[1]) & (yz[:, 0] <= hi[1]) & (yz[:, 1] >= lo[2]) & (yz[:, 1] <= hi[2]))
+        if order is not None:
+            sel = order[sel]
         if sel.size == 0:
             continue
         local = (points[sel] - xpos[i]) @ xmat[i]          # xmatᵀ (p - xpos), row-wise

@@ -171,7 +171,8 @@ def silhouette_scores(exact: np.ndarray, sil: np.ndarray) -> dict[str, np.ndarra
     exact = np.asarray(exact, bool)
     sil = np.asarray(sil, bool)
     n = exact.shape[1] * exact.shape[2]
-    count = lambda m: np.count_nonzero(m.reshape(len(m), -1), axis=1).astype(float)
+    # per camera: count_nonzero of a whole array counts bytes fast, with an axis it sums
+    count = lambda m: np.array([np.count_nonzero(c) for c in m], float)
     pos, found = count(exact), count(sil)
     inter = count(exact & sil)
     union, neg = pos + found - inter, n - pos
