@@ -1,4 +1,5 @@
-"""Benchmark: Mitsuba silhouettes of the humanoid, 6 views at 640 x 480 (target >= 15 fps)."""
+"""Benchmark: Mitsuba silhouettes of the humanoid, 6 views at 640 x 480 (target >= 15 fps), against
+the same renderer tracing every pixel's ray (it traces only those round the geoms' box)."""
 
 from __future__ import annotations
 
@@ -33,8 +34,13 @@ def run(quick: bool) -> list[dict]:
         k[0] += 1
         r.render(xpos, xmat, frame=k[0])
 
-    ts = median_times(one, 5 if quick else 30, warmup=3)
-    med = float(np.median(ts))
+    n = 5 if quick else 30
+    med = float(np.median(median_times(one, n, warmup=3)))
+    # the baseline in the same call: every pixel's ray traced (the same silhouettes, tests/test_render.py)
+    r.cull = False
+    every = float(np.median(median_times(one, n, warmup=3)))
+    r.cull = True
     return [{"name": f"render {cfg.count} views {cfg.width}x{cfg.height} ({len(hum.geoms)} geoms, {r.variant})",
-             "median_ms": med, "target_ms": 1000.0 / 15,
-             "note": f"{1000.0 / med:.1f} frames/s after warm-up"}]
+             "median_ms": med, "target_ms": 1000.0 / 15, "baseline": "every pixel's ray traced",
+             "baseline_ms": every, "ratio": every / med,
+             "note": f"{1000.0 / med:.1f} frames/s after warm-up; tracing every pixel {every:.1f} ms ({every / med:.1f}x)"}]
