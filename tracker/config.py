@@ -113,6 +113,12 @@ class TrackerConfig:
     #: beyond the paper: when the best head centre near the prediction is not head-like, the
     #: head is searched over the whole volume (the paper searches near the prediction only)
     head_fallback: bool | None = None
+    #: beyond the paper: when no centre near the prediction is head-like (arms raised round the
+    #: head close its directions), the head is searched within its own radius of the prediction,
+    #: and the whole volume's (head_fallback) is taken only when its neck lies in the predicted
+    #: neck direction (``labeling``, step 1); without it, the best centre within the search
+    #: radius, and the whole volume's when it scores more (a shoulder under a raised arm did)
+    head_hold: bool | None = None
     #: beyond the paper: the lost-track test (voxels explained, innovation) and re-acquisition
     #: after a lost frame; off, every frame with voxels is tracked from the prediction (an
     #: empty one is lost, prediction only) and only the first model is acquired
@@ -136,6 +142,11 @@ class TrackerConfig:
     #: beyond the paper: the head centre recomputed from the head proper, the neck and shoulder
     #: voxels of the head sphere cut away (``tracker.head``); the paper: the sphere's mean
     head_centre_cuts: bool | None = None
+    #: beyond the paper: while tracking, the neck is the mean of the head's border voxels seen from
+    #: its centre within ``head.NECK_CONE_DEG`` of the predicted neck direction (``head.find_head``
+    #: ``neck_dir``); the paper: of the whole border, which arms raised beside the head and the
+    #: hull's ghost volume between them pull up toward the head's centre
+    neck_cone: bool | None = None
     #: beyond the paper: acquisition measures the head's length and radius from its cross-section
     #: profile (``head.head_profile``); the paper: the head voxels' extent from the neck
     head_profile: bool | None = None
@@ -194,9 +205,9 @@ class TrackerConfig:
 #: options); None there means the default tracker and no options, not "as the profile says"
 BENCH_KEYS: tuple[str, ...] = ("impl", "options")
 #: the switch fields: the additions beyond the paper, in the order of the dataclass
-SWITCHES: tuple[str, ...] = ("ekf_iterations", "ekf_converge", "limb_repair", "limb_attachment", "head_fallback", "lost_track",
+SWITCHES: tuple[str, ...] = ("ekf_iterations", "ekf_converge", "limb_repair", "limb_attachment", "head_fallback", "head_hold", "lost_track",
                              "cheap_reacquisition", "torso_from_prediction", "torso_elliptic",
-                             "joint_flesh_to_torso", "part_fit_restart", "head_centre_cuts", "head_profile",
+                             "joint_flesh_to_torso", "part_fit_restart", "head_centre_cuts", "neck_cone", "head_profile",
                              "torso_width_run", "torso_width_fine", "torso_growth_bound", "joined_limbs", "joint_on_limb_axis",
                              "length_error_model", "stature_prior", "twist_prior",
                              "torso_velocity")

@@ -59,6 +59,16 @@ the chest (measured below) and neither profile would find a head at all.
   humanoid's geom voxels, 50 frames of each kind (head within 2 cm): 20 mm bvh 98 -> 100 %;
   25 mm bvh 96 -> 100 %; 30 mm bvh 0 -> 94 %, dance 28 -> 100 %, jump and sit 70 -> 100 %; the
   other kinds stay at 100 % (mean error at 25 mm 1.5-3.1 -> 1.0-3.7 mm, max <= 7.2 mm).
+* Beyond the paper (switch ``TrackerConfig.neck_cone``; issue 13): while tracking, the neck is
+  the mean of the head's border voxels seen from the head's centre within ``NECK_CONE_DEG`` =
+  45 deg of the predicted neck direction (centre to neck), of the whole border when none is.
+  The neck is where the head meets the trunk, below it along the head's axis; arms raised
+  beside the head, and the hull's ghost volume between them and the head, touch it at the
+  level of its centre, and the whole border's mean rose with them (a dance with the hands over
+  the head: from 8 to 97 mm off, 18 mm below the centre, and the torso hung from it 90 mm high,
+  the legs after it). The neck of a head on its neck lies within about 30 deg of its axis
+  (a neck 55 mm in radius cut 110-135 mm from the centre), so the cone leaves it whole with a
+  prediction 15 deg off.
 * Beyond the paper, off by default (``TrackerConfig.neck_border_top``; issue 14, the bowed
   head): the neck is the mean of the head's border voxels within ``NECK_TOP_VOXELS`` = 1.5
   voxels of the top, along the torso's predicted up axis, of the border voxels not above the
@@ -84,7 +94,7 @@ import numpy as np
 
 from .voxels import VoxelSet
 
-__all__ = ["HeadResult", "find_head", "head_profile", "UP"]
+__all__ = ["HeadResult", "find_head", "head_profile", "in_cone", "UP"]
 
 REFINE_TOP = 5
 #: most (candidate, offset) pairs the crust score holds at once (``_scores``): its memory is
@@ -95,6 +105,7 @@ UP = np.array([0.0, 0.0, 1.0])          # the world's up (voxel grids: z up, flo
 UPRIGHT_MARGIN = 2.0
 NECK_CUT_ITERATIONS = 3      # passes of each centre cut (module docstring)
 NECK_TOP_VOXELS = 1.5        # the neck: the head's border voxels this near its top (voxels)
+NECK_CONE_DEG = 45.0         # the neck: the head's border voxels this near its predicted direction
 _DIRS = np.array([[i, j, k] for i in (-1, 0, 1) for j in (-1, 0, 1) for k in (-1, 0, 1)
                   if (i, j, k) != (0, 0, 0)], dtype=float)
 _DIRS /= np.linalg.norm(_DIRS, axis=1)[:, None]
@@ -116,7 +127,8 @@ class HeadResult:
 def find_head(vs: VoxelSet, r_in: float, r_out: float, *, near: np.ndarray | None = None,
               search_radius: float = 0.0, exclude: np.ndarray | None = None,
               label_radius: float | None = None, up: np.ndarray | None = None,
-              centre_cuts: bool = True, neck_up: np.ndarray | None = None) -> HeadResult | None:
+              centre_cuts: bool = True, neck_up: np.ndarray | None = None,
+              neck_dir: np.ndarray | None = None) -> HeadResult | None:
     """Returns the head found by the crust template, or None when there are no candidates.
 
     r_in, r_out : crust radii (m); near : predicted centre (3,) to search around, or None for
@@ -130,6 +142,9 @@ def find_head(vs: VoxelSet, r_in: float, r_out: float, *, near: np.ndarray | Non
     neck_up : the torso's up direction (3,), or None: the neck is then the mean of the head's
     border voxels within ``NECK_TOP_VOXELS`` voxels of the top along it of those not above the
     head's centre, not of the whole border (module docstring; ``TrackerConfig.neck_border_top``).
+    neck_dir : the predicted direction (3,) from the head's centre to its neck, or None: the neck
+    is then the mean of the border voxels seen from the centre within ``NECK_CONE_DEG`` of it
+    (module docstring; ``TrackerConfig.neck_cone``).
     """
     if vs.M == 0:
         return None
@@ -174,7 +189,7 @@ def find_head(vs: VoxelSet, r_in: float, r_out: float, *, near: np.ndarray | Non
     if mask.any():
         centre = vs.pts[mask].mean(axis=0)
     border = vs.touching(mask, ~mask)
-    neck = _neck(vs.pts[border], centre, neck_up, s) if border.any() else None
+    neck = _neck(vs.pts[border], centre, neck_up, s, neck_dir) if border.any() else None
     if centre_cuts:
         if neck is not None:
             centre = _centre_above_neck(vs.pts, mask, centre, neck, r_out)
@@ -182,10 +197,16 @@ def find_head(vs: VoxelSet, r_in: float, r_out: float, *, near: np.ndarray | Non
     return HeadResult(centre, neck, mask, float(crust[best]), int(score[best]))
 
 
-def _neck(border: np.ndarray, centre: np.ndarray, up: np.ndarray | None, s: float) -> np.ndarray:
+def _neck(border: np.ndarray, centre: np.ndarray, up: np.ndarray | None, s: float,
+          cone: np.ndarray | None = None) -> np.ndarray:
     """Returns the neck: the mean of the border voxels (B, 3), or with up (3,) of those within
     NECK_TOP_VOXELS voxels of the top along it of the border voxels not above the head's
-    centre (3,) (all of them when none is)."""
+    centre (3,) (all of them when none is); with cone (3,), a direction, of the border voxels
+    seen from the centre within NECK_CONE_DEG of it (all of them when none is) before that."""
+    if cone is not None:
+        inside = in_cone(border - centre, cone)
+        if inside.any():
+            border = border[inside]
     if up is None:
         return border.mean(axis=0)
     u = np.asarray(up, float) / np.linalg.norm(up)
@@ -194,6 +215,12 @@ def _neck(border: np.ndarray, centre: np.ndarray, up: np.ndarray | None, s: floa
     if below.any():
         border, h = border[below], h[below]
     return border[h >= h.max() - NECK_TOP_VOXELS * s].mean(axis=0)
+
+
+def in_cone(d: np.ndarray, direction: np.ndarray, half_angle_deg: float = NECK_CONE_DEG) -> np.ndarray:
+    """Returns (N,) bool: whether each offset d (N, 3) lies within half_angle_deg of direction (3,)."""
+    c = np.asarray(direction, float) / np.linalg.norm(direction)
+    return d @ c >= np.cos(np.radians(half_angle_deg)) * np.linalg.norm(d, axis=1)
 
 
 def head_profile(vs: VoxelSet, centre: np.ndarray, neck: np.ndarray,

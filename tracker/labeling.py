@@ -10,6 +10,17 @@ Given the predicted state x̂ and the body dimensions, one frame is labeled in t
    of the 26 directions open; measured at 25 mm: a head 19-22, a knee 14, the chest 9), the
    head moved farther than the search radius (a jump at 10 fps) and the whole volume is
    searched with the known head size (with the world's up, as at acquisition: ``tracker.head``).
+   Beyond the paper (switch ``neck_cone``): the neck is the mean of the head's border voxels
+   within ``head.NECK_CONE_DEG`` of the predicted neck direction, not of the whole border
+   (``tracker.head``). Beyond the paper (switch ``head_hold``): when no centre near the
+   prediction is head-like, the centre is searched within the head's radius λH0 of the
+   prediction only, and the whole volume's head replaces it only when its neck lies within
+   ``head.NECK_CONE_DEG`` of the predicted neck direction. Arms raised round the head (a dance,
+   hands over the head) and the hull's ghost volume between them close most of the head's
+   directions: the head scored 8-13 open bins, and so did a shoulder under a raised arm 190 mm
+   below it, within the search radius (and 13-16 over the whole volume, its "neck" beside it).
+   On paper.toml's 15 dances the head was then more than 100 mm off in 8 of them for 7 frames
+   running, the torso and legs hung from it.
 2. **Torso**: the torso template (round cross-section of radius λT1, length 2λT2) anchored at
    the neck and fitted (``templates.fit``) starting from the predicted torso axis (beyond the
    paper, switch ``torso_from_prediction``; the paper aims it through the centroid of the
@@ -83,7 +94,7 @@ from . import anthropometry as anth
 from .body import PART_INDEX, PART_NAMES, POINT_INDEX, POINT_NAMES, Q, T, BodyModel
 from .config import TrackerConfig
 from .geometry import normalised_distances, part_frames
-from .head import UP, find_head
+from .head import UP, HeadResult, find_head, in_cone
 from .kinematics import points as model_points
 from . import templates as tp
 from .rotations import frame_from_axes, matrix_to_quat, quat_to_matrix
@@ -134,8 +145,8 @@ def label_paper(vs: VoxelSet, body: BodyModel, x_pred: np.ndarray, *, head_searc
                 limb_gate: float, switches: TrackerConfig) -> FrameLabels:
     """Returns the paper's labeling of one frame (module docstring, steps 1-6).
 
-    switches : a resolved ``TrackerConfig``; its switches ``head_fallback``, ``head_centre_cuts``,
-    ``torso_from_prediction``, ``torso_elliptic``, ``limb_attachment``, ``joint_flesh_to_torso``
+    switches : a resolved ``TrackerConfig``; its switches ``head_fallback``, ``head_hold``,
+    ``head_centre_cuts``, ``neck_cone``, ``torso_from_prediction``, ``torso_elliptic``, ``limb_attachment``, ``joint_flesh_to_torso``
     and ``part_fit_restart`` turn this labeling's additions beyond the paper on or off.
     """
     sw = switches
@@ -153,12 +164,19 @@ def label_paper(vs: VoxelSet, body: BodyModel, x_pred: np.ndarray, *, head_searc
     # 1. head near its prediction
     lam_head = lam[PART_INDEX["head"]]
     r_in, r_out = lam_head[0], max(lam_head[0], lam_head[2])
-    head = find_head(vs, r_in, r_out, near=p_pred[POINT_INDEX["head_c"]], search_radius=head_search_radius,
-                     label_radius=r_out + s, centre_cuts=sw.head_centre_cuts,
-                     neck_up=R_pred[:, 2] if sw.neck_border_top else None)      # issue 14: the bowed head
-    if sw.head_fallback and (head is None or head.open_bins < HEAD_MIN_OPEN_BINS):
+    p_head = p_pred[POINT_INDEX["head_c"]]
+    neck_dir = p_pred[POINT_INDEX["neck"]] - p_head
+    near_kw = dict(label_radius=r_out + s, centre_cuts=sw.head_centre_cuts,
+                   neck_up=R_pred[:, 2] if sw.neck_border_top else None,        # issue 14: the bowed head
+                   neck_dir=neck_dir if sw.neck_cone else None)
+    head = find_head(vs, r_in, r_out, near=p_head, search_radius=head_search_radius, **near_kw)
+    near_open = -1 if head is None else head.open_bins
+    if sw.head_hold and 0 <= near_open < HEAD_MIN_OPEN_BINS:
+        # no centre is head-like: the score no longer tells the head from what surrounds it
+        head = find_head(vs, r_in, r_out, near=p_head, search_radius=r_in, **near_kw) or head
+    if sw.head_fallback and near_open < HEAD_MIN_OPEN_BINS:
         wide = find_head(vs, r_in, r_out, label_radius=r_out + s, up=UP, centre_cuts=sw.head_centre_cuts)
-        if wide is not None and (head is None or wide.open_bins > head.open_bins):
+        if wide is not None and wide.open_bins > near_open and (not sw.head_hold or _neck_along(wide, neck_dir)):
             head = wide
     if head is not None and head.mask.sum() >= MIN_VOXELS:
         out.head_found = True
@@ -263,6 +281,12 @@ def label_paper(vs: VoxelSet, body: BodyModel, x_pred: np.ndarray, *, head_searc
         z[POINT_INDEX[j2]], meas[POINT_INDEX[j2]] = t_low.end, True
         out.limb_fit[limb] = (anchor, t_up.axis, elbow, t_low.axis)
     return out
+
+
+def _neck_along(head: HeadResult, direction: np.ndarray) -> bool:
+    """Returns whether the head's neck, seen from its centre, lies within ``head.NECK_CONE_DEG``
+    of ``direction`` (3,) (False without a neck)."""
+    return head.neck is not None and bool(in_cone((head.neck - head.centre)[None], direction)[0])
 
 
 def _assign_limbs(vs: VoxelSet, rem: np.ndarray, torso_mask: np.ndarray, d_limb: np.ndarray,
