@@ -20,7 +20,16 @@ Given the predicted state x̂ and the body dimensions, one frame is labeled in t
    directions: the head scored 8-13 open bins, and so did a shoulder under a raised arm 190 mm
    below it, within the search radius (and 13-16 over the whole volume, its "neck" beside it).
    On paper.toml's 15 dances the head was then more than 100 mm off in 8 of them for 7 frames
-   running, the torso and legs hung from it.
+   running, the torso and legs hung from it. Measured, paper.toml's captures re-tracked (74 runs,
+   MPJPE median / mean / max, runs over 40 mm): before 18.2 / 24.4 / 373 mm, 2; with both
+   17.3 / 18.0 / 31.3, 0 (dances: mean 48.0 -> 16.0); ``neck_cone`` alone 18.2 / 20.3 / 47.9, 3;
+   ``head_hold`` alone 17.9 / 19.1 / 33.7, 0. Held-out (devtools dev / dev2, 15 runs each): mean
+   18.1 -> 16.5 and 14.3 -> 12.7, max 28.9 -> 21.2 and 22.9 -> 15.3. What they cost: 0.4 mm of the
+   jumps' mean on paper.toml (the cone), and on a held-out jump two take-off frames (head 200 mm
+   off, back the next frame: MPJPE 17.6 -> 21.2), where the prediction lagged the rising head, the
+   best centre within the search radius was the head (14 open bins) and the held one not (6): a
+   shoulder under a raised arm scored as well (15 against the enclosed head's 9) on a dance, so
+   the score cannot choose between them.
 2. **Torso**: the torso template (round cross-section of radius λT1, length 2λT2) anchored at
    the neck and fitted (``templates.fit``) starting from the predicted torso axis (beyond the
    paper, switch ``torso_from_prediction``; the paper aims it through the centroid of the
