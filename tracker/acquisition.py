@@ -253,7 +253,8 @@ def fit_torso(vs: VoxelSet, head: HeadFound, switches: TrackerConfig) -> TorsoFi
     t_fit, in_fit = tp.fit(rp, tp.Template(neck, a0, tp.perpendicular(a0), 2 * lam_torso[2], lam_torso[1],
                                            lam_torso[1]))
     caps = dict(max_length=2.5 * lam_torso[2], max_r_u=anth.WIDTH_CAP * lam_torso[1],
-                max_r_v=anth.WIDTH_CAP * lam_torso[0])
+                max_r_v=anth.WIDTH_CAP * lam_torso[0],
+                min_length=anth.LENGTH_FLOOR * 2 * lam_torso[2] if switches.torso_length_floor else 0.0)
     small = tp.Template(neck, t_fit.axis, t_fit.u, 0.5 * lam_torso[2], 0.25 * lam_torso[1] + s,
                         0.25 * lam_torso[1] + s)
     bound = dict(caps)

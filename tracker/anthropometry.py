@@ -46,7 +46,7 @@ from types import MappingProxyType
 from .body import D_SHOULDER, BodyModel
 
 __all__ = ["LENGTH_FRACTION", "RADIUS_FRACTION", "TORSO_HALF_FRACTION", "ANKLE_HEIGHT_FRACTION",
-           "HAND_LENGTH_FRACTION", "FOOT_LENGTH_FRACTION", "LENGTH_CV", "WIDTH_CV", "WIDTH_CAP", "REFERENCE_STATURE_M",
+           "HAND_LENGTH_FRACTION", "FOOT_LENGTH_FRACTION", "LENGTH_CV", "WIDTH_CV", "WIDTH_CAP", "LENGTH_FLOOR", "REFERENCE_STATURE_M",
            "average_body"]
 
 #: Full part lengths (joint to joint; head: neck joint to top) as fractions of stature.
@@ -87,6 +87,11 @@ LENGTH_CV = 0.045                      # between-person spread of length / statu
 #: flesh and would otherwise be grown into.
 WIDTH_CV = 0.08
 WIDTH_CAP = 1.0 + 3.0 * WIDTH_CV
+#: Acquisition grows the torso to at least ``LENGTH_FLOOR`` = 1 - 3·LENGTH_CV times the average
+#: length of the stature whatever the fill (``acquisition.fit_torso``, switch
+#: ``torso_length_floor``): the fill-driven growth stopped at the waist, which is narrower than the
+#: chest the cross-section had grown to (a walk's first frame: 0.28 m of a 0.62 m torso)
+LENGTH_FLOOR = 1.0 - 3.0 * LENGTH_CV
 REFERENCE_STATURE_M = 1.70             # an average adult, for noise levels in metres
 
 

@@ -165,6 +165,9 @@ class TrackerConfig:
     #: grows to the cap, which moves with the average, and a template grown wide at the chest then
     #: stops short at the waist; without it the cap alone bounds the growth
     torso_growth_bound: bool | None = None
+    #: beyond the paper: acquisition grows the torso template to at least ``anthropometry.
+    #: LENGTH_FLOOR`` of the stature's average length whatever the fill (the waist stopped it)
+    torso_length_floor: bool | None = None
     #: beyond the paper: acquisition parts two limbs joined by torso flesh outside the grown
     #: template by giving that flesh to the torso (``acquisition._joined``)
     joined_limbs: bool | None = None
@@ -208,7 +211,7 @@ BENCH_KEYS: tuple[str, ...] = ("impl", "options")
 SWITCHES: tuple[str, ...] = ("ekf_iterations", "ekf_converge", "limb_repair", "limb_attachment", "head_fallback", "head_hold", "lost_track",
                              "cheap_reacquisition", "torso_from_prediction", "torso_elliptic",
                              "joint_flesh_to_torso", "part_fit_restart", "head_centre_cuts", "neck_cone", "head_profile",
-                             "torso_width_run", "torso_width_fine", "torso_growth_bound", "joined_limbs", "joint_on_limb_axis",
+                             "torso_width_run", "torso_width_fine", "torso_growth_bound", "torso_length_floor", "joined_limbs", "joint_on_limb_axis",
                              "length_error_model", "stature_prior", "twist_prior",
                              "torso_velocity")
 #: each switch's value per profile: "paper" turns every addition off, "full" turns it on

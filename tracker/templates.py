@@ -151,7 +151,7 @@ def cross_section_axes(pts: np.ndarray, t: Template, mask: np.ndarray) -> tuple[
 
 
 def grow(pts: np.ndarray, t: Template, voxel_size: float, *, elliptic: bool,
-         max_length: float = np.inf, max_steps: int = 200,
+         max_length: float = np.inf, min_length: float = 0.0, max_steps: int = 200,
          length_fill: float = GROW_FILL, skip: float = 0.0, max_r_u: float = np.inf,
          max_r_v: float = np.inf) -> tuple[Template, np.ndarray]:
     """Returns (grown template, inside mask) by the growing procedure of the module docstring.
@@ -161,7 +161,9 @@ def grow(pts: np.ndarray, t: Template, voxel_size: float, *, elliptic: bool,
     ghost volume around a torso is as full as flesh, so fill alone does not stop it; the
     acquisition caps growth at a plausible size for the stature). length_fill : the fill threshold of length growth (the limbs use
     ``GROW_FILL_LIMB_LENGTH``: an oblique thin limb's slab is a few voxels, whose count
-    fluctuates with the lattice; beyond the limb's end the fill drops to ~0 anyway).
+    fluctuates with the lattice; beyond the limb's end the fill drops to ~0 anyway). min_length:
+    length steps up to it are taken whatever their fill (a floor from the stature: the torso's
+    waist, narrower than the chest the cross-section grew to, fills its slabs less).
     """
     s = voxel_size
     t, mask = fit(pts, t, skip=skip)
@@ -194,7 +196,7 @@ def grow(pts: np.ndarray, t: Template, voxel_size: float, *, elliptic: bool,
                 added_vol = np.pi * (trial.r_u * trial.r_v - t.r_u * t.r_v) * frac * t.length
                 added = int((m2 & band).sum() - (mask & band).sum())
             thr = length_fill if dim == "length" else GROW_FILL
-            if added >= thr * added_vol / s ** 3:
+            if added >= thr * added_vol / s ** 3 or (dim == "length" and trial.length <= min_length):
                 t, mask = trial, m2
                 if elliptic and mask.sum() >= 5:
                     u, _ = cross_section_axes(pts, t, mask)
