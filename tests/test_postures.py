@@ -16,7 +16,8 @@ acquired torso width no longer following the average torso's (``torso_width_fine
 mm, every held elbow within 10 deg (each change alone measured by its helper);
 arm_at_side 25.4 mm, shoulder abduction ~6 deg (the estimate near its -100 deg limit, the arm
 pushed into the body); session 7, with the converged EKF: 26.2 mm, left abduction 10.2 deg, just
-over (``JOINT_NOT_MET``); feet_together 23.8 mm, hip abduction 1.2 deg.
+over (``JOINT_NOT_MET``); session 8, with ``torso_length_floor``: abduction 6.7 deg (met);
+feet_together 23.8 mm, hip abduction 1.2 deg.
 """
 
 from __future__ import annotations
@@ -41,8 +42,9 @@ TARGET_MPJPE_MM = 30.0
 TARGET_JOINT_DEG = 10.0
 #: postures whose joint misses TARGET_JOINT_DEG while MPJPE and lost frames meet theirs (the issue
 #: asks the joint of the folded elbow only; this test asks it of every posture)
-JOINT_NOT_MET = {"arm_at_side": "issue 14: the arms against the torso, left shoulder abduction 10.2 deg with the "
-                                "converged EKF (ekf_converge; 9.2 without, 8.6 at the start of session 7)"}
+#: (empty since session 8: arm_at_side's left shoulder abduction was 10.2 deg until the acquisition's
+#: torso grew to its length, torso_length_floor: 6.7 deg)
+JOINT_NOT_MET: dict[str, str] = {}
 
 
 @pytest.mark.slow
