@@ -14,7 +14,7 @@ On the JIT variants each pixel's ray is generated once by ``sensor.sample_ray`` 
 centre, all cameras in one batch, and each frame is one ``scene.ray_intersect_preliminary``
 of the rays that can meet a geom: those of the pixels inside each camera's image of the posed
 geoms' bounding box (``_box_pixels``; a ray that meets a geom meets it inside the box, so the
-others hit nothing and are not traced: the person covers a tenth of each view); the hit shape
+others hit nothing and are not traced: the person covers a few per cent of each view); the hit shape
 (or instance) pointer, mapped at run time to the geom, gives the part. The scalar fallback renders each camera with the ``aov`` integrator instead.
 
 A pixel is silhouette when the first surface its centre ray meets belongs to the person;
@@ -36,6 +36,7 @@ from typing import Sequence
 import numpy as np
 from scipy.spatial import ConvexHull
 
+from bench.sensing.geom_voxels import geom_aabb
 from bench.sensing.llvm import prepare_environment
 from tracker.body import PART_NAMES
 from tracker.cameras import Camera
@@ -371,24 +372,11 @@ class Renderer:
 
 def _geoms_box(geoms, visible, xpos: np.ndarray, xmat: np.ndarray):
     """Returns (lo (3,), hi (3,)) of a box holding every visible geom posed at xpos (G, 3),
-    xmat (G, 3, 3) (MuJoCo sizes; a capsule's two caps, an ellipsoid or box by its oriented
-    half-axes), or (None, None) when none is visible."""
-    los, his = [], []
-    for g, v, p, R in zip(geoms, visible, xpos, xmat):
-        if not v:
-            continue
-        s = np.asarray(g.size, float)
-        if g.type == "sphere":
-            half, ends = np.full(3, s[0]), [p]
-        elif g.type == "capsule":
-            half, ends = np.full(3, s[0]), [p + R[:, 2] * s[1], p - R[:, 2] * s[1]]
-        else:
-            half, ends = np.abs(R) @ s[:3], [p]
-        los.append(np.min(ends, 0) - half)
-        his.append(np.max(ends, 0) + half)
-    if not los:
+    xmat (G, 3, 3) (the union of their ``geom_aabb``), or (None, None) when none is visible."""
+    boxes = [geom_aabb(g.type, g.size, p, R) for g, v, p, R in zip(geoms, visible, xpos, xmat) if v]
+    if not boxes:
         return None, None
-    return np.min(los, 0), np.max(his, 0)
+    return np.min([lo for lo, _ in boxes], 0), np.max([hi for _, hi in boxes], 0)
 
 
 #: scenes a process keeps (a run needs at most two: the person's and the seat's background plate)
