@@ -3,10 +3,13 @@ directly from the humanoid's geoms (no renderer): the acquisition pose of a walk
 
 The tolerances carry a margin over what the steps give on this frame (measured when the steps
 were split out, at 30 mm, in each comment; at 25 mm the steps give the same within them). At
-30 mm this frame's legs are now misfitted (``test_at_30_mm_the_legs_are_fitted_too``, a strict
-xfail): the torso growth bounded by the hull's runs (``torso_growth_bound``) no longer grows a
-voxel wider than the torso and so leaves the pelvis's sides to the legs. The composition test
-checks that ``acquire`` is exactly these steps in order."""
+30 mm this frame's legs were misfitted from session 7 to 8 (a strict xfail): the torso growth
+bounded by the hull's runs (``torso_growth_bound``) leaves the pelvis's sides outside the
+torso, the legs part only below them, and the hips were placed there (80 mm off, the thigh
+grown through the knee); since session 9 the extension's voxels go back to the legs and the
+hips are at the grown torso's end (``legs_from_torso_end``,
+``test_at_30_mm_the_legs_are_fitted_too``). The composition test checks that ``acquire`` is
+exactly these steps in order."""
 
 from __future__ import annotations
 
@@ -206,18 +209,24 @@ def test_acquire_is_the_steps_in_order(frame, steps):
     assert acq.stature_m == steps["torso"].stature
 
 
-@pytest.mark.xfail(strict=True, reason="at 30 mm the bounded torso (torso_growth_bound) leaves the pelvis's sides "
-                                       "to the legs: the hips' border centroids 85 mm off, the thigh grown through "
-                                       "the knee (668 mm against 401)")
-def test_at_30_mm_the_legs_are_fitted_too():
+@pytest.mark.parametrize("on", [True, False])
+def test_at_30_mm_the_legs_are_fitted_too(on):
+    """The hips within two voxels of the humanoid's and the thighs within 12 % of its length
+    with ``legs_from_torso_end``; without it (the bounded torso leaves the pelvis's sides to
+    the legs, the torso is extended until they part) the hips are 80 mm off and the thighs grow
+    through the knees."""
     seq = generate_sequence(Scenario(frames=1, fps=10.0, motion=MotionConfig(kind="walk")))
     c = seq.states[0, :3]
     bounds = np.array([c[0] - 1.2, c[1] - 1.2, -0.05]), np.array([c[0] + 1.2, c[1] + 1.2, 2.3])
     grid, _ = voxelize_geoms(seq.humanoid.geoms, seq.geom_xpos[0], seq.geom_xmat[0], bounds, 0.03)
     vs = VoxelSet(grid)
-    head = A.find_head_part(vs, FULL.head_min_diameter_m, FULL.head_max_diameter_m, FULL)
-    torso = A.fit_torso(vs, head, FULL)
-    found, _ = A.find_limbs(vs, head, torso, FULL)
-    legs = [A.fit_limb(vs, L, torso.stature) for L in A.place_joints(vs, found, FULL) if L.kind == "leg"]
+    cfg = TrackerConfig(legs_from_torso_end=on).resolved()
+    head = A.find_head_part(vs, cfg.head_min_diameter_m, cfg.head_max_diameter_m, cfg)
+    torso = A.fit_torso(vs, head, cfg)
+    found, _ = A.find_limbs(vs, head, torso, cfg)
+    legs = [A.fit_limb(vs, L, torso.stature) for L in A.place_joints(vs, found, cfg) if L.kind == "leg"]
     true = seq.subject.body.length("l_thigh")
-    assert len(legs) == 2 and all(abs(L.upper_length - true) < 0.12 * true for L in legs)
+    hips = np.asarray(seq.points)[0, [POINT_INDEX["l_hip"], POINT_INDEX["r_hip"]]]
+    hip_err = [float(np.min(np.linalg.norm(hips - L.joint, axis=1))) for L in legs]
+    fitted = len(legs) == 2 and all(abs(L.upper_length - true) < 0.12 * true for L in legs)
+    assert fitted == on and (max(hip_err) <= 2 * 0.03) == on

@@ -1,8 +1,9 @@
 """Model acquisition in the first frame (paper section 4.1, Figs. 7 and 8).
 
-Steps, as the paper orders them. Five additions beyond the paper have their own switches
-(``TrackerConfig``; off in the ``paper`` profile): ``head_profile`` (step 1), ``torso_width_run``
-(step 3), ``joined_limbs`` and ``joint_on_limb_axis`` (step 4), and ``head_centre_cuts``
+Steps, as the paper orders them. The additions beyond the paper have their own switches
+(``TrackerConfig``; off in the ``paper`` profile): ``head_profile`` (step 1), ``torso_width_run``,
+``torso_width_fine``, ``torso_growth_bound``, ``torso_length_floor`` (step 3), ``joined_limbs``,
+``legs_from_torso_end`` and ``joint_on_limb_axis`` (step 4), and ``head_centre_cuts``
 (``tracker.head``). The rest is the paper or a choice where it is silent: the upright head
 search, the stature, the extension of the torso until the legs part (the paper's "growth will
 stop at the place where legs part"), telling arms from legs and left from right, the sleeve
@@ -67,7 +68,11 @@ Each step is a function of its own, fed the previous steps' results: ``find_head
    front of and behind the chest, beyond the width cap): the remaining voxels between the
    torso's sides (a slab across one cross-section axis, the wide one or the other, whichever
    parts more limbs: the hull's torso can come out deeper than wide) go to the torso and the
-   limbs are found again (``_joined``).
+   limbs are found again (``_joined``). Beyond the paper (switch ``legs_from_torso_end``):
+   when the torso had to be extended for the legs to part (the hull fills the crotch of legs
+   held apart, and they part 0.2 m below the hips), the extension's voxels go back to the
+   legs, split midway between them, and the hips are found at the grown torso's end
+   (``limb_acquisition._legs_from_torso_end``).
    Shoulders and hips are the centroids of each component's voxels that touch the torso (a
    component that does not touch the torso is no limb, nor is one with fewer than
    ``MIN_LIMB_FRACTION`` = 2.5 % of the voxels: pieces of shoulder or hip flesh, noise; a

@@ -171,6 +171,11 @@ class TrackerConfig:
     #: beyond the paper: acquisition parts two limbs joined by torso flesh outside the grown
     #: template by giving that flesh to the torso (``acquisition._joined``)
     joined_limbs: bool | None = None
+    #: beyond the paper: where the torso had to be extended past its grown length for the legs to
+    #: part (the hull's filled crotch), the extension's voxels go back to the legs and the hips
+    #: are placed at the grown torso's end (``limb_acquisition._legs_from_torso_end``); the paper:
+    #: the hips where the legs part
+    legs_from_torso_end: bool | None = None
     #: beyond the paper: acquisition moves each shoulder / hip from the centroid of the limb's
     #: border with the torso (the paper's joint) onto the limb's principal axis
     joint_on_limb_axis: bool | None = None
@@ -211,7 +216,7 @@ BENCH_KEYS: tuple[str, ...] = ("impl", "options")
 SWITCHES: tuple[str, ...] = ("ekf_iterations", "ekf_converge", "limb_repair", "limb_attachment", "head_fallback", "head_hold", "lost_track",
                              "cheap_reacquisition", "torso_from_prediction", "torso_elliptic",
                              "joint_flesh_to_torso", "part_fit_restart", "head_centre_cuts", "neck_cone", "head_profile",
-                             "torso_width_run", "torso_width_fine", "torso_growth_bound", "torso_length_floor", "joined_limbs", "joint_on_limb_axis",
+                             "torso_width_run", "torso_width_fine", "torso_growth_bound", "torso_length_floor", "joined_limbs", "legs_from_torso_end", "joint_on_limb_axis",
                              "length_error_model", "stature_prior", "twist_prior",
                              "torso_velocity")
 #: each switch's value per profile: "paper" turns every addition off, "full" turns it on

@@ -170,7 +170,44 @@ def find_limbs(vs: VoxelSet, head: HeadFound, torso: TorsoFit,
                 best = (n2, m_w, f2)
         if best is not None:
             _, torso_mask, found = best
+    if extra > 0.0 and len(found["leg"]) == 2 and switches.legs_from_torso_end:
+        extension = torso_mask & ((vs.pts - t_g.anchor) @ t_g.axis > t_g.length)
+        torso_mask = torso_mask & ~extension
+        found["leg"] = _legs_from_torso_end(vs, found["leg"], extension, torso_mask, head.neck, t_g.axis)
     return found["arm"] + found["leg"], torso_mask
+
+
+def _legs_from_torso_end(vs: VoxelSet, legs: list[Limb], extension: np.ndarray, torso_mask: np.ndarray,
+                         neck: np.ndarray, axis: np.ndarray) -> list[Limb]:
+    """Returns the two legs found below a torso extended past its grown length to part them,
+    each with its side of the extension's voxels (beyond the paper, switch
+    ``legs_from_torso_end``) and its joint at its border with the grown torso.
+
+    The extension is the crotch the visual hull fills between the thighs (legs apart, the gap
+    between the inner thighs seen by few views): the legs part only 0.2 m below the hips, and
+    the border centroid there put both hips 200-230 mm low on paper.toml's first frames of
+    standing-with-legs-apart poses, while the model's torso keeps its grown length; the
+    acquisition's fit of that model to those hips moved the whole body ~150 mm down (head
+    included; the next frame's head was then measured 190 mm off). The extension's voxels are
+    split between the legs by the plane midway between their border centroids, across the line
+    joining them."""
+    d = legs[0].joint - legs[1].joint
+    d = d - (d @ axis) * axis
+    if np.linalg.norm(d) < 1e-9:
+        return legs
+    d /= np.linalg.norm(d)
+    mid = 0.5 * (legs[0].joint + legs[1].joint)
+    side = (vs.pts - mid) @ d > 0.0
+    out = []
+    for L, own in zip(legs, (side, ~side)):
+        m = L.mask | (extension & own)
+        border = vs.touching(m, torso_mask)
+        if not border.any():
+            out.append(L)
+            continue
+        joint = vs.pts[border].mean(axis=0)
+        out.append(replace(L, mask=m, joint=joint, depth=float((joint - neck) @ axis)))
+    return out
 
 
 def place_joints(vs: VoxelSet, limbs: list[Limb], switches: TrackerConfig) -> list[Limb]:
