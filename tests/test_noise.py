@@ -30,19 +30,16 @@ def clean(tmp_path_factory):
     return _mpjpe(tmp_path_factory.mktemp("clean"), "clean", [])
 
 
-#: issue 14's target for 2 px of boundary noise with speckle (within 1.5x of clean) is not met:
-#: on noise.toml's 3 seeds 1.54-1.83x (session 8); this walk passed at 1.46x until the neck cone
-#: (tracker.neck_cone, session 8) moved a noisy frame's arm fit, now 1.64x (19.8 against 12.1 mm)
-BOUNDARY_NOT_MET = pytest.mark.xfail(strict=True, reason=(
-    "2 px boundary noise with 1 % speckle within 1.5x of clean: not met (noise.toml, 3 seeds: 1.54-1.83x; "
-    "this walk 1.64x with neck_cone, 1.46x without)"))
+#: this walk (40 frames, seed 1) flipped with small tracker changes: 1.46x until the neck cone
+#: (session 8), then 1.64x (a strict xfail), since session 9's width_refinement 1.41x (16.6 against
+#: 11.8 mm). Issue 14's target on noise.toml's 3 seeds is still not met for the speckled 2 px rows
+#: (1.58 and 1.59x; 1.44x without speckle): README "Where it is hard".
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("sets", [
     ["silhouettes.salt_pepper_rate=0.01"],
-    pytest.param(["silhouettes.salt_pepper_rate=0.01", "silhouettes.boundary_px=2", "voxels.boundary_offset_px=2"],
-                 marks=BOUNDARY_NOT_MET)],
+    ["silhouettes.salt_pepper_rate=0.01", "silhouettes.boundary_px=2", "voxels.boundary_offset_px=2"]],
     ids=["speckle", "boundary-2px-and-speckle"])
 def test_noisy_silhouettes_are_tracked_within_1_5x_of_clean(tmp_path, clean, sets):
     mpjpe, lost = _mpjpe(tmp_path, "noisy", sets)

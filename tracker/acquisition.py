@@ -146,14 +146,16 @@ class Acquired:
     stature_m: float
 
 
-def _half_width(vs: VoxelSet, centre: np.ndarray, axis: np.ndarray, u: np.ndarray) -> float:
+def _half_width(vs: VoxelSet, centre: np.ndarray, axis: np.ndarray, u: np.ndarray,
+                occ: np.ndarray | None = None) -> float:
     """Returns the torso's half-width along u at its middle: the median over both sides and
     three slabs (centre, ± one voxel along the axis) of the distance from the axis over which
     the voxels along u stay occupied (a gap of one voxel ends the run), + s/4 (module
-    docstring, step 3); 0 when the middle is empty."""
+    docstring, step 3); 0 when the middle is empty. occ: the occupancy to run over (the grid's
+    by default)."""
     s = vs.voxel_size
     g = vs.grid
-    occ = g.occupancy
+    occ = g.occupancy if occ is None else occ
     step = 0.25 * s
     k = np.arange(int(np.ceil(0.6 / step)))
     ext = []

@@ -90,6 +90,9 @@ class TrackerConfig:
     refine_tol_m: float = field(default=0.005, metadata={"range": (1e-5, 0.1)})
     #: longest refinement (frames) before it is turned off anyway
     refine_max_frames: int = field(default=40, metadata={"range": (0, 1000)})
+    #: with width_refinement: the frames (the acquisition's included) whose measured widths
+    #: the body's widths are the median of
+    width_frames: int = field(default=10, metadata={"range": (1, 1000)})
     #: declare the track lost when the fraction of voxels the model explains falls below
     lost_explained_fraction: float = field(default=0.5, metadata={"range": (0.0, 1.0)})
     #: ... or when the normalised innovation squared per measured coordinate exceeds this
@@ -185,6 +188,11 @@ class TrackerConfig:
     #: the extremity, a sum of its lengths); the paper feeds the posterior back as past leaves
     #: and measures bent limbs only
     length_error_model: bool | None = None
+    #: beyond the paper: the widths (torso half-width and half-depth, limb radii) are measured
+    #: again in each of the first width_frames frames, as acquisition measures them, and the
+    #: body's widths are their median (``Tracker._refine_widths``); the paper: the
+    #: acquisition's, from one frame
+    width_refinement: bool | None = None
     #: beyond the paper (with length_error_model): the learning network's prior makes each length
     #: a proportion of a hidden stature (``bayes_net._stature_prior_nodes``); the paper's network
     #: (as read here) makes every limb a proportion of the torso
@@ -217,7 +225,7 @@ SWITCHES: tuple[str, ...] = ("ekf_iterations", "ekf_converge", "limb_repair", "l
                              "cheap_reacquisition", "torso_from_prediction", "torso_elliptic",
                              "joint_flesh_to_torso", "part_fit_restart", "head_centre_cuts", "neck_cone", "head_profile",
                              "torso_width_run", "torso_width_fine", "torso_growth_bound", "torso_length_floor", "joined_limbs", "legs_from_torso_end", "joint_on_limb_axis",
-                             "length_error_model", "stature_prior", "twist_prior",
+                             "length_error_model", "width_refinement", "stature_prior", "twist_prior",
                              "torso_velocity")
 #: each switch's value per profile: "paper" turns every addition off, "full" turns it on
 PROFILES: dict[str, dict[str, object]] = {

@@ -53,6 +53,14 @@ straight limb is measured too (its extent to the fingertips / sole, a sum of its
 the acquisition frame is measured the same way from the acquired model's labeling
 (``Tracker._measurements``, with the error model it documents).
 
+Width refinement (beyond the paper, switch ``width_refinement``, ``Tracker._refine_widths``):
+each of the first ``width_frames`` frames (the acquisition's included) measures the torso's
+half-width and the limb radii as acquisition does, and once the last is measured the body's
+widths become their median (applied once: each change of the body perturbs the filter). The
+torso's depth stays as acquired (its run ran into the hull's ghost volume in front of and behind
+a walker). Measured (session 9): paper_cap widths 6.9 -> 5.3 %, noise.toml 2 px rows
+1.49 / 1.63 / 1.67x -> 1.44 / 1.58 / 1.59x of clean.
+
 Limb repair (beyond the paper, switch ``limb_repair``, ``Tracker._repair_limbs``): after the update, a limb whose
 measured points lie on average more than ``REPAIR_SIGMAS`` = 2.5 r_point from the model is
 re-posed by a multi-start fit of that limb's angles alone (the EKF's local minimum on a limb
@@ -75,17 +83,18 @@ import time
 import numpy as np
 
 from . import anthropometry as anth
-from .acquisition import BENT_DEG, UP, acquire
+from .acquisition import BENT_DEG, UP, _half_width, acquire
 from .bayes_net import LearningLengthNetwork, Measurement, length_network
 from .body import N_POINTS, N_STATE, PART_INDEX, POINT_INDEX, T, BodyModel, angle_index, angle_limits, clamp_state
 from .config import TrackerConfig
 from .ekf import EKF, ekf_params
 from .estimate import Estimate
-from .geometry import near_some_part
+from .geometry import near_some_part, part_frames
 from .grid import VoxelGrid
 from .head import find_head
 from .kinematics import points as model_points
 from .labeling import LIMBS, FrameLabels, label_mahalanobis, label_paper
+from .limb_acquisition import _radius_band
 from .pooling import fine_labels, pool, pool_factor
 from .voxels import VoxelSet
 
@@ -111,6 +120,8 @@ class Tracker:
         self.height_m: float | None = None
         self.refining = False
         self.refine_frames = 0
+        #: with width_refinement, each frame's measured widths so far (``_refine_widths``)
+        self._widths: list[dict] | None = None
         self.lost = True
         self.frame = 0
 
@@ -162,6 +173,10 @@ class Tracker:
         if c.limb_repair:
             x = self._repair_limbs(x, fl.points, fl.measured, vs)
         timings["ekf"] = 1e3 * (time.perf_counter() - t)
+        if c.width_refinement and self._widths is not None and len(self._widths) < c.width_frames:
+            t = time.perf_counter()
+            self._refine_widths(vs, fl, x)
+            timings["refine"] = timings.get("refine", 0.0) + 1e3 * (time.perf_counter() - t)
         mode = "tracking"
         if self.refining:
             t = time.perf_counter()
@@ -205,6 +220,7 @@ class Tracker:
         if first:
             self.body = acq.body
             self.height_m = acq.height_m
+            self._widths = [_widths_of(acq.body)]
             self.network.reset()
             self.refining = c.refine_max_frames > 0
             self.refine_frames = 0
@@ -383,6 +399,63 @@ class Tracker:
                                        float(np.hypot(0.5 * s, extra_sd) * scale)))
         return out
 
+    # -- widths (beyond the paper, switch width_refinement) -----------------------------
+    def _refine_widths(self, vs: VoxelSet, fl: FrameLabels, x: np.ndarray) -> None:
+        """Measures this frame's widths (``_measure_widths``); after ``width_frames`` frames sets
+        the body's to the median of every frame's, the acquisition's included.
+
+        The acquisition measures the widths on one frame; a silhouette dilated or eroded in
+        that frame (segmentation noise) makes every width of the run wrong (paper.toml's noisy
+        walks with 2 px: limb radii +30 %, torso width +17 %). The median over the first
+        ``width_frames`` frames takes each width where most frames put it; the body is changed
+        once, when the last of them is measured (changed every frame, paper.toml's MPJPE was the
+        same and a held-out jump lost a frame)."""
+        self._widths.append(self._measure_widths(vs, fl, x))
+        if len(self._widths) < self.config.width_frames:
+            return
+        med = {}
+        for key in self._widths[0]:
+            vals = [w[key] for w in self._widths if w.get(key) is not None]
+            med[key] = float(np.median(vals))
+        self.body = _with_widths(self.body, med)
+
+    def _measure_widths(self, vs: VoxelSet, fl: FrameLabels, x: np.ndarray) -> dict:
+        """Returns this frame's widths as acquisition measures them (``acquisition.fit_torso``,
+        ``limb_acquisition.fit_limb``): the torso's half-width (the run of occupied voxels
+        across its middle along the tracked torso's width axis, the arms' voxels left out: arms
+        hang against the torso while tracking; its depth is left as acquired: the run along
+        the depth reached into the hull's ghost volume in front of and behind a walker, +15 to
+        +38 % on held-out walks against the acquisition's +2 to +27 %) and each limb
+        part's radius (the band of its limb's voxels about the fitted axis), left and right
+        averaged; a width the frame does not show is None."""
+        b = self.body
+        stature = self.height_m + b.length("head")
+        avg = anth.average_body(stature)
+        out: dict = {"torso": None}
+        R, c, _ = part_frames(b, x)
+        i = PART_INDEX["torso"]
+        occ = vs.grid.occupancy.copy()
+        arm = np.isin(fl.labels, [PART_INDEX[p] for p in ("l_upper_arm", "r_upper_arm", "l_lower_arm", "r_lower_arm")])
+        occ[tuple(vs.idx[arm].T)] = False
+        w = _half_width(vs, c[i], R[i][:, 2], R[i][:, 1], occ)
+        if 0.0 < w <= anth.WIDTH_CAP * avg.half("torso")[1]:
+            out["torso"] = w
+        for key in ("upper_arm", "lower_arm", "thigh", "calf"):
+            vals = []
+            for limb, (up, low, *_j) in LIMBS.items():
+                if not (up.endswith(key) or low.endswith(key)) or limb not in fl.limb_fit:
+                    continue
+                anchor, a_up, elbow, a_low = fl.limb_fit[limb]
+                origin, a = (anchor, a_up) if up.endswith(key) else (elbow, a_low)
+                if a is None or origin is None:
+                    continue
+                r = _radius_band(vs.pts[fl.limb_masks[limb]], origin, a, b.length(f"l_{key}"),
+                                 anth.WIDTH_CAP * anth.RADIUS_FRACTION[key] * stature, few=None)
+                if r is not None:
+                    vals.append(r)
+            out[key] = float(np.mean(vals)) if vals else None
+        return out
+
     # -- lost-track test -------------------------------------------------------------
     def _explained(self, vs: VoxelSet, x: np.ndarray) -> float:
         if vs.M == 0 or self.body is None:
@@ -399,6 +472,29 @@ class Tracker:
 
     def _broad_P(self) -> np.ndarray:
         return np.diag(np.concatenate([np.full(3, 0.1 ** 2), np.full(4, 0.2 ** 2), np.full(16, 0.5 ** 2)]))
+
+
+def _widths_of(body: BodyModel) -> dict:
+    """Returns the widths ``_refine_widths`` refines, as the body has them: the torso's
+    (λ0, λ1) and each limb part's radius (the left one: acquisition makes them symmetric)."""
+    out = {"torso": float(body.half("torso")[1])}
+    for key in ("upper_arm", "lower_arm", "thigh", "calf"):
+        out[key] = float(body.half(f"l_{key}")[0])
+    return out
+
+
+def _with_widths(body: BodyModel, widths: dict) -> BodyModel:
+    """Returns the body with the widths of ``_widths_of``'s form; lengths kept, a limb's radius
+    at most half its length (as acquisition makes it)."""
+    lamT = body.half("torso")
+    w = min(max(widths["torso"], lamT[0]), lamT[2])
+    body = body.with_half("torso", (lamT[0], w, lamT[2]))
+    for key in ("upper_arm", "lower_arm", "thigh", "calf"):
+        for side in "lr":
+            h = body.half(f"{side}_{key}")[2]
+            r = min(widths[key], h)
+            body = body.with_half(f"{side}_{key}", (r, r, h))
+    return body
 
 
 def _lower_fractions(limb: str) -> tuple[float, float]:
