@@ -95,7 +95,8 @@ class TrackerConfig:
     width_frames: int = field(default=10, metadata={"range": (1, 1000)})
     #: declare the track lost when the fraction of voxels the model explains falls below
     lost_explained_fraction: float = field(default=0.5, metadata={"range": (0.0, 1.0)})
-    #: ... or when the normalised innovation squared per measured coordinate exceeds this
+    #: ... or when the normalised innovation squared per measured coordinate exceeds this and
+    #: the measured points stay off the updated model by more than r_point_m (rms per coordinate)
     lost_nis_per_dof: float = field(default=25.0, metadata={"range": (1.0, 1e6)})
 
     # -- switches: additions beyond the paper (None = as the profile says) ---------------

@@ -70,7 +70,11 @@ Lost-track test (beyond the paper, switch ``lost_track``; documented criteria): 
 the model explains fewer than ``lost_explained_fraction`` of the occupied voxels (a voxel is
 explained when it lies within ``EXPLAIN_GATE`` = 1.5 of some part, in units of the part
 inflated by one voxel), or when the normalised innovation squared per measured coordinate
-exceeds ``lost_nis_per_dof``, or when fewer than ``MIN_MEASURED`` points were measured. An
+exceeds ``lost_nis_per_dof`` and the measured points stay off the updated model by more than
+their noise (mean squared residual per coordinate above ``r_point_m``²: a large innovation that
+the update explains is a prediction that lagged a fast motion, not a loss; session 9: a jump's
+take-off at NIS 29 per dof, its points 0.56 r_point from the updated model on average, had been
+declared lost), or when fewer than ``MIN_MEASURED`` points were measured. An
 empty grid is ``lost`` at once, and nothing is invented: the estimate is the prediction with
 no measured points.
 """
@@ -185,7 +189,7 @@ class Tracker:
             mode = "refining" if self.refining else "tracking"
         explained = self._explained(vs, x)
         nis = self.ekf.last_nis
-        if c.lost_track and self._is_lost(fl, explained, nis):
+        if c.lost_track and self._is_lost(fl, explained, nis, x):
             self.lost = True
             mode = "lost"
         return Estimate(x=x, P=self.ekf.P, body=self.body, labels=fl.labels, points=fl.points,
@@ -463,12 +467,18 @@ class Tracker:
         pts = vs.pts[::EXPLAIN_STRIDE]            # a fraction needs no more than a sample
         return float(np.mean(near_some_part(pts, self.body, x, vs.voxel_size, EXPLAIN_GATE)))
 
-    def _is_lost(self, fl: FrameLabels, explained: float, nis: float) -> bool:
+    def _is_lost(self, fl: FrameLabels, explained: float, nis: float, x: np.ndarray) -> bool:
         c = self.config
         if fl.measured.sum() < MIN_MEASURED or explained < c.lost_explained_fraction:
             return True
         dof = max(self.ekf.last_dof, 1)
-        return bool(np.isfinite(nis) and nis / dof > c.lost_nis_per_dof)
+        if not (np.isfinite(nis) and nis / dof > c.lost_nis_per_dof):
+            return False
+        # a large innovation the update explained (the prediction lagged a fast motion) is no
+        # loss: lost only if the measured points also stay off the updated model by more than
+        # their own noise (r_point per coordinate)
+        r = (model_points(self.body, x) - fl.points)[fl.measured]
+        return bool(np.mean(r ** 2) > c.r_point_m ** 2)
 
     def _broad_P(self) -> np.ndarray:
         return np.diag(np.concatenate([np.full(3, 0.1 ** 2), np.full(4, 0.2 ** 2), np.full(16, 0.5 ** 2)]))
