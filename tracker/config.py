@@ -189,10 +189,10 @@ class TrackerConfig:
     #: the extremity, a sum of its lengths); the paper feeds the posterior back as past leaves
     #: and measures bent limbs only
     length_error_model: bool | None = None
-    #: beyond the paper: the widths (torso half-width and half-depth, limb radii) are measured
-    #: again in each of the first width_frames frames, as acquisition measures them, and the
-    #: body's widths are their median (``Tracker._refine_widths``); the paper: the
-    #: acquisition's, from one frame
+    #: beyond the paper: the widths (torso half-width, limb radii; the depth stays as acquired)
+    #: are measured again in each of the first width_frames frames, as acquisition measures
+    #: them, and the body's widths are set once to their median (``Tracker._refine_widths``);
+    #: the paper: the acquisition's, from one frame
     width_refinement: bool | None = None
     #: beyond the paper (with length_error_model): the learning network's prior makes each length
     #: a proportion of a hidden stature (``bayes_net._stature_prior_nodes``); the paper's network

@@ -31,17 +31,17 @@ MIN_LIMB_FRACTION = 0.025
 
 
 def _radius_band(pts: np.ndarray, anchor: np.ndarray, axis: np.ndarray, length: float,
-                 max_r: float, few: float | None = -1.0) -> float | None:
+                 max_r: float, average_when_few: bool = True) -> float | None:
     """Returns sqrt(2 · median d⊥²) (a solid cylinder's radius; the median, because the
     visual hull's ghost volume adds a tail of far voxels) of the points within max_r of the
-    axis over the middle 0.2 .. 0.8 of the segment, at most max_r; when there are too few,
-    ``few``, by default (-1) the average radius max_r / WIDTH_CAP."""
+    axis over the middle 0.2 .. 0.8 of the segment, at most max_r; when there are too few, the
+    average radius max_r / WIDTH_CAP, or None without ``average_when_few``."""
     d = pts - anchor
     along = d @ axis
     perp2 = np.sum(d * d, axis=1) - along ** 2
     sel = (along >= 0.2 * length) & (along <= 0.8 * length) & (perp2 <= max_r * max_r)
     if sel.sum() < 3:
-        return max_r / anth.WIDTH_CAP if few == -1.0 else few
+        return max_r / anth.WIDTH_CAP if average_when_few else None
     return min(float(np.sqrt(2.0 * np.median(perp2[sel]))), max_r)
 
 

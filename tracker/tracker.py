@@ -434,29 +434,30 @@ class Tracker:
         averaged; a width the frame does not show is None."""
         b = self.body
         stature = self.height_m + b.length("head")
-        avg = anth.average_body(stature)
-        out: dict = {"torso": None}
+        out: dict = dict.fromkeys(("torso", *_LIMB_WIDTH_KEYS))
         R, c, _ = part_frames(b, x)
         i = PART_INDEX["torso"]
         occ = vs.grid.occupancy.copy()
         arm = np.isin(fl.labels, [PART_INDEX[p] for p in ("l_upper_arm", "r_upper_arm", "l_lower_arm", "r_lower_arm")])
         occ[tuple(vs.idx[arm].T)] = False
         w = _half_width(vs, c[i], R[i][:, 2], R[i][:, 1], occ)
-        if 0.0 < w <= anth.WIDTH_CAP * avg.half("torso")[1]:
+        if 0.0 < w <= anth.WIDTH_CAP * (anth.TORSO_HALF_FRACTION[1] * stature):
             out["torso"] = w
-        for key in ("upper_arm", "lower_arm", "thigh", "calf"):
-            vals = []
-            for limb, (up, low, *_j) in LIMBS.items():
-                if not (up.endswith(key) or low.endswith(key)) or limb not in fl.limb_fit:
-                    continue
-                anchor, a_up, elbow, a_low = fl.limb_fit[limb]
-                origin, a = (anchor, a_up) if up.endswith(key) else (elbow, a_low)
+        radii: dict[str, list[float]] = {key: [] for key in _LIMB_WIDTH_KEYS}
+        for limb, (up, low, *_j) in LIMBS.items():
+            if limb not in fl.limb_fit:
+                continue
+            anchor, a_up, elbow, a_low = fl.limb_fit[limb]
+            pts = vs.pts[fl.limb_masks[limb]]
+            for part, origin, a in ((up, anchor, a_up), (low, elbow, a_low)):
                 if a is None or origin is None:
                     continue
-                r = _radius_band(vs.pts[fl.limb_masks[limb]], origin, a, b.length(f"l_{key}"),
-                                 anth.WIDTH_CAP * anth.RADIUS_FRACTION[key] * stature, few=None)
+                key = part[2:]
+                r = _radius_band(pts, origin, a, b.length(part),
+                                 anth.WIDTH_CAP * anth.RADIUS_FRACTION[key] * stature, average_when_few=False)
                 if r is not None:
-                    vals.append(r)
+                    radii[key].append(r)
+        for key, vals in radii.items():
             out[key] = float(np.mean(vals)) if vals else None
         return out
 
@@ -484,11 +485,15 @@ class Tracker:
         return np.diag(np.concatenate([np.full(3, 0.1 ** 2), np.full(4, 0.2 ** 2), np.full(16, 0.5 ** 2)]))
 
 
+#: the limb parts whose radius ``Tracker._refine_widths`` refines (each side's the same)
+_LIMB_WIDTH_KEYS = ("upper_arm", "lower_arm", "thigh", "calf")
+
+
 def _widths_of(body: BodyModel) -> dict:
     """Returns the widths ``_refine_widths`` refines, as the body has them: the torso's
-    (λ0, λ1) and each limb part's radius (the left one: acquisition makes them symmetric)."""
+    half-width λ1 and each limb part's radius (the left one: acquisition makes them symmetric)."""
     out = {"torso": float(body.half("torso")[1])}
-    for key in ("upper_arm", "lower_arm", "thigh", "calf"):
+    for key in _LIMB_WIDTH_KEYS:
         out[key] = float(body.half(f"l_{key}")[0])
     return out
 
@@ -499,7 +504,7 @@ def _with_widths(body: BodyModel, widths: dict) -> BodyModel:
     lamT = body.half("torso")
     w = min(max(widths["torso"], lamT[0]), lamT[2])
     body = body.with_half("torso", (lamT[0], w, lamT[2]))
-    for key in ("upper_arm", "lower_arm", "thigh", "calf"):
+    for key in _LIMB_WIDTH_KEYS:
         for side in "lr":
             h = body.half(f"{side}_{key}")[2]
             r = min(widths[key], h)
