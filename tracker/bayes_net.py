@@ -259,7 +259,13 @@ class LearningLengthNetwork:
     def reset(self) -> None:
         """Forgets every measurement (a new person, or a new acquisition)."""
         self._all: list[Measurement] = []       # every valid measurement so far
-        self._used: list[bool] = []             # whether the gate let it in, as of the last update
+        self._used = np.zeros(0, bool)          # whether the gate let it in, as of the last update
+        # the same as arrays (one row per measurement): leaf index in _LEAVES, value, sigma,
+        # bias; the gate and the per-leaf means are computed on them
+        self._leaf = np.zeros(0, int)
+        self._val = np.zeros(0)
+        self._sig = np.zeros(0)
+        self._bias = np.zeros(0)
         self.rejected = 0
 
     @staticmethod
@@ -268,23 +274,22 @@ class LearningLengthNetwork:
             return SUM_LEAVES[leaf]
         if leaf in _DIRECT:
             return _DIRECT[leaf], (1.0,)
-        raise ValueError(f"unknown measured leaf {leaf!r}; expected one of {sorted((*_DIRECT, *SUM_LEAVES))}")
+        raise ValueError(f"unknown measured leaf {leaf!r}; expected one of {sorted(_LEAVES)}")
 
-    def leaf_estimate(self, leaf: str, used: list[bool] | None = None) -> tuple[float, float] | None:
+    def leaf_estimate(self, leaf: str, used: np.ndarray | None = None) -> tuple[float, float] | None:
         """Returns (m̄, its error variance σ_b² + 1/Σ 1/σ_i²) of a leaf over the measurements the
         gate let in, None if it has none."""
-        used = self._used if used is None else used
-        ms = [m for m, u in zip(self._all, used) if u and m.leaf == leaf]
-        if not ms:
+        used = self._used if used is None else np.asarray(used, bool)
+        sel = used & (self._leaf == _LEAVES.index(leaf))
+        if not sel.any():
             return None
-        w = np.array([1.0 / m.sigma ** 2 for m in ms])
-        v = np.array([m.value for m in ms])
-        bias = max(m.bias for m in ms)
-        return float(w @ v / w.sum()), bias ** 2 + 1.0 / float(w.sum())
+        w = 1.0 / self._sig[sel] ** 2
+        return float(w @ self._val[sel] / w.sum()), float(self._bias[sel].max()) ** 2 + 1.0 / float(w.sum())
 
-    def _posterior(self, height: float, used: list[bool]) -> tuple[dict[str, float], np.ndarray]:
+    def _posterior(self, height: float, used: np.ndarray) -> tuple[dict[str, float], np.ndarray]:
         nodes, ev = list(self._prior_nodes), {"Height": float(height)}
-        for leaf in dict.fromkeys(m.leaf for m, u in zip(self._all, used) if u):
+        for li in dict.fromkeys(self._leaf[used].tolist()):
+            leaf = _LEAVES[li]
             mean, var = self.leaf_estimate(leaf, used)
             parents, beta = self._parents(leaf)
             nodes.append(Node(leaf, parents, beta, 0.0, math.sqrt(var)))
@@ -297,14 +302,14 @@ class LearningLengthNetwork:
         """Returns (the posterior mean lengths by hidden name, their covariance in HIDDEN order)."""
         return self._posterior(height, self._used)
 
-    def _within_gate(self, m: Measurement, mean: dict[str, float], cov: np.ndarray) -> bool:
-        parents, beta = self._parents(m.leaf)
-        g = np.zeros(len(HIDDEN))
-        for p, b in zip(parents, beta):
-            g[HIDDEN.index(p)] = b
-        pred = float(sum(b * mean[p] for p, b in zip(parents, beta)))
-        var = float(g @ cov @ g) + m.sigma ** 2 + m.bias ** 2
-        return abs(m.value - pred) <= self.gate * math.sqrt(var)
+    def _within_gate(self, mean: dict[str, float], cov: np.ndarray, rows: slice = slice(None)) -> np.ndarray:
+        """Returns (n,) bool: whether each measurement of rows lies within ``gate`` standard
+        deviations of the posterior's prediction of its leaf (the prediction's and the
+        measurement's variances summed)."""
+        G = _LEAF_GAINS[self._leaf[rows]]                       # (n, len(HIDDEN))
+        pred = G @ np.array([mean[h] for h in HIDDEN])
+        var = np.einsum("ij,jk,ik->i", G, cov, G) + self._sig[rows] ** 2 + self._bias[rows] ** 2
+        return np.abs(self._val[rows] - pred) <= self.gate * np.sqrt(var)
 
     def update(self, measurements, height: float) -> dict[str, float]:
         """Adds this frame's measurements (an iterable of ``Measurement``) and returns the
@@ -316,24 +321,46 @@ class LearningLengthNetwork:
         it was alone (a first frame with the legs held together) is dropped once good
         measurements outvote it."""
         mean, cov = self.posterior(height)
+        new = []
         for m in measurements:
             if not (m.leaf and np.isfinite(m.value) and m.value > 0 and m.sigma > 0 and np.isfinite(m.sigma)):
                 continue
             self._parents(m.leaf)
-            self._all.append(m)
-            self._used.append(self._within_gate(m, mean, cov))
+            new.append(m)
+        if new:
+            n0 = len(self._all)
+            self._all.extend(new)
+            self._leaf = np.r_[self._leaf, [_LEAVES.index(m.leaf) for m in new]]
+            self._val = np.r_[self._val, [m.value for m in new]]
+            self._sig = np.r_[self._sig, [m.sigma for m in new]]
+            self._bias = np.r_[self._bias, [m.bias for m in new]]
+            self._used = np.r_[self._used, self._within_gate(mean, cov, slice(n0, None))]
         for _ in range(GATE_ROUNDS):
             mean, cov = self.posterior(height)
-            used = [self._within_gate(m, mean, cov) for m in self._all]
-            if used == self._used:
+            used = self._within_gate(mean, cov)
+            if np.array_equal(used, self._used):
                 break
             self._used = used
-        self.rejected = int(len(self._used) - sum(self._used))
+        self.rejected = int(len(self._used) - self._used.sum())
         return self.posterior(height)[0]
+
+
+#: the learning network's measured leaves, and per leaf its weights on the HIDDEN lengths
+_LEAVES: tuple[str, ...] = (*_DIRECT, *SUM_LEAVES)
+
+
+def _leaf_gains() -> np.ndarray:
+    G = np.zeros((len(_LEAVES), len(HIDDEN)))
+    for i, leaf in enumerate(_LEAVES):
+        parents, beta = LearningLengthNetwork._parents(leaf)
+        for p, b in zip(parents, beta):
+            G[i, HIDDEN.index(p)] = b
+    return G
 
 
 #: rounds of re-gating every measurement against the posterior (``LearningLengthNetwork.update``)
 GATE_ROUNDS = 3
+_LEAF_GAINS = _leaf_gains()
 
 
 def _stature_prior_nodes(height_sigma_m: float, prior_cv: float, k: float) -> tuple[Node, ...]:

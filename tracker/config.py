@@ -93,6 +93,9 @@ class TrackerConfig:
     #: with width_refinement: the frames (the acquisition's included) whose measured widths
     #: the body's widths are the median of
     width_frames: int = field(default=10, metadata={"range": (1, 1000)})
+    #: with bend_joint_lengths: the bent knees (left and right count apart) the thigh's length is
+    #: learned from before the network stops
+    bent_frames: int = field(default=8, metadata={"range": (1, 1000)})
     #: declare the track lost when the fraction of voxels the model explains falls below
     lost_explained_fraction: float = field(default=0.5, metadata={"range": (0.0, 1.0)})
     #: ... or when the normalised innovation squared per measured coordinate exceeds this and
@@ -198,6 +201,12 @@ class TrackerConfig:
     #: a proportion of a hidden stature (``bayes_net._stature_prior_nodes``); the paper's network
     #: (as read here) makes every limb a proportion of the torso
     stature_prior: bool | None = None
+    #: beyond the paper (with length_error_model): once the lengths have settled, a leg bent by
+    #: 40-110° measures its thigh, the hip to the knee where the lines through the middles of
+    #: thigh and calf meet (``tracker.tracker._bent_joint``), and the network keeps learning from
+    #: those alone until ``bent_frames`` knees have been measured; the paper: refinement stops
+    #: once the lengths stop changing
+    bend_joint_lengths: bool | None = None
     #: beyond the paper: a weak prior on the shoulders' axial rotation, a pseudo-measurement of
     #: its neutral 0 after the EKF's update wherever the points leave the twist more uncertain
     #: than ``twist_prior_deg`` (``tracker.ekf``): it holds a twist the points do not determine
@@ -226,7 +235,7 @@ SWITCHES: tuple[str, ...] = ("ekf_iterations", "ekf_converge", "limb_repair", "l
                              "cheap_reacquisition", "torso_from_prediction", "torso_elliptic",
                              "joint_flesh_to_torso", "part_fit_restart", "head_centre_cuts", "neck_cone", "head_profile",
                              "torso_width_run", "torso_width_fine", "torso_growth_bound", "torso_length_floor", "joined_limbs", "legs_from_torso_end", "joint_on_limb_axis",
-                             "length_error_model", "width_refinement", "stature_prior", "twist_prior",
+                             "length_error_model", "width_refinement", "stature_prior", "bend_joint_lengths", "twist_prior",
                              "torso_velocity")
 #: each switch's value per profile: "paper" turns every addition off, "full" turns it on
 PROFILES: dict[str, dict[str, object]] = {

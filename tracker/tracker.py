@@ -53,6 +53,23 @@ straight limb is measured too (its extent to the fingertips / sole, a sum of its
 the acquisition frame is measured the same way from the acquired model's labeling
 (``Tracker._measurements``, with the error model it documents).
 
+Bent knees (beyond the paper, switch ``bend_joint_lengths``, with ``length_error_model``): a
+straight leg's voxels give only its total, so the acquisition's split of it between thigh and
+calf is the table's (and every motion holds its limbs straight for its first 13 frames or more).
+Until the lengths first settle (the ``refining`` frames) the network is fed as without the
+switch; after, in ``tracking`` mode, a leg bent by at least ``BEND_JOINT_DEG`` = 40° (and at
+most ``FOLD_DEG`` = 110°) measures its thigh, the distance from the hip to the knee where the
+lines through the thigh's and the calf's middles meet (``_bent_joint``), until ``bent_frames``
+knees have been measured and the lengths settle again. Left out, measured on held-out captures
+and postures: the arms (an upper arm measured so went 6 -> 10 % off on the folded-elbow posture,
+whose held elbow then missed its 10° by 1.2°, and 5 -> 7 % off in paper.toml's jumps), the lower
+length of a bent limb (its extent to the hand / foot moved held-out calves 4-5 % off) and the
+straight limbs' totals on every frame (they pulled held-out walkers' arms from 3 to 6-10 % off:
+their persistent error is larger than the error model's σ_b). Measured (session 10, saved
+voxels re-tracked): paper_cap MPJPE mean 16.5 -> 15.8 mm, knee MAE 3.13 -> 2.78°, the worst
+length error at the last frame median 7.7 -> 6.2 %; held-out captures 16.6 -> 16.2 and 12.7 ->
+12.6 mm; noise.toml's 2 px rows unchanged at 1.44 / 1.58 / 1.59x of clean.
+
 Width refinement (beyond the paper, switch ``width_refinement``, ``Tracker._refine_widths``):
 each of the first ``width_frames`` frames (the acquisition's included) measures the torso's
 half-width and the limb radii as acquisition does, and once the last is measured the body's
@@ -124,6 +141,10 @@ class Tracker:
         self.height_m: float | None = None
         self.refining = False
         self.refine_frames = 0
+        #: with bend_joint_lengths: whether the paper's refinement is over and the network learns
+        #: from bent knees (in tracking mode), whether that is done, and the knees measured so far
+        self._joints_phase = self._joints_done = False
+        self._knees = 0
         #: with width_refinement, each frame's measured widths so far (``_refine_widths``)
         self._widths: list[dict] | None = None
         self.lost = True
@@ -182,7 +203,7 @@ class Tracker:
             self._refine_widths(vs, fl, x)
             timings["refine"] = timings.get("refine", 0.0) + 1e3 * (time.perf_counter() - t)
         mode = "tracking"
-        if self.refining:
+        if self.refining or (self._joints_phase and not self._joints_done):
             t = time.perf_counter()
             self._refine(vs, fl)
             timings["refine"] = 1e3 * (time.perf_counter() - t)
@@ -226,6 +247,8 @@ class Tracker:
             self.height_m = acq.height_m
             self._widths = [_widths_of(acq.body)]
             self.network.reset()
+            self._knees = 0
+            self._joints_phase = self._joints_done = False
             self.refining = c.refine_max_frames > 0
             self.refine_frames = 0
             if self.refining:
@@ -320,7 +343,7 @@ class Tracker:
     def _refine(self, vs: VoxelSet, fl: FrameLabels) -> None:
         c = self.config
         if self._learning:
-            meas = self._measurements(vs, fl)
+            meas = self._measurements(vs, fl, joints_only=self._joints_phase)
             measured_any = bool(meas)
         else:
             meas = self._measure_lengths(vs, fl)
@@ -330,8 +353,16 @@ class Tracker:
         self._apply_lengths(new)
         self.refine_frames += 1
         change = max(abs(new[k] - old[k]) for k in new)
-        if (measured_any and change < c.refine_tol_m) or self.refine_frames >= c.refine_max_frames:
+        settled = measured_any and change < c.refine_tol_m
+        if self._joints_phase:
+            # the thigh is determined only once the knees bend: it is learned until it has
+            # bent_frames knees (however long that takes: a dance's knees bend at frame 62)
+            self._knees += sum(m.leaf == "ThM" for m in meas)
+            self._joints_done = settled and self._knees >= c.bent_frames
+        elif settled or self.refine_frames >= c.refine_max_frames:
             self.refining = False
+            # with bend_joint_lengths the network goes on learning from bent joints, in tracking
+            self._joints_phase = self._learning and bool(c.bend_joint_lengths)
 
     def _lengths(self) -> dict[str, float]:
         b = self.body
@@ -361,7 +392,7 @@ class Tracker:
             acc[nl].append(ext * f / (f + extra))
         return {k: (float(np.mean(v)) if v else None) for k, v in acc.items()}
 
-    def _measurements(self, vs: VoxelSet, fl: FrameLabels) -> list[Measurement]:
+    def _measurements(self, vs: VoxelSet, fl: FrameLabels, joints_only: bool = False) -> list[Measurement]:
         """Returns this frame's length measurements for the learning network (beyond the
         paper, ``length_error_model``), each side separately.
 
@@ -374,6 +405,10 @@ class Tracker:
         border); persistent half a voxel (the hull stands proud of the body by about that at
         the ends) and, for a length that includes a hand or foot the model does not have, the
         between-person spread of that hand / ankle height (``anthropometry.LENGTH_CV``).
+
+        ``joints_only`` (``bend_joint_lengths``, beyond the paper, once the lengths have settled):
+        a bent leg gives its thigh's length alone, from the knee ``_bent_joint`` finds (none
+        where it finds none); a straight leg and the arms nothing.
         """
         s = vs.voxel_size
         H = self.height_m / (1.0 - anth.LENGTH_FRACTION["head"]) if self.height_m else anth.REFERENCE_STATURE_M
@@ -390,7 +425,13 @@ class Tracker:
             pts = vs.pts[fl.limb_masks[limb]]
             if len(pts) < 3:
                 continue
-            if a_low is None or float(a_up @ a_low) > cos_bent:
+            straight = a_low is None or float(a_up @ a_low) > cos_bent
+            if joints_only:
+                L_up = 0.0 if straight or arm else _bent_joint_length(pts, fit, self.body, limb, s)
+                if L_up > 0.0:
+                    out.append(Measurement("ThM", L_up, s, 0.5 * s))
+                continue
+            if straight:
                 ext = float(np.max((pts - anchor) @ a_up)) + 0.5 * s
                 out.append(Measurement("ArmM" if arm else "LegM", ext, s, float(np.hypot(0.5 * s, extra_sd))))
                 continue
@@ -535,6 +576,94 @@ def _bent_limb_extents(vs: VoxelSet, fl: FrameLabels, body: BodyModel, limb: str
     if len(lower) < 3:
         return L_up, None
     return L_up, float(np.max((lower - elbow) @ a_low)) + 0.5 * s
+
+
+#: the least angle (deg) between a bent limb's two lines at which ``_bent_joint`` places a joint,
+#: and the largest bend (deg) it accepts (a limb folded further lies along itself)
+BEND_JOINT_DEG = 40.0
+FOLD_DEG = 110.0
+
+
+def _bent_joint(pts: np.ndarray, anchor: np.ndarray, joint: np.ndarray, a_low: np.ndarray, r_up: float,
+                r_low: float, L_low: float, s: float, rounds: int = 3,
+                min_deg: float = BEND_JOINT_DEG) -> tuple[np.ndarray, np.ndarray] | None:
+    """Returns (the middle joint (3,), the lower part's axis (3,)) of a bent limb whose voxels
+    are pts (N, 3), None where the voxels do not determine it.
+
+    The joint is where the lines through the middles of the two parts meet: the upper part's
+    voxels from one radius past the shoulder / hip to one radius short of the joint, the lower
+    part's from one radius past it to 0.7 of its length (no hand or foot), each within 1.5 radii
+    + a voxel of its axis, a line by principal axis each; from the labeling's joint and lower
+    axis, ``rounds`` times. A joint's neighbourhood is left out because the hull fills the bend's
+    inside there (one polyline fitted to every voxel put a walker's thigh 5-12 % short at 20-60°
+    of knee flexion; the two middles' lines, from the labeling's joint: the knee 13 mm from the
+    true one, the thigh 2.5 % short from the model's hip and 0.5 % from the true one, medians
+    of 690 limb-frames bent 40° or more in paper.toml's 15 walks, 8 % of them without a joint).
+    None when a part has fewer than 4 such voxels, or the lines are less than ``min_deg``
+    apart (their meeting point is ill-conditioned) or pass more than a radius apart."""
+    k, d2 = np.asarray(joint, float), np.asarray(a_low, float)
+    cos_bent, cos_fold = np.cos(np.radians(min_deg)), np.cos(np.radians(FOLD_DEG))
+    for _ in range(rounds):
+        Lu = float(np.linalg.norm(k - anchor))
+        if Lu <= 2.0 * r_up:
+            return None
+        d1 = (k - anchor) / Lu
+        up = _near_axis(pts, anchor, d1, r_up, Lu - r_up, 1.5 * r_up + s)
+        low = _near_axis(pts, k, d2, r_low, 0.7 * L_low, 1.5 * r_low + s)
+        if len(up) < 4 or len(low) < 4:
+            return None
+        (c1, d1), (c2, d2) = _principal_line(up), _principal_line(low)
+        if abs(float(d1 @ d2)) > cos_bent:
+            return None
+        k, gap = _closest_point(c1, d1, c2, d2)
+        if gap > max(r_up, r_low):
+            return None
+        if float(d2 @ (c2 - k)) < 0.0:
+            d2 = -d2
+        if float(d1 @ (c1 - anchor)) < 0.0:
+            d1 = -d1
+        if float(d1 @ d2) < cos_fold:
+            return None                 # folded back: the two parts' voxels lie side by side
+    return k, d2
+
+
+def _near_axis(pts: np.ndarray, origin: np.ndarray, axis: np.ndarray, t0: float, t1: float,
+               radius: float) -> np.ndarray:
+    """Returns the points whose projection on the axis from origin lies in (t0, t1) and that lie
+    within radius of it."""
+    d = pts - origin
+    t = d @ axis
+    perp = np.linalg.norm(d - t[:, None] * axis, axis=1)
+    return pts[(t > t0) & (t < t1) & (perp < radius)]
+
+
+def _principal_line(pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Returns (centroid, unit direction): the points' principal axis."""
+    c = pts.mean(axis=0)
+    return c, np.linalg.eigh((pts - c).T @ (pts - c))[1][:, 2]
+
+
+def _closest_point(c1: np.ndarray, d1: np.ndarray, c2: np.ndarray, d2: np.ndarray) -> tuple[np.ndarray, float]:
+    """Returns (the midpoint of the closest points of the lines c1 + s d1 and c2 + t d2 (unit,
+    not parallel), their distance)."""
+    w = c1 - c2
+    b, d, e = float(d1 @ d2), float(d1 @ w), float(d2 @ w)
+    den = 1.0 - b * b
+    p1 = c1 + (b * e - d) / den * d1
+    p2 = c2 + (e - b * d) / den * d2
+    return 0.5 * (p1 + p2), float(np.linalg.norm(p1 - p2))
+
+
+def _bent_joint_length(pts: np.ndarray, fit: tuple, body: BodyModel, limb: str, s: float) -> float:
+    """Returns a bent limb's upper length: the shoulder / hip to the joint ``_bent_joint`` finds,
+    0 when it finds none (beyond the paper, ``bend_joint_lengths``); pts (N, 3): the limb's
+    voxels, fit: its ``FrameLabels.limb_fit``."""
+    up, low, *_j = LIMBS[limb]
+    anchor, _a_up, elbow, a_low = fit
+    lam = body.lam_array
+    found = _bent_joint(pts, anchor, elbow, a_low, max(lam[PART_INDEX[up]][0], s),
+                        max(lam[PART_INDEX[low]][0], s), 2.0 * lam[PART_INDEX[low]][2], s)
+    return 0.0 if found is None else float(np.linalg.norm(found[0] - anchor))
 
 
 def _limb_support(body: BodyModel, x: np.ndarray, pidx: np.ndarray, vs: VoxelSet, n: int = 4) -> float:
