@@ -258,14 +258,13 @@ class LearningLengthNetwork:
 
     def reset(self) -> None:
         """Forgets every measurement (a new person, or a new acquisition)."""
-        self._all: list[Measurement] = []       # every valid measurement so far
-        self._used = np.zeros(0, bool)          # whether the gate let it in, as of the last update
-        # the same as arrays (one row per measurement): leaf index in _LEAVES, value, sigma,
-        # bias; the gate and the per-leaf means are computed on them
+        # every valid measurement so far, one row each: leaf index in _LEAVES, value, sigma,
+        # bias, and whether the gate let it in as of the last update
         self._leaf = np.zeros(0, int)
         self._val = np.zeros(0)
         self._sig = np.zeros(0)
         self._bias = np.zeros(0)
+        self._used = np.zeros(0, bool)
         self.rejected = 0
 
     @staticmethod
@@ -328,8 +327,7 @@ class LearningLengthNetwork:
             self._parents(m.leaf)
             new.append(m)
         if new:
-            n0 = len(self._all)
-            self._all.extend(new)
+            n0 = len(self._val)
             self._leaf = np.r_[self._leaf, [_LEAVES.index(m.leaf) for m in new]]
             self._val = np.r_[self._val, [m.value for m in new]]
             self._sig = np.r_[self._sig, [m.sigma for m in new]]
