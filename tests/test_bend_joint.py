@@ -1,5 +1,5 @@
 """A bent limb's middle joint from its voxels (switch ``bend_joint_lengths``,
-``tracker.tracker._bent_joint``).
+``tracker.body_measures.bent_joint``).
 
 The geometry is checked from 30° (``min_deg`` lowered); the tracker measures from
 ``BEND_JOINT_DEG``. The voxels of two capsules (an upper and a lower part, radii and lengths of a thigh and calf)
@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 from scipy.optimize import least_squares
 
-from tracker.tracker import BEND_JOINT_DEG, FOLD_DEG, _bent_joint
+from tracker.body_measures import BEND_JOINT_DEG, FOLD_DEG, bent_joint as _bent_joint
 
 S = 0.025
 L_UP, L_LOW, R_UP, R_LOW = 0.42, 0.40, 0.07, 0.05

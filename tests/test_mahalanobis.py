@@ -99,7 +99,7 @@ def test_a_hand_or_foot_does_not_move_the_lower_parts(voxel_size):
 
 
 def test_limb_fits_for_the_refinement_are_the_model_s_joints_and_axes():
-    # The length network is fed from the labeling's limb fits (Tracker._measure_lengths): the
+    # The length network is fed from the labeling's limb fits (body_measures.measure_lengths): the
     # labeling before gave none, so with the baseline the refinement always ran to
     # refine_max_frames. Each fit: anchor at the shoulder / hip, the upper axis, the elbow / knee
     # and the lower axis, which on the model's own parts are the model's (within a voxel, 10°).

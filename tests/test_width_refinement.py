@@ -19,7 +19,8 @@ from bench.sensing.geom_voxels import voxelize_geoms
 from bench.world.sequence import generate_sequence
 from tracker import TrackerConfig
 from tracker.grid import VoxelGrid
-from tracker.tracker import Tracker, _widths_of, _with_widths
+from tracker.body_measures import widths_of as _widths_of, with_widths as _with_widths
+from tracker.tracker import Tracker
 
 VOXEL = 0.025
 FRAMES = TrackerConfig().width_frames

@@ -203,7 +203,7 @@ class TrackerConfig:
     stature_prior: bool | None = None
     #: beyond the paper (with length_error_model): once the lengths have settled, a leg bent by
     #: 40-110° measures its thigh, the hip to the knee where the lines through the middles of
-    #: thigh and calf meet (``tracker.tracker._bent_joint``), and the network keeps learning from
+    #: thigh and calf meet (``tracker.body_measures.bent_joint``), and the network keeps learning from
     #: those alone until ``bent_frames`` knees have been measured; the paper: refinement stops
     #: once the lengths stop changing
     bend_joint_lengths: bool | None = None
