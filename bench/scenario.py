@@ -157,8 +157,8 @@ class VoxelsConfig:
     #: (false: carve the silhouettes as given)
     remove_specks: bool = True
     #: the most a camera's silhouette boundary may be offset (eroded or dilated as a whole, px):
-    #: each camera's offset is estimated against the others and undone, and the carve tolerates
-    #: half of it (tracker.boundary_offsets; 0: carve the silhouettes as they are)
+    #: each camera's offset is estimated against the others and undone before carving
+    #: (tracker.boundary_offsets; 0: carve the silhouettes as they are)
     boundary_offset_px: float = field(default=0.0, metadata=_r(0.0, 16.0))
 
 

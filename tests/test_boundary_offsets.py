@@ -3,8 +3,8 @@ a trunk and a forearm-thin capsule (round shapes, as a body is: a flat face agai
 grid biases the estimate by up to half a voxel's footprint, see the module) rendered by the default rig, each camera's silhouette then
 eroded or dilated by a known number of pixels with OpenCV's morphology (not the signed distances
 the estimate uses). The estimate recovers the offsets to well under a pixel, finds none in the
-rendered silhouettes, and its carve keeps the thin capsule that the plain carve cuts apart,
-without growing past the clean hull carved with the tolerance."""
+rendered silhouettes, and its carve keeps the thin capsule that the plain carve cuts apart and
+lies within the estimate's error (under a pixel) of the clean hull on either side."""
 
 from types import SimpleNamespace
 
@@ -62,13 +62,13 @@ def test_the_offsets_are_recovered_and_none_found_in_clean_silhouettes(scene):
     assert np.abs(err).max() <= 0.8 and np.sqrt(np.mean(err ** 2)) <= 0.5, noisy.offsets_px
 
 
-def test_the_carve_keeps_the_thin_part_and_stays_within_the_tolerant_clean_hull(scene):
+def test_the_carve_keeps_the_thin_part_and_lies_within_a_pixel_of_the_clean_hull(scene):
     masks, hull, (xpos, xmat) = scene[0], scene[2], scene[3]
     g = hull.carve(masks).grid
     clean = g.occupancy
     noisy = _offset(masks, OFFSETS)
     plain = hull.carve(noisy).grid.occupancy
-    tolerant = carve_with_boundary_offsets(hull, noisy, 2).hull.grid.occupancy
+    undone = carve_with_boundary_offsets(hull, noisy, 2).hull.grid.occupancy
     # the thin part: the clean hull's voxels whose centres lie inside the capsule
     idx = g.occupied_indices()
     local = (g.centers(idx) - xpos[2]) @ xmat[2]                 # the capsule's axis is its local z
@@ -77,12 +77,14 @@ def test_the_carve_keeps_the_thin_part_and_stays_within_the_tolerant_clean_hull(
     arm_hull[tuple(idx[np.hypot(np.hypot(local[:, 0], local[:, 1]), axis_gap) <= 0.035].T)] = True
     assert arm_hull.sum() >= 15
     assert (plain & arm_hull).sum() <= 0.5 * arm_hull.sum()     # the eroded cameras cut it apart
-    assert (tolerant & arm_hull).sum() >= 0.9 * arm_hull.sum()
-    assert (tolerant & clean).sum() >= 0.97 * clean.sum()
-    # never beyond the clean silhouettes dilated by the tolerance and the estimate's error (2 px)
-    wide = hull.carve(_offset(masks, [2] * len(masks))).grid.occupancy
-    assert not (tolerant & ~wide).any()
-    assert tolerant.sum() <= wide.sum()
+    assert (undone & arm_hull).sum() >= 0.9 * arm_hull.sum()
+    # the offsets are recovered to under a pixel (the test above), so the carve lies between the
+    # clean silhouettes eroded and dilated by one pixel, carved the plain way
+    narrow = hull.carve(_offset(masks, [-1] * len(masks))).grid.occupancy
+    wide = hull.carve(_offset(masks, [1] * len(masks))).grid.occupancy
+    assert narrow.sum() < clean.sum() < wide.sum()
+    assert not (narrow & ~undone).any()
+    assert not (undone & ~wide).any()
 
 
 def test_a_bound_must_be_positive(scene):
@@ -94,5 +96,5 @@ def test_a_bound_must_be_positive(scene):
 def test_rendered_silhouettes_are_carved_as_they_are(scene):
     masks, _, hull, _ = scene
     plain = hull.carve(masks).grid.occupancy
-    tolerant = carve_with_boundary_offsets(hull, masks, 2).hull.grid.occupancy
-    assert (tolerant ^ plain).sum() <= 0.02 * plain.sum()       # no offset found, almost no tolerance
+    undone = carve_with_boundary_offsets(hull, masks, 2).hull.grid.occupancy
+    assert (undone ^ plain).sum() <= 0.02 * plain.sum()         # no offset found: almost no change

@@ -32,8 +32,9 @@ def clean(tmp_path_factory):
 
 #: this walk (40 frames, seed 1) flipped with small tracker changes: 1.46x until the neck cone
 #: (session 8), then 1.64x (a strict xfail), since session 9's width_refinement 1.41x (16.6 against
-#: 11.8 mm). Issue 14's target on noise.toml's 3 seeds is still not met for the speckled 2 px rows
-#: (1.58 and 1.59x; 1.44x without speckle): README "Where it is hard".
+#: 11.8 mm), since session 11's carve without a tolerance 1.23x (14.2 against 11.5). On
+#: noise.toml's 3 seeds every 2 px row is now within 1.5x (1.21-1.45x); on a held-out capture of
+#: five motions it is not (1.8-1.9x): README "Where it is hard".
 
 
 @pytest.mark.slow

@@ -10,8 +10,7 @@ nor a fixed dilation (a fat hull, and an eroded camera still cuts) undoes it.
 
 What does: a silhouette that is offset as a whole is *inconsistent* with the others, and the
 inconsistency says by how much. ``carve_with_boundary_offsets`` estimates each camera's boundary
-offset against the hull of all of them, undoes it, and carves with a tolerance of half the
-largest offset found (at most half the bound):
+offset against the hull of all of them, undoes it, and carves:
 
 1. Candidates: the carve of every silhouette dilated by ``1.5 bound + 1`` px (a superset
    of every corrected carve below), and per camera the signed distance (px) of each candidate's
@@ -25,13 +24,21 @@ largest offset found (at most half the bound):
    silhouette is wider than the hull says). Each camera's shift moves by minus its median, less
    the cameras' mean (a common offset of every camera is not observable: eroding every silhouette
    alike is still consistent; the bound keeps the shifts zero-mean), clipped to the bound.
-3. The carve: a voxel is kept where, shifted, it lies within the tolerance of the silhouette in
-   at least ``min_views`` cameras. The tolerance covers the estimate's residual error (about
-   0.5 px relative plus 0.5 px common when the offsets reach 2 px), which grows with the
-   offsets: it is half the largest estimated offset, at most half the bound. Silhouettes with
-   no offset are then carved almost as they are (a fixed tolerance of 1 px fattened every
-   clean hull, and cost held-out clean dance 18.9 -> 37.5 mm, run 15.8 -> 35.3, jump 24.8 ->
-   54.2; with this one 19.7, 18.2, 25.6).
+3. The carve: a voxel is kept where, shifted, it lies inside the silhouette in at least
+   ``min_views`` cameras. No tolerance is added for the estimate's residual error (about 0.5 px
+   relative): until session 11 the carve kept voxels within half the largest estimated offset
+   (1 px at 2 px offsets), and that tolerance made the hulls of 2 px noise 40 % larger than the
+   clean hull while the carve without it misses 1-2 % of the clean voxels (walking, 25 mm,
+   frames 0-11 of two noise.toml runs: 1.38-1.43x against 1.06-1.08x). On noise.toml's 3 seeds
+   the 2 px rows went 1.44 / 1.58 / 1.59x -> 1.45 / 1.24 / 1.21x the clean MPJPE (1 px rows
+   1.13-1.21 -> 1.02-1.09x); on a held-out capture (five motions, two statures, seeds 101 and
+   207, 2 px without and with 1 % speckle: 20 runs a row) 34.5 / 30.4 -> 31.7 / 30.6 mm.
+
+A common offset is what is left: the mean of six cameras' offsets drawn from -2..2 px each frame
+has a standard deviation of 0.6 px (6 mm at 4.5 m), so each frame's hull breathes by that much,
+and what acquisition measures on its one frame keeps that frame's share (noise.toml, seed 2, 2 px:
+the acquisition frame's hull 1.10-1.20x the clean one, the torso depth 27 % and the head up to
+20 % large for the whole run, while the limb radii, refined over ten frames, are 0-16 % off).
 
 Measured (three held-out walking captures of 40 frames, 25 mm voxels; the bench's ``noisy``
 model, offsets uniform in [-2, 2] px, 1 % speckle): the estimated offsets follow the true ones
@@ -88,16 +95,15 @@ def signed_distance(mask: np.ndarray) -> np.ndarray:
 def carve_with_boundary_offsets(hull: VisualHull, silhouettes, bound_px: float,
                                 iterations: int = ITERATIONS) -> BoundaryOffsetCarve:
     """Returns the carve of silhouettes (C, H, W) bool with each camera's boundary offset (within
-    +-bound_px) estimated and undone, with a tolerance of half the largest (module docstring). With
+    +-bound_px) estimated and undone (module docstring). With
     occluders, hull's occluder masks join the silhouettes and its occluder hull is removed, as in
     VisualHull.carve."""
     bound = float(bound_px)
     if not (np.isfinite(bound) and bound > 0):
         raise ValueError(f"bound_px must be a positive number of pixels, got {bound_px!r}")
-    tol = 0.5 * bound
     sil = hull.with_occluders(silhouettes)
     C, H, W = sil.shape
-    pad = int(np.ceil(bound + tol)) + 1
+    pad = int(np.ceil(1.5 * bound)) + 1
     loose = hull.carve(np.stack([cv2.dilate(s.view(np.uint8), _disc(pad)).astype(bool) for s in sil])).grid
     idx = loose.occupied_indices()
     pix = hull.voxel_pixels(idx)                        # (C, M) flat pixels, -1 out of view
@@ -128,8 +134,7 @@ def carve_with_boundary_offsets(hull: VisualHull, silhouettes, bound_px: float,
                 median[c] = float(np.median(S[c][outline])) + shift[c]
         shift = shift - (median - median.mean())
         shift = np.clip(shift - shift.mean(), -bound, bound)
-    tol = min(tol, 0.5 * float(np.abs(shift).max()))      # what is not shifted needs no tolerance
-    keep = np.count_nonzero(E + shift[:, None] >= -tol, axis=0) >= m
+    keep = np.count_nonzero(E + shift[:, None] >= 0, axis=0) >= m
     occ = np.zeros(loose.shape, bool)
     occ[tuple(idx[keep].T)] = True          # a subset of the candidates: no occluder-hull voxel
     grid = VoxelGrid(occ, loose.origin.copy(), loose.voxel_size)
