@@ -7,7 +7,7 @@ when and why).
   each with its error model, and with ``joints_only`` the bent knees' thighs
   (``bend_joint_lengths``, ``bent_joint``);
 * ``measure_widths``, ``widths_of``, ``with_widths``: the torso half-width and the limb radii
-  (``width_refinement``).
+  (``width_refinement``), the head's radius and half-length (``head_refinement``).
 """
 
 from __future__ import annotations
@@ -17,13 +17,14 @@ import numpy as np
 from . import anthropometry as anth
 from .acquisition import BENT_DEG, _half_width
 from .bayes_net import Measurement
-from .body import PART_INDEX, BodyModel
+from .body import PART_INDEX, POINT_INDEX, BodyModel
 from .geometry import part_frames
+from .head import head_profile
 from .labeling import LIMBS, FrameLabels, _second_moments
 from .limb_acquisition import _radius_band
 from .voxels import VoxelSet
 
-__all__ = ["BEND_JOINT_DEG", "FOLD_DEG", "LIMB_WIDTH_KEYS", "bent_joint", "length_measurements", "measure_lengths",
+__all__ = ["BEND_JOINT_DEG", "FOLD_DEG", "HEAD_WIDTH_KEYS", "LIMB_WIDTH_KEYS", "bent_joint", "measure_head", "length_measurements", "measure_lengths",
            "measure_widths", "widths_of", "with_widths"]
 
 
@@ -142,28 +143,60 @@ def measure_widths(vs: VoxelSet, fl: FrameLabels, body: BodyModel, height_m: flo
 
 #: the limb parts whose radius ``Tracker._refine_widths`` refines (each side's the same)
 LIMB_WIDTH_KEYS = ("upper_arm", "lower_arm", "thigh", "calf")
+#: the head's dimensions ``Tracker._refine_widths`` refines with ``head_refinement``: λH0, λH2
+HEAD_WIDTH_KEYS = ("head_radius", "head_half_length")
+
+
+def measure_head(vs: VoxelSet, fl: FrameLabels, head_min_diameter: float,
+                 head_max_diameter: float) -> dict:
+    """Returns this frame's head radius λH0 and half-length λH2 (``HEAD_WIDTH_KEYS``) as
+    acquisition measures them (``acquisition.find_head_part``: the cross-section profile along
+    neck -> centre, ``head.head_profile``), from the labeling's measured head centre and neck;
+    None where the frame does not show them (no head or neck measured, no profile, or a
+    half-length outside a quarter of the smallest to three quarters of the largest head
+    diameter, acquisition's bounds)."""
+    out: dict = dict.fromkeys(HEAD_WIDTH_KEYS)
+    hc, nk = POINT_INDEX["head_c"], POINT_INDEX["neck"]
+    if not (fl.head_found and fl.measured[hc] and fl.measured[nk]):
+        return out
+    prof = head_profile(vs, fl.points[hc], fl.points[nk], head_max_diameter / 2)
+    if prof is not None and 0.25 * head_min_diameter <= prof[1] <= 0.75 * head_max_diameter:
+        out["head_radius"], out["head_half_length"] = min(prof[0], prof[1]), prof[1]
+    return out
 
 
 def widths_of(body: BodyModel) -> dict:
     """Returns the widths ``_refine_widths`` refines, as the body has them: the torso's
-    half-width λ1 and each limb part's radius (the left one: acquisition makes them symmetric)."""
+    half-width λ1, each limb part's radius (the left one: acquisition makes them symmetric),
+    and the head's radius λH0 and half-length λH2."""
     out = {"torso": float(body.half("torso")[1])}
     for key in LIMB_WIDTH_KEYS:
         out[key] = float(body.half(f"l_{key}")[0])
+    lamH = body.half("head")
+    out["head_radius"], out["head_half_length"] = float(lamH[0]), float(lamH[2])
     return out
 
 
 def with_widths(body: BodyModel, widths: dict) -> BodyModel:
-    """Returns the body with the widths of ``widths_of``'s form; lengths kept, a limb's radius
-    at most half its length (as acquisition makes it)."""
-    lamT = body.half("torso")
-    w = min(max(widths["torso"], lamT[0]), lamT[2])
-    body = body.with_half("torso", (lamT[0], w, lamT[2]))
+    """Returns the body with those of ``widths_of``'s widths that ``widths`` holds (a key left
+    out or None keeps the body's); lengths kept, a limb's radius at most half its length and
+    the head's radius at most its half-length (as acquisition makes them)."""
+    if widths.get("torso") is not None:
+        lamT = body.half("torso")
+        w = min(max(widths["torso"], lamT[0]), lamT[2])
+        body = body.with_half("torso", (lamT[0], w, lamT[2]))
     for key in LIMB_WIDTH_KEYS:
+        if widths.get(key) is None:
+            continue
         for side in "lr":
             h = body.half(f"{side}_{key}")[2]
             r = min(widths[key], h)
             body = body.with_half(f"{side}_{key}", (r, r, h))
+    lamH = body.half("head")
+    H0 = lamH[0] if widths.get("head_radius") is None else widths["head_radius"]
+    H2 = lamH[2] if widths.get("head_half_length") is None else widths["head_half_length"]
+    if (H0, H2) != (lamH[0], lamH[2]):
+        body = body.with_half("head", (min(H0, H2), min(H0, H2), H2))
     return body
 
 

@@ -197,6 +197,11 @@ class TrackerConfig:
     #: them, and the body's widths are set once to their median (``Tracker._refine_widths``);
     #: the paper: the acquisition's, from one frame
     width_refinement: bool | None = None
+    #: beyond the paper: the head's radius and half-length are measured again in each of the first
+    #: width_frames frames, as acquisition measures them (its cross-section profile), and set once
+    #: to their median (``Tracker._refine_widths``); the paper: the acquisition's, from one frame
+    #: ("not refined later", paper 4.2)
+    head_refinement: bool | None = None
     #: beyond the paper (with length_error_model): the learning network's prior makes each length
     #: a proportion of a hidden stature (``bayes_net._stature_prior_nodes``); the paper's network
     #: (as read here) makes every limb a proportion of the torso
@@ -235,7 +240,7 @@ SWITCHES: tuple[str, ...] = ("ekf_iterations", "ekf_converge", "limb_repair", "l
                              "cheap_reacquisition", "torso_from_prediction", "torso_elliptic",
                              "joint_flesh_to_torso", "part_fit_restart", "head_centre_cuts", "neck_cone", "head_profile",
                              "torso_width_run", "torso_width_fine", "torso_growth_bound", "torso_length_floor", "joined_limbs", "legs_from_torso_end", "joint_on_limb_axis",
-                             "length_error_model", "width_refinement", "stature_prior", "bend_joint_lengths", "twist_prior",
+                             "length_error_model", "width_refinement", "head_refinement", "stature_prior", "bend_joint_lengths", "twist_prior",
                              "torso_velocity")
 #: each switch's value per profile: "paper" turns every addition off, "full" turns it on
 PROFILES: dict[str, dict[str, object]] = {

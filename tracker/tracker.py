@@ -76,7 +76,11 @@ half-width and the limb radii as acquisition does, and once the last is measured
 widths become their median (applied once: each change of the body perturbs the filter). The
 torso's depth stays as acquired (its run ran into the hull's ghost volume in front of and behind
 a walker). Measured (session 9): paper_cap widths 6.9 -> 5.3 %, noise.toml 2 px rows
-1.49 / 1.63 / 1.67x -> 1.44 / 1.58 / 1.59x of clean.
+1.49 / 1.63 / 1.67x -> 1.44 / 1.58 / 1.59x of clean. With ``head_refinement`` (beyond the paper,
+session 11) the head's radius and half-length are measured the same way on the same frames
+(``body_measures.measure_head``: acquisition's cross-section profile, about the labeling's
+measured head centre and neck) and set to their median with the widths; without it the head
+keeps the acquisition's one frame.
 
 Limb repair (beyond the paper, switch ``limb_repair``, ``Tracker._repair_limbs``): after the update, a limb whose
 measured points lie on average more than ``REPAIR_SIGMAS`` = 2.5 r_point from the model is
@@ -105,7 +109,8 @@ import numpy as np
 
 from .acquisition import BENT_DEG, UP, acquire
 from .bayes_net import LearningLengthNetwork, length_network
-from .body_measures import length_measurements, measure_lengths, measure_widths, widths_of, with_widths
+from .body_measures import (HEAD_WIDTH_KEYS, length_measurements, measure_head, measure_lengths, measure_widths,
+                            widths_of, with_widths)
 from .body import N_POINTS, N_STATE, PART_INDEX, POINT_INDEX, T, BodyModel, angle_index, angle_limits, clamp_state
 from .config import TrackerConfig
 from .ekf import EKF, ekf_params
@@ -197,7 +202,8 @@ class Tracker:
         if c.limb_repair:
             x = self._repair_limbs(x, fl.points, fl.measured, vs)
         timings["ekf"] = 1e3 * (time.perf_counter() - t)
-        if c.width_refinement and self._widths is not None and len(self._widths) < c.width_frames:
+        if (c.width_refinement or c.head_refinement) and self._widths is not None \
+                and len(self._widths) < c.width_frames:
             t = time.perf_counter()
             self._refine_widths(vs, fl, x)
             timings["refine"] = timings.get("refine", 0.0) + 1e3 * (time.perf_counter() - t)
@@ -244,7 +250,7 @@ class Tracker:
         if first:
             self.body = acq.body
             self.height_m = acq.height_m
-            self._widths = [widths_of(acq.body)]
+            self._widths = [self._refined_widths(widths_of(acq.body))]
             self.network.reset()
             self._knees = 0
             self._joints_phase = self._joints_done = False
@@ -377,8 +383,9 @@ class Tracker:
 
     # -- widths (beyond the paper, switch width_refinement) -----------------------------
     def _refine_widths(self, vs: VoxelSet, fl: FrameLabels, x: np.ndarray) -> None:
-        """Measures this frame's widths (``body_measures.measure_widths``); after ``width_frames`` frames sets
-        the body's to the median of every frame's, the acquisition's included.
+        """Measures this frame's widths (``body_measures.measure_widths``, with head_refinement
+        ``measure_head`` too); after ``width_frames`` frames sets the body's to the median of
+        every frame's, the acquisition's included.
 
         The acquisition measures the widths on one frame; a silhouette dilated or eroded in
         that frame (segmentation noise) makes every width of the run wrong (paper.toml's noisy
@@ -386,14 +393,25 @@ class Tracker:
         ``width_frames`` frames takes each width where most frames put it; the body is changed
         once, when the last of them is measured (changed every frame, paper.toml's MPJPE was the
         same and a held-out jump lost a frame)."""
-        self._widths.append(measure_widths(vs, fl, self.body, self.height_m, x))
-        if len(self._widths) < self.config.width_frames:
+        c = self.config
+        w = measure_widths(vs, fl, self.body, self.height_m, x) if c.width_refinement else {}
+        if c.head_refinement:
+            w.update(measure_head(vs, fl, c.head_min_diameter_m, c.head_max_diameter_m))
+        self._widths.append(w)
+        if len(self._widths) < c.width_frames:
             return
         med = {}
         for key in self._widths[0]:
             vals = [w[key] for w in self._widths if w.get(key) is not None]
             med[key] = float(np.median(vals))
         self.body = with_widths(self.body, med)
+
+    def _refined_widths(self, widths: dict) -> dict:
+        """Returns those of widths (``widths_of``'s form) that the switches refine: the torso's
+        and the limbs' with width_refinement, the head's with head_refinement."""
+        c = self.config
+        return {k: v for k, v in widths.items() if (k in HEAD_WIDTH_KEYS and c.head_refinement)
+                or (k not in HEAD_WIDTH_KEYS and c.width_refinement)}
 
     # -- lost-track test -------------------------------------------------------------
     def _explained(self, vs: VoxelSet, x: np.ndarray) -> float:
