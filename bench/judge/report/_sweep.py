@@ -56,6 +56,19 @@ def _label(v) -> str:
     return format_value(v)
 
 
+#: the longest tick label a sweep figure draws (characters); a longer value (an inline table of
+#: camera positions) is cut with an ellipsis, and the report's tables give it in full
+TICK_LABEL_CHARS = 32
+
+
+def tick_label(v) -> str:
+    """Returns value v as a sweep figure's tick label: ``_label``'s text, cut to at most
+    ``TICK_LABEL_CHARS`` characters with a trailing ellipsis (a full camera list as one tick
+    label pushed every panel of the figure apart)."""
+    text = _label(v)
+    return text if len(text) <= TICK_LABEL_CHARS else text[:TICK_LABEL_CHARS - 1] + "…"
+
+
 def _factor_figure(df, factor, values, line_factor, line_values, metrics, path: Path) -> str:
     """Draws every metric against factor, one line per value of line_factor (others averaged)."""
     plt = pyplot()
@@ -92,7 +105,7 @@ def _factor_figure(df, factor, values, line_factor, line_values, metrics, path: 
         ax.set_title(label, fontsize=10)
         ax.set_xlabel(factor, fontsize=8)
         if not numeric:
-            ax.set_xticks(xs, [_label(v) for v in values], fontsize=8, rotation=20)
+            ax.set_xticks(xs, [tick_label(v) for v in values], fontsize=8, rotation=20)
         ax.tick_params(labelsize=8)
     for ax in axes.ravel()[len(metrics):]:
         ax.set_axis_off()
@@ -103,8 +116,11 @@ def _factor_figure(df, factor, values, line_factor, line_values, metrics, path: 
         fig.savefig(tmp, dpi=80, bbox_inches="tight")
     plt.close(fig)
     others = "" if line_factor is None else f", one line per {line_factor}"
+    cut = "" if numeric or all(tick_label(v) == _label(v) for v in values) else \
+        " Values longer than the axis holds end in an ellipsis; the tables below give them in full."
     return (f"Each metric against {factor}{others}: the mean over the ok runs (seeds, and the values of any other "
-            f"swept factor) with its 95% bootstrap interval; where more factors are swept, their runs are averaged.")
+            f"swept factor) with its 95% bootstrap interval; where more factors are swept, their runs are averaged."
+            + cut)
 
 
 POINT_TABLE_NOTE = ("Each cell: the mean over the point's ok seeds ± their standard deviation, and the 95% "
