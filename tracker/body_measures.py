@@ -24,7 +24,7 @@ from .labeling import LIMBS, FrameLabels, _second_moments
 from .limb_acquisition import _radius_band
 from .voxels import VoxelSet
 
-__all__ = ["BEND_JOINT_DEG", "FOLD_DEG", "HEAD_WIDTH_KEYS", "LIMB_WIDTH_KEYS", "bent_joint", "measure_head", "length_measurements", "measure_lengths",
+__all__ = ["ARM_FOLD_DEG", "BEND_JOINT_DEG", "FOLD_DEG", "HEAD_WIDTH_KEYS", "LIMB_WIDTH_KEYS", "bent_joint", "measure_head", "length_measurements", "measure_lengths",
            "measure_widths", "widths_of", "with_widths"]
 
 
@@ -49,7 +49,7 @@ def measure_lengths(vs: VoxelSet, fl: FrameLabels, body: BodyModel) -> dict[str,
 
 
 def length_measurements(vs: VoxelSet, fl: FrameLabels, body: BodyModel, height_m: float | None,
-                        joints_only: bool = False) -> list[Measurement]:
+                        joints_only: bool = False, arms: bool = False) -> list[Measurement]:
     """Returns this frame's length measurements for the learning network (beyond the
     paper, ``length_error_model``), each side separately.
 
@@ -65,7 +65,9 @@ def length_measurements(vs: VoxelSet, fl: FrameLabels, body: BodyModel, height_m
 
     ``joints_only`` (``bend_joint_lengths``, beyond the paper, once the lengths have settled):
     a bent leg gives its thigh's length alone, from the knee ``bent_joint`` finds (none
-    where it finds none); a straight leg and the arms nothing.
+    where it finds none); a straight leg nothing, and the arms nothing unless ``arms``
+    (``bend_joint_arms``): then an arm bent by ``BEND_JOINT_DEG`` to ``ARM_FOLD_DEG`` gives its
+    upper arm's length, from the elbow ``bent_joint`` finds.
     """
     s = vs.voxel_size
     H = height_m / (1.0 - anth.LENGTH_FRACTION["head"]) if height_m else anth.REFERENCE_STATURE_M
@@ -84,9 +86,12 @@ def length_measurements(vs: VoxelSet, fl: FrameLabels, body: BodyModel, height_m
             continue
         straight = a_low is None or float(a_up @ a_low) > cos_bent
         if joints_only:
-            L_up = 0.0 if straight or arm else _bent_joint_length(pts, fit, body, limb, s)
+            if arm and not arms:
+                continue
+            L_up = 0.0 if straight else _bent_joint_length(pts, fit, body, limb, s,
+                                                           max_deg=ARM_FOLD_DEG if arm else None)
             if L_up > 0.0:
-                out.append(Measurement("ThM", L_up, s, 0.5 * s))
+                out.append(Measurement("UAM" if arm else "ThM", L_up, s, 0.5 * s))
             continue
         if straight:
             ext = float(np.max((pts - anchor) @ a_up)) + 0.5 * s
@@ -229,11 +234,19 @@ def _bent_limb_extents(vs: VoxelSet, fl: FrameLabels, body: BodyModel, limb: str
 #: and the largest bend (deg) it accepts (a limb folded further lies along itself)
 BEND_JOINT_DEG = 40.0
 FOLD_DEG = 110.0
+#: the largest elbow bend (deg) at which an arm's upper length is measured (``bend_joint_arms``):
+#: past about 60° the joint finder's error grows beyond half a voxel on the test capsules
+#: (tests/test_bend_joint.py: 6-34 mm at 60°, 14-21 at 75°, 20 at 90°), and a forearm folding
+#: toward the upper arm brings its voxels into the upper arm's window (measured with 110°, the
+#: legs' bound: the folded-elbow posture's upper arms 6 -> 10 % long, its held elbow 9.4 -> 11.2°;
+#: with 90° 10.4°, 75° 9.7°, 60° 9.7°)
+ARM_FOLD_DEG = 60.0
 
 
 def bent_joint(pts: np.ndarray, anchor: np.ndarray, joint: np.ndarray, a_low: np.ndarray, r_up: float,
                 r_low: float, L_low: float, s: float, rounds: int = 3,
-                min_deg: float = BEND_JOINT_DEG) -> tuple[np.ndarray, np.ndarray] | None:
+                min_deg: float = BEND_JOINT_DEG,
+                max_deg: float | None = None) -> tuple[np.ndarray, np.ndarray] | None:
     """Returns (the middle joint (3,), the lower part's axis (3,)) of a bent limb whose voxels
     are pts (N, 3), None where the voxels do not determine it.
 
@@ -247,9 +260,11 @@ def bent_joint(pts: np.ndarray, anchor: np.ndarray, joint: np.ndarray, a_low: np
     true one, the thigh 2.5 % short from the model's hip and 0.5 % from the true one, medians
     of 690 limb-frames bent 40° or more in paper.toml's 15 walks, 8 % of them without a joint).
     None when a part has fewer than 4 such voxels, or the lines are less than ``min_deg``
-    apart (their meeting point is ill-conditioned) or pass more than a radius apart."""
+    apart (their meeting point is ill-conditioned) or pass more than a radius apart, or the
+    limb is bent by more than ``max_deg`` (default ``FOLD_DEG``)."""
     k, d2 = np.asarray(joint, float), np.asarray(a_low, float)
-    cos_bent, cos_fold = np.cos(np.radians(min_deg)), np.cos(np.radians(FOLD_DEG))
+    cos_bent = np.cos(np.radians(min_deg))
+    cos_fold = np.cos(np.radians(FOLD_DEG if max_deg is None else max_deg))
     for _ in range(rounds):
         Lu = float(np.linalg.norm(k - anchor))
         if Lu <= 2.0 * r_up:
@@ -301,7 +316,8 @@ def _closest_point(c1: np.ndarray, d1: np.ndarray, c2: np.ndarray, d2: np.ndarra
     return 0.5 * (p1 + p2), float(np.linalg.norm(p1 - p2))
 
 
-def _bent_joint_length(pts: np.ndarray, fit: tuple, body: BodyModel, limb: str, s: float) -> float:
+def _bent_joint_length(pts: np.ndarray, fit: tuple, body: BodyModel, limb: str, s: float,
+                       max_deg: float | None = None) -> float:
     """Returns a bent limb's upper length: the shoulder / hip to the joint ``bent_joint`` finds,
     0 when it finds none (beyond the paper, ``bend_joint_lengths``); pts (N, 3): the limb's
     voxels, fit: its ``FrameLabels.limb_fit``."""
@@ -309,7 +325,7 @@ def _bent_joint_length(pts: np.ndarray, fit: tuple, body: BodyModel, limb: str, 
     anchor, _a_up, elbow, a_low = fit
     lam = body.lam_array
     found = bent_joint(pts, anchor, elbow, a_low, max(lam[PART_INDEX[up]][0], s),
-                        max(lam[PART_INDEX[low]][0], s), 2.0 * lam[PART_INDEX[low]][2], s)
+                        max(lam[PART_INDEX[low]][0], s), 2.0 * lam[PART_INDEX[low]][2], s, max_deg=max_deg)
     return 0.0 if found is None else float(np.linalg.norm(found[0] - anchor))
 
 

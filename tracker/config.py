@@ -212,6 +212,11 @@ class TrackerConfig:
     #: those alone until ``bent_frames`` knees have been measured; the paper: refinement stops
     #: once the lengths stop changing
     bend_joint_lengths: bool | None = None
+    #: beyond the paper (with bend_joint_lengths): while the thighs are learned, an arm bent by
+    #: 40-60° measures its upper arm too, the shoulder to the elbow where the lines through the
+    #: middles of upper arm and forearm meet (``tracker.body_measures.ARM_FOLD_DEG``); off: the
+    #: upper arms keep the lengths the straight arms' totals gave
+    bend_joint_arms: bool | None = None
     #: beyond the paper: a weak prior on the shoulders' axial rotation, a pseudo-measurement of
     #: its neutral 0 after the EKF's update wherever the points leave the twist more uncertain
     #: than ``twist_prior_deg`` (``tracker.ekf``): it holds a twist the points do not determine
@@ -240,7 +245,7 @@ SWITCHES: tuple[str, ...] = ("ekf_iterations", "ekf_converge", "limb_repair", "l
                              "cheap_reacquisition", "torso_from_prediction", "torso_elliptic",
                              "joint_flesh_to_torso", "part_fit_restart", "head_centre_cuts", "neck_cone", "head_profile",
                              "torso_width_run", "torso_width_fine", "torso_growth_bound", "torso_length_floor", "joined_limbs", "legs_from_torso_end", "joint_on_limb_axis",
-                             "length_error_model", "width_refinement", "head_refinement", "stature_prior", "bend_joint_lengths", "twist_prior",
+                             "length_error_model", "width_refinement", "head_refinement", "stature_prior", "bend_joint_lengths", "bend_joint_arms", "twist_prior",
                              "torso_velocity")
 #: each switch's value per profile: "paper" turns every addition off, "full" turns it on
 PROFILES: dict[str, dict[str, object]] = {

@@ -60,9 +60,10 @@ Until the lengths first settle (the ``refining`` frames) the network is fed as w
 switch; after, in ``tracking`` mode, a leg bent by at least ``BEND_JOINT_DEG`` = 40° (and at
 most ``FOLD_DEG`` = 110°) measures its thigh, the distance from the hip to the knee where the
 lines through the thigh's and the calf's middles meet (``body_measures.bent_joint``), until ``bent_frames``
-knees have been measured and the lengths settle again. Left out, measured on held-out captures
-and postures: the arms (an upper arm measured so went 6 -> 10 % off on the folded-elbow posture,
-whose held elbow then missed its 10° by 1.2°, and 5 -> 7 % off in paper.toml's jumps), the lower
+knees have been measured and the lengths settle again. With ``bend_joint_arms`` (session 11)
+an arm bent by 40° to ``body_measures.ARM_FOLD_DEG`` = 60° measures its upper arm the same way
+in those frames (with the legs' 110° an upper arm went 6 -> 10 % off on the folded-elbow
+posture, whose held elbow then missed its 10° by 1.2°). Left out: the lower
 length of a bent limb (its extent to the hand / foot moved held-out calves 4-5 % off) and the
 straight limbs' totals on every frame (they pulled held-out walkers' arms from 3 to 6-10 % off:
 their persistent error is larger than the error model's σ_b). Measured (session 10, saved
@@ -348,7 +349,8 @@ class Tracker:
     def _refine(self, vs: VoxelSet, fl: FrameLabels) -> None:
         c = self.config
         if self._learning:
-            meas = length_measurements(vs, fl, self.body, self.height_m, joints_only=self._joints_phase)
+            meas = length_measurements(vs, fl, self.body, self.height_m, joints_only=self._joints_phase,
+                                       arms=c.bend_joint_arms)
             measured_any = bool(meas)
         else:
             meas = measure_lengths(vs, fl, self.body)
