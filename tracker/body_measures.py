@@ -24,8 +24,8 @@ from .labeling import LIMBS, FrameLabels, _second_moments
 from .limb_acquisition import _radius_band
 from .voxels import VoxelSet
 
-__all__ = ["ARM_FOLD_DEG", "BEND_JOINT_DEG", "FOLD_DEG", "HEAD_WIDTH_KEYS", "LIMB_WIDTH_KEYS", "bent_joint", "measure_head", "length_measurements", "measure_lengths",
-           "measure_widths", "widths_of", "with_widths"]
+__all__ = ["ARM_FOLD_DEG", "BEND_JOINT_DEG", "FOLD_DEG", "HEAD_WIDTH_KEYS", "LIMB_WIDTH_KEYS", "bent_joint",
+           "length_measurements", "measure_head", "measure_lengths", "measure_widths", "widths_of", "with_widths"]
 
 
 def measure_lengths(vs: VoxelSet, fl: FrameLabels, body: BodyModel) -> dict[str, float | None]:
@@ -89,7 +89,7 @@ def length_measurements(vs: VoxelSet, fl: FrameLabels, body: BodyModel, height_m
             if arm and not arms:
                 continue
             L_up = 0.0 if straight else _bent_joint_length(pts, fit, body, limb, s,
-                                                           max_deg=ARM_FOLD_DEG if arm else None)
+                                                           max_deg=ARM_FOLD_DEG if arm else FOLD_DEG)
             if L_up > 0.0:
                 out.append(Measurement("UAM" if arm else "ThM", L_up, s, 0.5 * s))
             continue
@@ -246,7 +246,7 @@ ARM_FOLD_DEG = 60.0
 def bent_joint(pts: np.ndarray, anchor: np.ndarray, joint: np.ndarray, a_low: np.ndarray, r_up: float,
                 r_low: float, L_low: float, s: float, rounds: int = 3,
                 min_deg: float = BEND_JOINT_DEG,
-                max_deg: float | None = None) -> tuple[np.ndarray, np.ndarray] | None:
+                max_deg: float = FOLD_DEG) -> tuple[np.ndarray, np.ndarray] | None:
     """Returns (the middle joint (3,), the lower part's axis (3,)) of a bent limb whose voxels
     are pts (N, 3), None where the voxels do not determine it.
 
@@ -261,10 +261,10 @@ def bent_joint(pts: np.ndarray, anchor: np.ndarray, joint: np.ndarray, a_low: np
     of 690 limb-frames bent 40° or more in paper.toml's 15 walks, 8 % of them without a joint).
     None when a part has fewer than 4 such voxels, or the lines are less than ``min_deg``
     apart (their meeting point is ill-conditioned) or pass more than a radius apart, or the
-    limb is bent by more than ``max_deg`` (default ``FOLD_DEG``)."""
+    limb is bent by more than ``max_deg``."""
     k, d2 = np.asarray(joint, float), np.asarray(a_low, float)
     cos_bent = np.cos(np.radians(min_deg))
-    cos_fold = np.cos(np.radians(FOLD_DEG if max_deg is None else max_deg))
+    cos_fold = np.cos(np.radians(max_deg))
     for _ in range(rounds):
         Lu = float(np.linalg.norm(k - anchor))
         if Lu <= 2.0 * r_up:
@@ -317,7 +317,7 @@ def _closest_point(c1: np.ndarray, d1: np.ndarray, c2: np.ndarray, d2: np.ndarra
 
 
 def _bent_joint_length(pts: np.ndarray, fit: tuple, body: BodyModel, limb: str, s: float,
-                       max_deg: float | None = None) -> float:
+                       max_deg: float = FOLD_DEG) -> float:
     """Returns a bent limb's upper length: the shoulder / hip to the joint ``bent_joint`` finds,
     0 when it finds none (beyond the paper, ``bend_joint_lengths``); pts (N, 3): the limb's
     voxels, fit: its ``FrameLabels.limb_fit``."""

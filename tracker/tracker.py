@@ -274,7 +274,8 @@ class Tracker:
         if first and self.refining and self._learning:
             # the learning network's first frame: the acquired model's labeling measured as
             # in tracking (the acquisition's straight-limb split is the table's, no measurement)
-            self._apply_lengths(self.network.update(length_measurements(vs, fl, self.body, self.height_m), self.height_m))
+            meas = length_measurements(vs, fl, self.body, self.height_m)
+            self._apply_lengths(self.network.update(meas, self.height_m))
             for _ in range(3):
                 self.ekf.update(self.body, acq.points, acq.measured, iterations=3, converge=c.ekf_converge)
             x = self.ekf.x
