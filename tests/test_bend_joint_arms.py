@@ -15,13 +15,13 @@ import numpy as np
 import pytest
 
 from bench.scenario import MotionConfig, Scenario, SubjectConfig
-from bench.sensing.geom_voxels import voxelize_geoms
 from bench.world.sequence import generate_sequence
 from bench.world.subject import TABLE
 from tracker import TrackerConfig
 from tracker.body import angle_index
 from tracker.body_measures import ARM_FOLD_DEG, BEND_JOINT_DEG
-from tracker.tracker import Tracker
+
+from conftest import exact_grids, length_errors
 
 VOXEL = 0.025
 FRAMES = 60
@@ -35,22 +35,14 @@ def run():
     scen = Scenario(frames=FRAMES, fps=10.0, motion=MotionConfig(kind="run"),
                     subject=SubjectConfig(height_mm=HEIGHT_MM, length_mm={"upper_arm": UPPER_MM, "lower_arm": LOWER_MM}))
     seq = generate_sequence(scen)
-    c = seq.states[0, :3]
-    bounds = np.array([c[0] - 1.5, c[1] - 1.5, -0.05]), np.array([c[0] + 1.5, c[1] + 1.5, 2.3])
-    grids = [voxelize_geoms(seq.humanoid.geoms, seq.geom_xpos[f], seq.geom_xmat[f], bounds, VOXEL)[0]
-             for f in range(FRAMES)]
+    grids = exact_grids(seq, VOXEL)
     elbow = np.degrees(np.abs(seq.states[:, [angle_index("l_elbow_flex"), angle_index("r_elbow_flex")]]))
     return grids, seq.subject.body, elbow
 
 
 def _errors(grids, body, on: bool) -> np.ndarray:
     """Returns (frames, 2): the upper and lower arm's relative length errors per frame."""
-    tr = Tracker(TrackerConfig(bend_joint_arms=on))
-    out = []
-    for g in grids:
-        b = tr.step(g).body
-        out.append([b.length(p) / body.length(p) - 1.0 for p in ("l_upper_arm", "l_lower_arm")])
-    return np.array(out)
+    return length_errors(grids, body, TrackerConfig(bend_joint_arms=on), ("l_upper_arm", "l_lower_arm"))
 
 
 def test_the_upper_arm_is_learned_when_the_elbows_bend(run):

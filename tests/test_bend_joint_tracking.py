@@ -14,12 +14,12 @@ import numpy as np
 import pytest
 
 from bench.scenario import MotionConfig, Scenario, SubjectConfig
-from bench.sensing.geom_voxels import voxelize_geoms
 from bench.world.sequence import generate_sequence
 from bench.world.subject import TABLE
 from tracker import TrackerConfig
 from tracker.body import angle_index
-from tracker.tracker import Tracker
+
+from conftest import exact_grids, length_errors
 
 VOXEL = 0.025
 FRAMES = 60
@@ -33,10 +33,7 @@ def walk():
     scen = Scenario(frames=FRAMES, fps=10.0, motion=MotionConfig(kind="walk"),
                     subject=SubjectConfig(height_mm=HEIGHT_MM, length_mm={"thigh": THIGH_MM, "calf": CALF_MM}))
     seq = generate_sequence(scen)
-    c = seq.states[0, :3]
-    bounds = np.array([c[0] - 1.5, c[1] - 1.5, -0.05]), np.array([c[0] + 1.5, c[1] + 1.5, 2.3])
-    grids = [voxelize_geoms(seq.humanoid.geoms, seq.geom_xpos[f], seq.geom_xmat[f], bounds, VOXEL)[0]
-             for f in range(FRAMES)]
+    grids = exact_grids(seq, VOXEL)
     knee = np.degrees(np.maximum(np.abs(seq.states[:, angle_index("l_knee_flex")]),
                                  np.abs(seq.states[:, angle_index("r_knee_flex")])))
     return grids, seq.subject.body, knee
@@ -44,12 +41,7 @@ def walk():
 
 def _errors(grids, body, on: bool) -> np.ndarray:
     """Returns (frames, 2): the thigh's and the calf's relative length errors per frame."""
-    tr = Tracker(TrackerConfig(bend_joint_lengths=on))
-    out = []
-    for g in grids:
-        b = tr.step(g).body
-        out.append([b.length(p) / body.length(p) - 1.0 for p in ("l_thigh", "l_calf")])
-    return np.array(out)
+    return length_errors(grids, body, TrackerConfig(bend_joint_lengths=on), ("l_thigh", "l_calf"))
 
 
 def test_the_thigh_is_learned_once_the_knees_bend(walk):

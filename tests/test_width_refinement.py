@@ -4,24 +4,24 @@ radius and half-length, ``head_refinement``; ``Tracker._refine_widths``).
 Acquisition measures the torso's width and the limb radii on one frame; a silhouette dilated in
 that frame (segmentation noise: noise.toml's 2 px walks had limb radii +30 %) makes every width of
 the run wrong, and so does the head measured on that frame. With the switches each of the first
-``width_frames`` frames is measured the same way and the widths are their median. Checked on a walking humanoid's exact voxels (``voxelize_geoms``,
-no visual hull): the first frame dilated by a voxel, the next ones clean, against the humanoid's
+``width_frames`` frames is measured the same way and the widths are their median. Checked on a
+walking humanoid's exact voxels (``voxelize_geoms``, no visual hull): the first frame dilated by a voxel, the next ones clean, against the humanoid's
 true widths and the clean first frame's acquisition.
 """
 
 from __future__ import annotations
 
-import numpy as np
 import pytest
 from scipy import ndimage
 
 from bench.scenario import MotionConfig, Scenario
-from bench.sensing.geom_voxels import voxelize_geoms
 from bench.world.sequence import generate_sequence
 from tracker import TrackerConfig
 from tracker.grid import VoxelGrid
 from tracker.body_measures import widths_of as _widths_of, with_widths as _with_widths
 from tracker.tracker import Tracker
+
+from conftest import exact_grids
 
 VOXEL = 0.025
 FRAMES = TrackerConfig().width_frames
@@ -32,10 +32,7 @@ HEAD = ("head_radius", "head_half_length")
 @pytest.fixture(scope="module")
 def grids():
     seq = generate_sequence(Scenario(frames=FRAMES + 2, fps=10.0, motion=MotionConfig(kind="walk")))
-    c = seq.states[0, :3]
-    bounds = np.array([c[0] - 1.5, c[1] - 1.5, -0.05]), np.array([c[0] + 1.5, c[1] + 1.5, 2.3])
-    out = [voxelize_geoms(seq.humanoid.geoms, seq.geom_xpos[f], seq.geom_xmat[f], bounds, VOXEL)[0]
-           for f in range(FRAMES + 2)]
+    out = exact_grids(seq, VOXEL)
     g = out[0]
     fat = VoxelGrid(ndimage.binary_dilation(g.occupancy, ndimage.generate_binary_structure(3, 1)), g.origin,
                     g.voxel_size)
