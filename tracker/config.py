@@ -144,7 +144,8 @@ class TrackerConfig:
     #: joint (shoulder girdle, pelvis) are labeled torso; the paper labels them lower arm / calf
     joint_flesh_to_torso: bool | None = None
     #: beyond the paper: the upper / lower part template is also fitted from the direction of
-    #: the limb's voxels, and the start holding more voxels wins (the paper: from the prediction)
+    #: the limb's voxels, and the start holding more voxels wins, the restart only when it holds
+    #: half the part's flesh (``labeling._fit_part``; the paper: from the prediction)
     part_fit_restart: bool | None = None
     #: beyond the paper: the head centre recomputed from the head proper, the neck and shoulder
     #: voxels of the head sphere cut away (``tracker.head``); the paper: the sphere's mean

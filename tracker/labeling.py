@@ -117,8 +117,9 @@ HEAD_MIN_OPEN_BINS = 17
 TWIST_MIN_ELONGATION = 1.15
 #: ``_fit_part``: the restart from the limb voxels' direction wins when its template holds more
 #: voxels than the prediction's, by ``RESTART_MARGIN`` of the part's own flesh
-#: (``_flesh_voxels``) unless the prediction's holds less than ``RESTART_BELOW`` of that flesh;
-#: it is not tried on more than ``RESTART_MAX_FLESH`` times that flesh (ghost volume)
+#: (``_flesh_voxels``) unless the prediction's holds less than ``RESTART_BELOW`` of that flesh,
+#: and never with less than ``RESTART_BELOW`` of it; it is not tried on more than
+#: ``RESTART_MAX_FLESH`` times that flesh (ghost volume)
 RESTART_MARGIN = 0.2
 RESTART_BELOW = 0.5
 RESTART_MAX_FLESH = 4.0
@@ -382,7 +383,17 @@ def _fit_part(pts: np.ndarray, anchor: np.ndarray, a_pred: np.ndarray, length: f
     template holds none of the limb and cannot steer). The restart wins when its template holds
     more voxels than the prediction's by ``RESTART_MARGIN`` x ``flesh`` (the part's own voxel
     count, ``_flesh_voxels``), or by any number when the prediction's holds less than
-    ``RESTART_BELOW`` x ``flesh`` (it lost the limb). Nor is it tried when ``pts`` holds more than
+    ``RESTART_BELOW`` x ``flesh`` (it lost the limb), and in either case only when the restart's
+    holds at least ``RESTART_BELOW`` x ``flesh`` itself: a part, not a few voxels of flesh or
+    ghost volume beside one. A segmentation that erodes a view carves a forearm down to a few
+    voxels, and the prediction's template then holds less than half its flesh as when it lost
+    the limb; without the second bound the restart had swung 255 of 506 such parts onto the
+    flesh and ghost volume beside them (forearms folded back along the upper arm, 105-150° off)
+    against 162 it put right, on held-out 2 px captures (session 12; ``tests/test_fit_part_restart.py``).
+    Measured (saved voxels re-tracked): held-out 2 px captures of five motions (20 runs a row)
+    27.6 -> 24.8 mm, with 1 % speckle 30.5 -> 27.4; noise.toml's 2 px rows 1.26 / 1.21 / 1.24x ->
+    1.21 / 1.12 / 1.13x of clean; paper.toml 16.1 -> 15.7 mm mean, worst 27.5 -> 22.2, elbow
+    flexion 5.8 -> 5.4°. Nor is it tried when ``pts`` holds more than
     ``RESTART_MAX_FLESH`` x ``flesh`` voxels: a part's voxels are then mostly the hull's ghost
     volume (with 4 cameras, 1181 voxels given to a forearm of 70), whose centroid says nothing of
     the part, and the prediction is the better guide. A plain "more voxels" let the visual hull's
@@ -413,7 +424,8 @@ def _fit_part(pts: np.ndarray, anchor: np.ndarray, a_pred: np.ndarray, length: f
             t1 = tp.Template(anchor, a, tp.perpendicular(a), length, radius, radius)
             alt = tp.fit(pts, t1, skip=skip)
             held = best[1].sum()
-            if alt[1].sum() > held + (RESTART_MARGIN * flesh if held >= RESTART_BELOW * flesh else 0.0):
+            if alt[1].sum() > held + (RESTART_MARGIN * flesh if held >= RESTART_BELOW * flesh else 0.0) \
+                    and alt[1].sum() >= RESTART_BELOW * flesh:
                 best = alt
     return best
 
