@@ -342,6 +342,33 @@ def orient(vs: VoxelSet, torso: TorsoFit, limbs: list[Limb]) -> tuple[np.ndarray
     return R_torso, sided
 
 
+#: ``legs_complete``: the least length of a leg (thigh + calf) acquisition accepts, as a
+#: fraction of what the table's proportions make of the torso and head measured with it. The
+#: proportions vary between people by ``anthropometry.LENGTH_CV`` of each segment, about 6 % of
+#: the ratio; a leg at 0.65 of it lies six of those below, and a hull that lost its lower legs
+#: gives about half. Measured on the first frames of held-out and shipped captures (205 runs,
+#: clean and with 2 px noise): 0.75 to 1.34, 5 % of them below 0.85; noise.toml's 4 px rows, the
+#: calves eroded away: 0.46-0.51 in 6 of 9
+LEG_COMPLETE_FRACTION = 0.65
+
+
+def legs_complete(head: HeadFound, torso: TorsoFit, limbs: list[Limb]) -> bool:
+    """Returns whether every leg found is long enough to be a whole leg for this torso and head
+    (beyond the paper, switch ``complete_legs``): its thigh + calf (``fit_limb``'s lengths, the
+    sole's ankle height left out) at least ``LEG_COMPLETE_FRACTION`` of the table's
+    (thigh + calf) / (torso + head) times the measured torso length + head length (neck to top).
+
+    A visual hull whose silhouettes were eroded in one view loses a thin part in every view: in
+    noise.toml's 4 px rows the calves and feet of the first frame were gone in two of nine
+    runs, the feet then could not tell the facing, and the model acquired there was short-legged
+    and turned round for the whole run (MPJPE 370-390 mm). Without legs nothing is refused
+    (acquisition then uses the table's)."""
+    f = anth.LENGTH_FRACTION
+    expected = (f["thigh"] + f["calf"]) / (f["torso"] + f["head"]) * (2.0 * torso.lam[2] + 2.0 * head.H2)
+    return all(L.upper_length + L.lower_length >= LEG_COMPLETE_FRACTION * expected
+               for L in limbs if L.kind == "leg")
+
+
 def dimensions(head: HeadFound, torso: TorsoFit, limbs: list[Limb]) -> tuple[BodyModel, dict]:
     """Returns (body, lengths): the symmetric mean of what was measured, average values where
     nothing was; lengths by the network's hidden-node names (m, None where unmeasured)."""
@@ -428,6 +455,8 @@ def acquire(vs: VoxelSet, *, head_min_diameter: float, head_max_diameter: float,
         return None
     limbs, _ = find_limbs(vs, head, torso, switches)
     limbs = [fit_limb(vs, L, torso.stature) for L in place_joints(vs, limbs, switches)]
+    if switches.complete_legs and not legs_complete(head, torso, limbs):
+        return None
     R_torso, limbs = orient(vs, torso, limbs)
     body, lengths_m = dimensions(head, torso, limbs)
     z, meas = measured_points(head, torso, limbs, body)

@@ -187,6 +187,11 @@ class TrackerConfig:
     #: beyond the paper: acquisition moves each shoulder / hip from the centroid of the limb's
     #: border with the torso (the paper's joint) onto the limb's principal axis
     joint_on_limb_axis: bool | None = None
+    #: beyond the paper: acquisition refuses a frame whose legs are too short for its torso and
+    #: head (``acquisition.legs_complete``: the hull lost the lower legs, a segmentation that eroded
+    #: them in some view); the frame is lost and the next one acquired. The paper: any frame
+    #: with a head and a torso is acquired
+    complete_legs: bool | None = None
     #: beyond the paper: the length network learns from its measurements (``bayes_net.
     #: LearningLengthNetwork``: each measured leaf with a persistent and a per-frame error, the
     #: prior applied once, outliers gated) and a straight limb is measured too (its extent to
@@ -245,7 +250,7 @@ BENCH_KEYS: tuple[str, ...] = ("impl", "options")
 SWITCHES: tuple[str, ...] = ("ekf_iterations", "ekf_converge", "limb_repair", "limb_attachment", "head_fallback", "head_hold", "lost_track",
                              "cheap_reacquisition", "torso_from_prediction", "torso_elliptic",
                              "joint_flesh_to_torso", "part_fit_restart", "head_centre_cuts", "neck_cone", "head_profile",
-                             "torso_width_run", "torso_width_fine", "torso_growth_bound", "torso_length_floor", "joined_limbs", "legs_from_torso_end", "joint_on_limb_axis",
+                             "torso_width_run", "torso_width_fine", "torso_growth_bound", "torso_length_floor", "joined_limbs", "legs_from_torso_end", "joint_on_limb_axis", "complete_legs",
                              "length_error_model", "width_refinement", "head_refinement", "stature_prior", "bend_joint_lengths", "bend_joint_arms", "twist_prior",
                              "torso_velocity")
 #: each switch's value per profile: "paper" turns every addition off, "full" turns it on
