@@ -124,7 +124,7 @@ from .limb_acquisition import BENT_DEG, MIN_LIMB_VOXELS, Limb, find_limbs, fit_l
 from .rotations import frame_from_axes, matrix_to_quat
 from .voxels import VoxelSet
 
-__all__ = ["Acquired", "acquire", "HeadFound", "TorsoFit", "Limb", "find_head_part", "fit_torso", "find_limbs",
+__all__ = ["Acquired", "acquire", "HeadFound", "TorsoFit", "Limb", "find_head_part", "head_dimensions", "fit_torso", "find_limbs",
            "place_joints", "fit_limb", "orient", "dimensions", "measured_points", "initial_pose",
            "FIT_ROUNDS", "BENT_DEG"]
 
@@ -217,6 +217,19 @@ class TorsoFit:
     lam_avg: np.ndarray
 
 
+def head_dimensions(vs: VoxelSet, centre: np.ndarray, neck: np.ndarray, head_min_diameter: float,
+                    head_max_diameter: float) -> tuple[float, float] | None:
+    """Returns the head's (radius λH0, half-length λH2) from its cross-section profile along
+    neck -> centre (``head.head_profile``; the radius at most the half-length), None where there is
+    no profile or the half-length lies outside a quarter of the smallest to three quarters of the
+    largest head diameter (step 1, ``head_profile``; ``body_measures.measure_head`` measures it
+    again while tracking)."""
+    prof = head_profile(vs, centre, neck, head_max_diameter / 2)
+    if prof is None or not 0.25 * head_min_diameter <= prof[1] <= 0.75 * head_max_diameter:
+        return None
+    return min(prof[0], prof[1]), prof[1]
+
+
 def find_head_part(vs: VoxelSet, head_min_diameter: float, head_max_diameter: float,
                    switches: TrackerConfig) -> HeadFound | None:
     """Returns the head (step 1) found over the whole volume, or None when there is none."""
@@ -231,9 +244,9 @@ def find_head_part(vs: VoxelSet, head_min_diameter: float, head_max_diameter: fl
         return None
     h_axis /= np.linalg.norm(h_axis)
     hp = vs.pts[head.mask]
-    prof = head_profile(vs, head.centre, neck, head_max_diameter / 2) if sw.head_profile else None
-    if prof is not None and 0.25 * head_min_diameter <= prof[1] <= 0.75 * head_max_diameter:
-        H0, H2 = min(prof[0], prof[1]), prof[1]
+    dims = head_dimensions(vs, head.centre, neck, head_min_diameter, head_max_diameter) if sw.head_profile else None
+    if dims is not None:
+        H0, H2 = dims
     else:                                                       # the paper's extent
         H2 = 0.5 * (float(np.max((hp - neck) @ h_axis)) + 0.5 * s)
         H0 = min(float(np.sqrt(2.5 * np.mean(np.sum((hp - neck - np.outer((hp - neck) @ h_axis, h_axis)) ** 2, 1)))), H2)

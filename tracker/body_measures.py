@@ -15,11 +15,10 @@ from __future__ import annotations
 import numpy as np
 
 from . import anthropometry as anth
-from .acquisition import BENT_DEG, _half_width
+from .acquisition import BENT_DEG, _half_width, head_dimensions
 from .bayes_net import Measurement
 from .body import PART_INDEX, POINT_INDEX, BodyModel
 from .geometry import part_frames
-from .head import head_profile
 from .labeling import LIMBS, FrameLabels, _second_moments
 from .limb_acquisition import _radius_band
 from .voxels import VoxelSet
@@ -155,8 +154,8 @@ HEAD_WIDTH_KEYS = ("head_radius", "head_half_length")
 def measure_head(vs: VoxelSet, fl: FrameLabels, head_min_diameter: float,
                  head_max_diameter: float) -> dict:
     """Returns this frame's head radius λH0 and half-length λH2 (``HEAD_WIDTH_KEYS``) as
-    acquisition measures them (``acquisition.find_head_part``: the cross-section profile along
-    neck -> centre, ``head.head_profile``), from the labeling's measured head centre and neck;
+    acquisition measures them (``acquisition.head_dimensions``: the cross-section profile along
+    neck -> centre), from the labeling's measured head centre and neck;
     None where the frame does not show them (no head or neck measured, no profile, or a
     half-length outside a quarter of the smallest to three quarters of the largest head
     diameter, acquisition's bounds)."""
@@ -164,9 +163,9 @@ def measure_head(vs: VoxelSet, fl: FrameLabels, head_min_diameter: float,
     hc, nk = POINT_INDEX["head_c"], POINT_INDEX["neck"]
     if not (fl.head_found and fl.measured[hc] and fl.measured[nk]):
         return out
-    prof = head_profile(vs, fl.points[hc], fl.points[nk], head_max_diameter / 2)
-    if prof is not None and 0.25 * head_min_diameter <= prof[1] <= 0.75 * head_max_diameter:
-        out["head_radius"], out["head_half_length"] = min(prof[0], prof[1]), prof[1]
+    dims = head_dimensions(vs, fl.points[hc], fl.points[nk], head_min_diameter, head_max_diameter)
+    if dims is not None:
+        out["head_radius"], out["head_half_length"] = dims
     return out
 
 
