@@ -140,6 +140,13 @@ class TrackerConfig:
     #: and its voxels inside the elliptic (λT0, λT1) template; the paper's round template gives
     #: no twist (kept from the prediction) and labels the voxels inside it
     torso_elliptic: bool | None = None
+    #: beyond the paper (with torso_elliptic): the twist from the cross-section of the shoulder
+    #: girdle alone (from the neck down to as far below the shoulder joints, as wide as them), measured
+    #: again in a crop turned to its axes until they settle; a section elongated by less than
+    #: 1.5 is not a girdle and gives way to the whole torso's (``labeling.torso_twist``); without
+    #: it, from the whole torso inside the elliptic template at the predicted twist, which keeps
+    #: half of a lagging prediction's error
+    twist_from_shoulders: bool | None = None
     #: beyond the paper: limb voxels outside the upper arm / thigh template and not beyond the
     #: joint (shoulder girdle, pelvis) are labeled torso; the paper labels them lower arm / calf
     joint_flesh_to_torso: bool | None = None
@@ -248,7 +255,7 @@ class TrackerConfig:
 BENCH_KEYS: tuple[str, ...] = ("impl", "options")
 #: the switch fields: the additions beyond the paper, in the order of the dataclass
 SWITCHES: tuple[str, ...] = ("ekf_iterations", "ekf_converge", "limb_repair", "limb_attachment", "head_fallback", "head_hold", "lost_track",
-                             "cheap_reacquisition", "torso_from_prediction", "torso_elliptic",
+                             "cheap_reacquisition", "torso_from_prediction", "torso_elliptic", "twist_from_shoulders",
                              "joint_flesh_to_torso", "part_fit_restart", "head_centre_cuts", "neck_cone", "head_profile",
                              "torso_width_run", "torso_width_fine", "torso_growth_bound", "torso_length_floor", "joined_limbs", "legs_from_torso_end", "joint_on_limb_axis", "complete_legs",
                              "length_error_model", "width_refinement", "head_refinement", "stature_prior", "bend_joint_lengths", "bend_joint_arms", "twist_prior",

@@ -39,7 +39,22 @@ Given the predicted state x̂ and the body dimensions, one frame is labeled in t
    when that cross-section is clearly elongated (ratio of principal spreads >= 1.15), and from
    the prediction otherwise, and the torso voxels are those inside the elliptic template with
    half a voxel of margin; the paper's (switch off): the twist from the prediction, the voxels
-   inside the round template. The torso frame gives torso_c, the shoulders and the hips.
+   inside the round template. With ``twist_from_shoulders`` (beyond the paper, session 13;
+   ``torso_twist``) the twist is the shoulder girdle's: the cross-section from the neck down to
+   as far below the shoulder joints as they lie below it (2 (1 - h_shoulder) λT2), as wide as
+   the joints (d_shoulder λT1) and as deep as the torso (λT0), each + half a voxel, measured
+   again in a crop turned to the axes it found until they move by under a degree (at most
+   ``TWIST_ITERATIONS`` times). It is the torso's most elongated section and has no arm beside
+   it, and the crop follows the voxels: the whole torso cropped at the predicted twist kept half
+   of a lagging prediction's error (``tests/test_twist_from_shoulders.py``). A girdle section
+   elongated by less than ``GIRDLE_MIN_ELONGATION`` = 1.5 is not a girdle (a neck misplaced
+   with a misfound head puts the band on the neck or the head: logged against the truth on
+   held-out 2 px captures with a band down to the joints' level, such frames were 21-30° off on
+   average, the others 2.5-2.9° against the whole torso's 4.4-5.9) and the whole torso's twist
+   is taken, as without the switch. The band down to the joints alone was more accurate on
+   clean hulls (paper.toml 14.7 against 15.0 mm, a ring of four 18.9 against 21.5) but turned
+   two held-out noisy dances round for good after a lost head (session 13's README).
+   The torso frame gives torso_c, the shoulders and the hips.
 3. **Limbs moved**: the predicted angles are kept and the torso pose replaced by the measured
    one, so the predicted limbs follow the new torso (Fig. 6d).
 4. **Limb voxels**: every voxel not head or torso goes to the limb (pair of parts) whose part
@@ -115,6 +130,12 @@ MIN_VOXELS = 3
 ATTACH_MIN_FRACTION = 0.25
 HEAD_MIN_OPEN_BINS = 17
 TWIST_MIN_ELONGATION = 1.15
+#: ``twist_from_shoulders`` (``torso_twist``): the shoulder girdle's axes are measured again in a
+#: crop turned to them at most this many times, until they move by under a degree; a girdle
+#: section elongated by less than GIRDLE_MIN_ELONGATION gives way to the whole torso's
+TWIST_ITERATIONS = 4
+TWIST_CONVERGED = np.cos(np.radians(1.0))
+GIRDLE_MIN_ELONGATION = 1.5
 #: ``_fit_part``: the restart from the limb voxels' direction wins when its template holds more
 #: voxels than the prediction's, by ``RESTART_MARGIN`` of the part's own flesh
 #: (``_flesh_voxels``) unless the prediction's holds less than ``RESTART_BELOW`` of that flesh,
@@ -219,7 +240,7 @@ def label_paper(vs: VoxelSet, body: BodyModel, x_pred: np.ndarray, *, head_searc
     if sw.torso_elliptic:
         t_ell = tp.Template(neck, axis, u, 2 * T2, T1 + 0.5 * s, T0 + 0.5 * s)
         in_ell = tp.inside(pts_rest, t_ell)
-        u_pca, elong = tp.cross_section_axes(pts_rest, t_ell, in_ell)
+        u_pca, elong = torso_twist(pts_rest, t_ell, in_ell, body, s, girdle=sw.twist_from_shoulders)
         if elong >= TWIST_MIN_ELONGATION:
             u = u_pca
             t_ell = tp.Template(neck, axis, u, 2 * T2, T1 + 0.5 * s, T0 + 0.5 * s)
@@ -291,6 +312,34 @@ def label_paper(vs: VoxelSet, body: BodyModel, x_pred: np.ndarray, *, head_searc
         z[POINT_INDEX[j2]], meas[POINT_INDEX[j2]] = t_low.end, True
         out.limb_fit[limb] = (anchor, t_up.axis, elbow, t_low.axis)
     return out
+
+
+def torso_twist(pts: np.ndarray, t_ell: tp.Template, in_ell: np.ndarray, body: BodyModel, s: float, *,
+                girdle: bool) -> tuple[np.ndarray, float]:
+    """Returns (u, elongation): the torso's measured width direction ⟂ its axis and the ratio of
+    its cross-section's principal spreads (step 2; the caller takes u when the ratio is at least
+    ``TWIST_MIN_ELONGATION``).
+
+    pts : (N, 3) the frame's non-head voxels; t_ell : the elliptic torso template at the neck,
+    along the fitted axis, turned to the predicted twist; in_ell : pts inside it; s : voxel (m).
+    girdle False: the principal axes of the voxels inside t_ell. girdle True
+    (``twist_from_shoulders``): the shoulder girdle's (module docstring, step 2), and the former
+    where the girdle's section is elongated by less than ``GIRDLE_MIN_ELONGATION``.
+    """
+    if girdle:
+        T0, T1, T2 = body.lam_array[PART_INDEX["torso"]]
+        u = t_ell.u
+        for _ in range(TWIST_ITERATIONS):
+            t = tp.Template(t_ell.anchor, t_ell.axis, u, 2 * (1 - body.h_shoulder) * T2, body.d_shoulder * T1 + 0.5 * s,
+                            T0 + 0.5 * s)
+            u_new, elong = tp.cross_section_axes(pts, t, tp.inside(pts, t))
+            settled = u_new @ u > TWIST_CONVERGED or elong < TWIST_MIN_ELONGATION
+            u = u_new
+            if settled:
+                break
+        if elong >= GIRDLE_MIN_ELONGATION:
+            return u, elong
+    return tp.cross_section_axes(pts, t_ell, in_ell)
 
 
 def _neck_along(head: HeadResult, direction: np.ndarray) -> bool:
