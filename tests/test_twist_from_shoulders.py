@@ -32,7 +32,7 @@ from tracker import anthropometry as anth
 from tracker import templates as tp
 from tracker.body import PART_INDEX, Q
 from tracker.labeling import GIRDLE_MIN_ELONGATION, label_paper, torso_twist
-from tracker.rotations import matrix_to_quat, quat_to_matrix
+from tracker.rotations import matrix_to_quat, quat_to_matrix, yaw_pitch_roll_matrix
 from tracker.voxels import VoxelSet
 
 FRAMES = 36
@@ -47,10 +47,8 @@ def _yaw(R: np.ndarray) -> float:
 
 def _turned(x: np.ndarray, deg: float) -> np.ndarray:
     """Returns the state x with its torso turned by deg about the world vertical."""
-    a = np.radians(deg)
-    Rz = np.array([[np.cos(a), -np.sin(a), 0.0], [np.sin(a), np.cos(a), 0.0], [0.0, 0.0, 1.0]])
     out = np.array(x, float)
-    out[Q] = matrix_to_quat(Rz @ quat_to_matrix(x[Q]))
+    out[Q] = matrix_to_quat(yaw_pitch_roll_matrix(np.radians(deg), 0.0, 0.0) @ quat_to_matrix(x[Q]))
     return out
 
 
