@@ -154,6 +154,11 @@ class TrackerConfig:
     #: the limb's voxels, and the start holding more voxels wins, the restart only when it holds
     #: half the part's flesh (``labeling._fit_part``; the paper: from the prediction)
     part_fit_restart: bool | None = None
+    #: beyond the paper: a limb part is measured only when its fitted template holds at least
+    #: ``labeling.MIN_FLESH_FRACTION`` (a quarter) of the part's own flesh in voxels; the paper
+    #: measures any blob (here ``MIN_VOXELS`` = 3), and a part carved down to a few voxels by an
+    #: eroded view put its end anywhere
+    part_min_flesh: bool | None = None
     #: beyond the paper: the head centre recomputed from the head proper, the neck and shoulder
     #: voxels of the head sphere cut away (``tracker.head``); the paper: the sphere's mean
     head_centre_cuts: bool | None = None
@@ -256,7 +261,7 @@ BENCH_KEYS: tuple[str, ...] = ("impl", "options")
 #: the switch fields: the additions beyond the paper, in the order of the dataclass
 SWITCHES: tuple[str, ...] = ("ekf_iterations", "ekf_converge", "limb_repair", "limb_attachment", "head_fallback", "head_hold", "lost_track",
                              "cheap_reacquisition", "torso_from_prediction", "torso_elliptic", "twist_from_shoulders",
-                             "joint_flesh_to_torso", "part_fit_restart", "head_centre_cuts", "neck_cone", "head_profile",
+                             "joint_flesh_to_torso", "part_fit_restart", "part_min_flesh", "head_centre_cuts", "neck_cone", "head_profile",
                              "torso_width_run", "torso_width_fine", "torso_growth_bound", "torso_length_floor", "joined_limbs", "legs_from_torso_end", "joint_on_limb_axis", "complete_legs",
                              "length_error_model", "width_refinement", "head_refinement", "stature_prior", "bend_joint_lengths", "bend_joint_arms", "twist_prior",
                              "torso_velocity")
