@@ -147,6 +147,10 @@ class TrackerConfig:
     #: it, from the whole torso inside the elliptic template at the predicted twist, which keeps
     #: half of a lagging prediction's error
     twist_from_shoulders: bool | None = None
+    #: beyond the paper: the predicted limbs follow the measured torso's position but keep their
+    #: predicted world directions (``labeling.limbs_kept_in_world``, step 3); the paper moves them
+    #: with the torso, so that a corrected twist swings limbs that were where the prediction had them
+    limbs_keep_direction: bool | None = None
     #: beyond the paper: limb voxels outside the upper arm / thigh template and not beyond the
     #: joint (shoulder girdle, pelvis) are labeled torso; the paper labels them lower arm / calf
     joint_flesh_to_torso: bool | None = None
@@ -260,7 +264,7 @@ class TrackerConfig:
 BENCH_KEYS: tuple[str, ...] = ("impl", "options")
 #: the switch fields: the additions beyond the paper, in the order of the dataclass
 SWITCHES: tuple[str, ...] = ("ekf_iterations", "ekf_converge", "limb_repair", "limb_attachment", "head_fallback", "head_hold", "lost_track",
-                             "cheap_reacquisition", "torso_from_prediction", "torso_elliptic", "twist_from_shoulders",
+                             "cheap_reacquisition", "torso_from_prediction", "torso_elliptic", "twist_from_shoulders", "limbs_keep_direction",
                              "joint_flesh_to_torso", "part_fit_restart", "part_min_flesh", "head_centre_cuts", "neck_cone", "head_profile",
                              "torso_width_run", "torso_width_fine", "torso_growth_bound", "torso_length_floor", "joined_limbs", "legs_from_torso_end", "joint_on_limb_axis", "complete_legs",
                              "length_error_model", "width_refinement", "head_refinement", "stature_prior", "bend_joint_lengths", "bend_joint_arms", "twist_prior",

@@ -56,7 +56,18 @@ Given the predicted state x̂ and the body dimensions, one frame is labeled in t
    two held-out noisy dances round for good after a lost head (session 13's README).
    The torso frame gives torso_c, the shoulders and the hips.
 3. **Limbs moved**: the predicted angles are kept and the torso pose replaced by the measured
-   one, so the predicted limbs follow the new torso (Fig. 6d).
+   one, so the predicted limbs follow the new torso (Fig. 6d). Beyond the paper (switch
+   ``limbs_keep_direction``, session 14; ``limbs_kept_in_world``): the limbs follow the new
+   torso's position, their shoulders and hips where it puts them, but keep the world directions
+   the prediction gave them (their angles re-posed by a few Gauss-Newton steps). A twist the
+   torso measurement corrects (an acquisition whose torso was 26° off, a prediction that lagged
+   a turn) otherwise swings every limb with it, and a limb the prediction had where it was is
+   then looked for 20-30 cm away. Re-tracked (saved voxels, session 14): paper.toml 15.01 ->
+   14.98 mm (median run 14.9 -> 14.4), four_cameras.toml's ring of four 21.1 -> 20.0 (1.76 ->
+   1.68x of six, 12.0 -> 11.9), held-out dev captures 15.83 -> 15.51 and 12.51 -> 11.67,
+   voxel_size.toml 40 mm 20.4 -> 19.4, the CMU walk / hop 23.9 / 22.1 -> 23.2 / 21.8; held-out
+   noise 20.25 -> 20.15 (80 runs, median per run -0.18); noise.toml's 4 px rows 66 / 48 / 162 ->
+   89 / 47 / 160 (one run 23 mm worse); postures unchanged.
 4. **Limb voxels**: every voxel not head or torso goes to the limb (pair of parts) whose part
    is nearest in normalised distance (``geometry.normalised_distances``: the part's ellipsoid
    inflated by one voxel); voxels farther than ``limb_gate`` (in units of the inflated part)
@@ -127,16 +138,17 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import anthropometry as anth
-from .body import PART_INDEX, PART_NAMES, POINT_INDEX, POINT_NAMES, Q, T, BodyModel
+from .body import ANGLE_NAMES, PART_INDEX, PART_NAMES, POINT_INDEX, POINT_NAMES, Q, T, BodyModel, angle_index, clamp_state
 from .config import TrackerConfig
 from .geometry import normalised_distances, part_frames
 from .head import UP, HeadResult, find_head, in_cone
 from .kinematics import points as model_points
+from .kinematics import points_and_jacobian
 from . import templates as tp
 from .rotations import frame_from_axes, matrix_to_quat, quat_to_matrix
 from .voxels import VoxelSet
 
-__all__ = ["FrameLabels", "label_paper", "label_mahalanobis", "LIMBS", "MIN_VOXELS"]
+__all__ = ["FrameLabels", "label_paper", "label_mahalanobis", "limbs_kept_in_world", "LIMBS", "MIN_VOXELS"]
 
 MIN_VOXELS = 3
 ATTACH_MIN_FRACTION = 0.25
@@ -192,7 +204,8 @@ def label_paper(vs: VoxelSet, body: BodyModel, x_pred: np.ndarray, *, head_searc
     """Returns the paper's labeling of one frame (module docstring, steps 1-6).
 
     switches : a resolved ``TrackerConfig``; its switches ``head_fallback``, ``head_hold``,
-    ``head_centre_cuts``, ``neck_cone``, ``torso_from_prediction``, ``torso_elliptic``, ``twist_from_shoulders``, ``limb_attachment``, ``joint_flesh_to_torso``,
+    ``head_centre_cuts``, ``neck_cone``, ``torso_from_prediction``, ``torso_elliptic``, ``twist_from_shoulders``,
+    ``limbs_keep_direction``, ``limb_attachment``, ``joint_flesh_to_torso``,
     ``part_fit_restart`` and ``part_min_flesh`` turn this labeling's additions beyond the paper on or off.
     """
     sw = switches
@@ -271,6 +284,8 @@ def label_paper(vs: VoxelSet, body: BodyModel, x_pred: np.ndarray, *, head_searc
     x_mod = np.array(x_pred, dtype=float)
     x_mod[T] = t_torso
     x_mod[Q] = matrix_to_quat(R_torso)
+    if sw.limbs_keep_direction:
+        x_mod = limbs_kept_in_world(body, x_mod, p_pred)
     p_mod = model_points(body, x_mod)
     if torso_mask.sum() >= MIN_VOXELS:
         for name in ("torso_c", "l_shoulder", "r_shoulder", "l_hip", "r_hip"):
@@ -278,7 +293,8 @@ def label_paper(vs: VoxelSet, body: BodyModel, x_pred: np.ndarray, *, head_searc
         if not meas[POINT_INDEX["neck"]]:
             z[POINT_INDEX["neck"]], meas[POINT_INDEX["neck"]] = p_mod[POINT_INDEX["neck"]], True
 
-    # 3-4. limbs moved with the torso; remaining voxels to the limbs (components, then distance)
+    # 3-4. limbs moved with the torso (or their directions kept); remaining voxels to the limbs
+    # (components, then distance)
     rem = np.flatnonzero(~head_mask & ~torso_mask)
     if rem.size == 0:
         return out
@@ -420,6 +436,39 @@ def _assign_limbs(vs: VoxelSet, rem: np.ndarray, torso_mask: np.ndarray, d_limb:
         limb_of[sel] = np.argmin(dd, axis=1)
         ok[sel] = np.isfinite(dd[np.arange(len(sel)), limb_of[sel]])
     return limb_of, ok
+
+
+#: ``limbs_keep_direction``: the limb angles (shoulders, elbows, hips, knees) and the rows of
+#: the limb points (parts' centres, elbows, hands, knees, feet) in ``points(...).ravel()``
+_LIMB_ANGLES = np.array([angle_index(n) for n in ANGLE_NAMES if n.split("_")[1] in ("shoulder", "elbow", "hip", "knee")])
+_LIMB_POINTS = tuple(name for up, low, _j0, j1, j2 in LIMBS.values() for name in (f"{up}_c", j1, f"{low}_c", j2))
+_LIMB_ROWS = np.array([3 * POINT_INDEX[n] + k for n in _LIMB_POINTS for k in range(3)])
+#: Gauss-Newton steps of ``limbs_kept_in_world`` (the limb angles enter the points smoothly; a
+#: twist correction of 30° settles to well under a millimetre in three)
+KEEP_ITERATIONS = 4
+
+
+def limbs_kept_in_world(body: BodyModel, x: np.ndarray, p_pred: np.ndarray) -> np.ndarray:
+    """Returns the state x (23,) with its limb angles re-posed so that each limb keeps the world
+    directions it has in the predicted points p_pred (23, 3), its proximal joint (shoulder, hip)
+    where x's torso puts it (step 3, switch ``limbs_keep_direction``): each limb's predicted
+    points moved by its joint's displacement are the targets, reached by damped Gauss-Newton
+    steps of the limb angles alone, within the joint limits."""
+    x = np.array(x, float)
+    p0 = model_points(body, x)
+    target = np.array(p_pred, float)
+    for up, low, j0, j1, j2 in LIMBS.values():
+        moved = p0[POINT_INDEX[j0]] - target[POINT_INDEX[j0]]
+        for name in (f"{up}_c", j1, f"{low}_c", j2):
+            target[POINT_INDEX[name]] += moved
+    target = target.ravel()[_LIMB_ROWS]
+    damping = 1e-4 * np.eye(len(_LIMB_ANGLES))
+    for _ in range(KEEP_ITERATIONS):
+        p, J = points_and_jacobian(body, x)
+        Jl = J[_LIMB_ROWS][:, _LIMB_ANGLES]
+        x[_LIMB_ANGLES] += np.linalg.solve(Jl.T @ Jl + damping, Jl.T @ (target - p.ravel()[_LIMB_ROWS]))
+        x = clamp_state(x)
+    return x
 
 
 def _limb_reach(body: BodyModel, s: float) -> np.ndarray:
