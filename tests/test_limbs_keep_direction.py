@@ -25,24 +25,18 @@ from bench.sensing.capture import Capture
 from bench.world.sequence import generate_sequence
 from tracker import TrackerConfig
 from tracker.anthropometry import average_body
-from tracker.body import ANGLE_NAMES, POINT_INDEX, Q, angle_index, angle_limits, zero_state
+from tracker.body import ANGLE_NAMES, POINT_INDEX, angle_index, angle_limits, zero_state
 from tracker.kinematics import points as model_points
 from tracker.labeling import LIMBS, label_paper, limbs_kept_in_world
-from tracker.rotations import matrix_to_quat, quat_to_matrix, yaw_pitch_roll_matrix
 from tracker.voxels import VoxelSet
+
+from test_twist_from_shoulders import _turned          # the torso turned about the vertical, angles kept
 
 FRAMES = 30
 FIRST = 12                     # the acquisition pose is held until about frame 10
 TURN_DEG = 25.0
 LIMB_ANGLES = [angle_index(n) for n in ANGLE_NAMES if n.split("_")[1] in ("shoulder", "elbow", "hip", "knee")]
 LIMB_POINTS = [n for up, low, _j0, j1, j2 in LIMBS.values() for n in (j1, j2)]
-
-
-def _turned(x: np.ndarray, deg: float) -> np.ndarray:
-    """Returns the state x with its torso turned by deg about the world vertical (angles kept)."""
-    out = np.array(x, float)
-    out[Q] = matrix_to_quat(yaw_pitch_roll_matrix(np.radians(deg), 0.0, 0.0) @ quat_to_matrix(x[Q]))
-    return out
 
 
 def _directions(p: np.ndarray) -> np.ndarray:
