@@ -19,10 +19,10 @@ from functools import lru_cache
 import numpy as np
 
 from .body import (ANGLES, AXES, AXIS_INDEX, CHAINS, N_STATE, PART_NAMES, POINT_CHAIN, POINT_INDEX, POINT_NAMES, Q,
-                   T, BodyModel)
+                   T, BodyModel, clamp_state)
 from .rotations import QUAT_TENSOR, hat, quat_to_matrix
 
-__all__ = ["points", "jacobian", "points_and_jacobian", "part_poses", "joint_transforms"]
+__all__ = ["points", "jacobian", "points_and_jacobian", "fit_angles", "part_poses", "joint_transforms"]
 
 _OMEGA = np.array([a.omega for a in AXES], dtype=float)                  # (16, 3)
 
@@ -168,6 +168,26 @@ def points_and_jacobian(body: BodyModel, x: np.ndarray) -> tuple[np.ndarray, np.
     q_cur = p_torso[topo.pair_joint]
     J[topo.pair_point, :, 7 + topo.pair_axis] = _cross(w_cur, p_torso[topo.pair_point] - q_cur) @ R0.T
     return p, J.reshape(3 * len(POINT_NAMES), N_STATE)
+
+
+def fit_angles(body: BodyModel, x: np.ndarray, z: np.ndarray, point_idx: np.ndarray, angle_idx: np.ndarray,
+               iterations: int, max_step: float = np.inf) -> np.ndarray:
+    """Returns the state x (23,) with the entries ``angle_idx`` fitted by damped Gauss-Newton
+    (``iterations`` steps, each clipped to +-max_step rad, the state clamped to its limits after
+    each) to minimise the sum of |point - z|^2 over the points ``point_idx`` (z (23, 3) world, m);
+    the other entries are kept."""
+    point_idx, angle_idx = np.asarray(point_idx), np.asarray(angle_idx)
+    rows = (point_idx[:, None] * 3 + np.arange(3)).ravel()
+    damping = 1e-4 * np.eye(len(angle_idx))
+    x = clamp_state(x)
+    for _ in range(iterations):
+        p, J = points_and_jacobian(body, x)
+        r = (z[point_idx] - p[point_idx]).ravel()
+        A = J[np.ix_(rows, angle_idx)]
+        step = np.linalg.lstsq(A.T @ A + damping, A.T @ r, rcond=None)[0]
+        x[angle_idx] += np.clip(step, -max_step, max_step)
+        x = clamp_state(x)
+    return x
 
 
 def jacobian(body: BodyModel, x: np.ndarray) -> np.ndarray:

@@ -138,12 +138,12 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import anthropometry as anth
-from .body import ANGLE_NAMES, PART_INDEX, PART_NAMES, POINT_INDEX, POINT_NAMES, Q, T, BodyModel, angle_index, clamp_state
+from .body import ANGLE_NAMES, PART_INDEX, PART_NAMES, POINT_INDEX, POINT_NAMES, Q, T, BodyModel, angle_index
 from .config import TrackerConfig
 from .geometry import normalised_distances, part_frames
 from .head import UP, HeadResult, find_head, in_cone
 from .kinematics import points as model_points
-from .kinematics import points_and_jacobian
+from .kinematics import fit_angles
 from . import templates as tp
 from .rotations import frame_from_axes, matrix_to_quat, quat_to_matrix
 from .voxels import VoxelSet
@@ -438,11 +438,11 @@ def _assign_limbs(vs: VoxelSet, rem: np.ndarray, torso_mask: np.ndarray, d_limb:
     return limb_of, ok
 
 
-#: ``limbs_keep_direction``: the limb angles (shoulders, elbows, hips, knees) and the rows of
-#: the limb points (parts' centres, elbows, hands, knees, feet) in ``points(...).ravel()``
+#: ``limbs_keep_direction``: the limb angles (shoulders, elbows, hips, knees) and the limb
+#: points (parts' centres, elbows, hands, knees, feet)
 _LIMB_ANGLES = np.array([angle_index(n) for n in ANGLE_NAMES if n.split("_")[1] in ("shoulder", "elbow", "hip", "knee")])
-_LIMB_POINTS = tuple(name for up, low, _j0, j1, j2 in LIMBS.values() for name in (f"{up}_c", j1, f"{low}_c", j2))
-_LIMB_ROWS = np.array([3 * POINT_INDEX[n] + k for n in _LIMB_POINTS for k in range(3)])
+_LIMB_POINTS = np.array([POINT_INDEX[name] for up, low, _j0, j1, j2 in LIMBS.values()
+                         for name in (f"{up}_c", j1, f"{low}_c", j2)])
 #: Gauss-Newton steps of ``limbs_kept_in_world`` (measured on the test's pose,
 #: ``tests/test_limbs_keep_direction.py``: a 30° twist correction leaves the arms' directions 13.6°
 #: off after one step, 0.02° after three, 1e-4° after four; the legs settle in two)
@@ -454,22 +454,14 @@ def limbs_kept_in_world(body: BodyModel, x: np.ndarray, p_pred: np.ndarray) -> n
     directions it has in the predicted points p_pred (23, 3), its proximal joint (shoulder, hip)
     where x's torso puts it (step 3, switch ``limbs_keep_direction``): each limb's predicted
     points moved by its joint's displacement are the targets, reached by damped Gauss-Newton
-    steps of the limb angles alone, within the joint limits."""
-    x = np.array(x, float)
+    steps of the limb angles alone, within the joint limits (``kinematics.fit_angles``)."""
     p0 = model_points(body, x)
     target = np.array(p_pred, float)
     for up, low, j0, j1, j2 in LIMBS.values():
         moved = p0[POINT_INDEX[j0]] - target[POINT_INDEX[j0]]
         for name in (f"{up}_c", j1, f"{low}_c", j2):
             target[POINT_INDEX[name]] += moved
-    target = target.ravel()[_LIMB_ROWS]
-    damping = 1e-4 * np.eye(len(_LIMB_ANGLES))
-    for _ in range(KEEP_ITERATIONS):
-        p, J = points_and_jacobian(body, x)
-        Jl = J[_LIMB_ROWS][:, _LIMB_ANGLES]
-        x[_LIMB_ANGLES] += np.linalg.solve(Jl.T @ Jl + damping, Jl.T @ (target - p.ravel()[_LIMB_ROWS]))
-        x = clamp_state(x)
-    return x
+    return fit_angles(body, x, target, _LIMB_POINTS, _LIMB_ANGLES, KEEP_ITERATIONS)
 
 
 def _limb_reach(body: BodyModel, s: float) -> np.ndarray:

@@ -112,13 +112,14 @@ from .acquisition import BENT_DEG, UP, acquire
 from .bayes_net import LearningLengthNetwork, length_network
 from .body_measures import (HEAD_WIDTH_KEYS, length_measurements, measure_head, measure_lengths, measure_widths,
                             widths_of, with_widths)
-from .body import N_POINTS, N_STATE, PART_INDEX, POINT_INDEX, T, BodyModel, angle_index, angle_limits, clamp_state
+from .body import N_POINTS, N_STATE, PART_INDEX, POINT_INDEX, T, BodyModel, angle_index, angle_limits
 from .config import TrackerConfig
 from .ekf import EKF, ekf_params
 from .estimate import Estimate
 from .geometry import near_some_part
 from .grid import VoxelGrid
 from .head import find_head
+from .kinematics import fit_angles
 from .kinematics import points as model_points
 from .labeling import LIMBS, FrameLabels, label_mahalanobis, label_paper
 from .pooling import fine_labels, pool, pool_factor
@@ -452,20 +453,10 @@ def _limb_support(body: BodyModel, x: np.ndarray, pidx: np.ndarray, vs: VoxelSet
 
 def _limb_fit(body: BodyModel, x: np.ndarray, z: np.ndarray, pi: np.ndarray, aidx: np.ndarray,
               iterations: int = 8) -> tuple[np.ndarray, float]:
-    """Returns (x, cost): Gauss-Newton on the angles ``aidx`` alone, clamped to their limits
-    after each step, minimising Σ |point - z|² over points ``pi``."""
-    from .kinematics import points_and_jacobian
-
-    rows = (pi[:, None] * 3 + np.arange(3)).ravel()
-    x = clamp_state(x)
-    for _ in range(iterations):
-        p, J = points_and_jacobian(body, x)
-        r = (z[pi] - p[pi]).ravel()
-        A = J[np.ix_(rows, aidx)]
-        step = np.linalg.lstsq(A.T @ A + 1e-4 * np.eye(len(aidx)), A.T @ r, rcond=None)[0]
-        x = x.copy()
-        x[aidx] += np.clip(step, -0.5, 0.5)
-        x = clamp_state(x)
+    """Returns (x, cost): Gauss-Newton on the angles ``aidx`` alone, each step within 0.5 rad
+    and the angles clamped to their limits after it (``kinematics.fit_angles``), minimising
+    Σ |point - z|² over points ``pi``."""
+    x = fit_angles(body, x, z, pi, aidx, iterations, max_step=0.5)
     p = model_points(body, x)
     return x, float(np.sum((p[pi] - z[pi]) ** 2))
 
