@@ -1,4 +1,4 @@
-"""The Mahalanobis baseline labeling (``labeling.label_mahalanobis``) on voxel grids built from the
+"""The Mahalanobis baseline labeling (``labeling_mahalanobis.label_mahalanobis``) on voxel grids built from the
 model's own part ellipsoids: with the prediction at the truth it measures the model's 23
 points, a hand or foot the model does not have does not move the lower parts' points, and the
 refinement gets its limb fits."""
@@ -14,7 +14,8 @@ from tracker.geometry import normalised_distances
 from tracker.grid import VoxelGrid
 from tracker.kinematics import points
 from tracker.rotations import quat_to_matrix
-from tracker.labeling import LIMBS, label_mahalanobis
+from tracker.labeling import LIMBS
+from tracker.labeling_mahalanobis import label_mahalanobis
 from tracker.voxels import VoxelSet
 
 #: a 1.75 m subject's half-dimensions (m), as bench.world.subject makes them for seed 1

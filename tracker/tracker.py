@@ -121,7 +121,8 @@ from .grid import VoxelGrid
 from .head import find_head
 from .kinematics import fit_angles
 from .kinematics import points as model_points
-from .labeling import LIMBS, FrameLabels, label_mahalanobis, label_paper
+from .labeling import LIMBS, FrameLabels, label_paper
+from .labeling_mahalanobis import label_mahalanobis
 from .pooling import fine_labels, pool, pool_factor
 from .voxels import VoxelSet
 
