@@ -5,7 +5,7 @@ A walker on a circle turns by several degrees a frame, and the filter's predicti
 (10-20° on a ring of four cameras). The twist measured from the whole torso inside the elliptic
 template oriented at the prediction stays near the prediction: the template crops the
 cross-section to its own orientation, and the arms beside the chest are in it. The shoulder
-girdle (from the neck down to as far below the shoulder joints, as wide as them) is the most elongated
+girdle (from the neck down to the shoulder joints' level, as wide as them) is the most elongated
 section of the torso and has no arm beside it; its principal axes are measured again in a crop
 turned to them until they settle, so the measurement follows the voxels, not the prediction.
 
@@ -16,7 +16,8 @@ the torso turned by +-15° about the vertical. Measured when written: the should
 a median 9 % of the lag on the ring of four and 19 % on six cameras (90th percentile 54 / 46 %);
 the whole torso 46 / 59 % (86 / 98 %). And on synthetic lattice torsos: a girdle turned from the
 prediction is found within 3°, and a band that is no girdle (round: a neck, where a misplaced
-neck puts the band) gives way to the whole torso's twist.
+neck puts the band) or a girdle turned more than GIRDLE_MAX_TURN_DEG from the prediction gives
+way to the whole torso's twist.
 """
 
 from __future__ import annotations
@@ -31,7 +32,8 @@ from tracker import TrackerConfig
 from tracker import anthropometry as anth
 from tracker import templates as tp
 from tracker.body import PART_INDEX, Q
-from tracker.labeling import GIRDLE_MIN_ELONGATION, label_paper, torso_twist
+from tracker import labeling
+from tracker.labeling import GIRDLE_MAX_TURN_DEG, GIRDLE_MIN_ELONGATION, label_paper, torso_twist
 from tracker.rotations import matrix_to_quat, quat_to_matrix, yaw_pitch_roll_matrix
 from tracker.voxels import VoxelSet
 
@@ -143,3 +145,27 @@ def test_a_band_that_is_no_girdle_gives_way_to_the_whole_torso():
     u_w, el_w = torso_twist(pts, t, inside, body, S, girdle=False)
     np.testing.assert_array_equal(u_g, u_w)
     assert el_g == el_w
+
+
+def test_a_girdle_turned_past_the_bound_gives_way_to_the_whole_torso(monkeypatch):
+    # a girdle turned 65° from the prediction: its width direction lies nearer the predicted depth
+    # direction than the predicted width, where an elliptic crop can no longer tell a turn from
+    # a section stretched across it (the crop's own shape biases the axes it finds, and the
+    # iterated crop ran away 63 -> 93 -> 170° on a held-out noisy dance). With the bound the
+    # twist is the whole torso's, bit for bit. The bound's cost, asserted too: this clean girdle's
+    # turn is found without it (measured when written: within 0.9° of the truth, the whole
+    # torso 11.3° off)
+    u_pred = np.array([0.0, 1.0, 0.0])
+    a = np.radians(65.0)
+    u_true = np.array([-np.sin(a), np.cos(a), 0.0])
+    pts, body = _torso_points(u_true, girdle_round=False)
+    t, inside = _crop(pts, body, u_pred)
+    u_w, el_w = torso_twist(pts, t, inside, body, S, girdle=False)
+    u_g, el_g = torso_twist(pts, t, inside, body, S, girdle=True)
+    np.testing.assert_array_equal(u_g, u_w)
+    assert el_g == el_w
+    monkeypatch.setattr(labeling, "GIRDLE_MAX_TURN_COS", -1.0)
+    u_free, el_free = torso_twist(pts, t, inside, body, S, girdle=True)
+    assert el_free >= GIRDLE_MIN_ELONGATION
+    assert _deg(u_free, u_pred) > GIRDLE_MAX_TURN_DEG, _deg(u_free, u_pred)
+    assert _deg(u_free, u_true) < _deg(u_w, u_true), (_deg(u_free, u_true), _deg(u_w, u_true))

@@ -41,8 +41,8 @@ Given the predicted state x̂ and the body dimensions, one frame is labeled in t
    half a voxel of margin; the paper's (switch off): the twist from the prediction, the voxels
    inside the round template. With ``twist_from_shoulders`` (beyond the paper, session 13;
    ``torso_twist``) the twist is the shoulder girdle's: the cross-section from the neck down to
-   as far below the shoulder joints as they lie below it (2 (1 - h_shoulder) λT2), as wide as
-   the joints (d_shoulder λT1) and as deep as the torso (λT0), each + half a voxel, measured
+   the shoulder joints' level ((1 - h_shoulder) λT2), as wide as the joints (d_shoulder λT1)
+   and as deep as the torso (λT0), the last two + half a voxel, measured
    again in a crop turned to the axes it found until they move by under a degree (at most
    ``TWIST_ITERATIONS`` times). It is the torso's most elongated section and has no arm beside
    it, and the crop follows the voxels: the whole torso cropped at the predicted twist kept half
@@ -51,9 +51,18 @@ Given the predicted state x̂ and the body dimensions, one frame is labeled in t
    with a misfound head puts the band on the neck or the head: logged against the truth on
    held-out 2 px captures with a band down to the joints' level, such frames were 21-30° off on
    average, the others 2.5-2.9° against the whole torso's 4.4-5.9) and the whole torso's twist
-   is taken, as without the switch. The band down to the joints alone was more accurate on
-   clean hulls (paper.toml 14.7 against 15.0 mm, a ring of four 18.9 against 21.5) but turned
-   two held-out noisy dances round for good after a lost head (session 13's README).
+   is taken, as without the switch; so is one whose width direction has turned from the
+   predicted one by more than ``GIRDLE_MAX_TURN_DEG`` = 45° (session 15), nearer the predicted
+   depth direction than the predicted width. The elliptic crop biases the axes it finds toward
+   its own, and beyond 45° a turn is no longer told from a section stretched across the crop:
+   on a held-out noisy dance (2 px + 1 % speckle) the iterated crop ran 63 -> 93 -> 170° in
+   three frames and kept the torso turned round; on clean tracks every girdle twist taken lay
+   within 10° of the prediction (two paper.toml dances logged). The cost: a girdle truly
+   turned that far from the prediction is found without the bound and not with it
+   (``tests/test_twist_from_shoulders.py``). Sessions 13 and 14 used a band twice as deep
+   (down as far below the joints as they lie below the neck) because the thin one, unbounded,
+   turned such dances round; bounded, the thin one is better everywhere it was re-tracked
+   (README, session 15).
    The torso frame gives torso_c, the shoulders and the hips.
 3. **Limbs moved**: the predicted angles are kept and the torso pose replaced by the measured
    one, so the predicted limbs follow the new torso (Fig. 6d). Beyond the paper (switch
@@ -136,10 +145,13 @@ HEAD_MIN_OPEN_BINS = 17
 TWIST_MIN_ELONGATION = 1.15
 #: ``twist_from_shoulders`` (``torso_twist``): the shoulder girdle's axes are measured again in a
 #: crop turned to them at most this many times, until they move by under a degree; a girdle
-#: section elongated by less than GIRDLE_MIN_ELONGATION gives way to the whole torso's
+#: section elongated by less than GIRDLE_MIN_ELONGATION, or whose width direction has turned
+#: from the predicted one by more than GIRDLE_MAX_TURN_DEG, gives way to the whole torso's
 TWIST_ITERATIONS = 4
 TWIST_CONVERGED = np.cos(np.radians(1.0))
 GIRDLE_MIN_ELONGATION = 1.5
+GIRDLE_MAX_TURN_DEG = 45.0
+GIRDLE_MAX_TURN_COS = np.cos(np.radians(GIRDLE_MAX_TURN_DEG))
 #: ``_fit_part``: the restart from the limb voxels' direction wins when its template holds more
 #: voxels than the prediction's, by ``RESTART_MARGIN`` of the part's own flesh
 #: (``_flesh_voxels``) unless the prediction's holds less than ``RESTART_BELOW`` of that flesh,
@@ -340,20 +352,21 @@ def torso_twist(pts: np.ndarray, t_ell: tp.Template, in_ell: np.ndarray, body: B
     along the fitted axis, turned to the predicted twist; in_ell : pts inside it; s : voxel (m).
     girdle False: the principal axes of the voxels inside t_ell. girdle True
     (``twist_from_shoulders``): the shoulder girdle's (module docstring, step 2), and the former
-    where the girdle's section is elongated by less than ``GIRDLE_MIN_ELONGATION``.
+    where the girdle's section is elongated by less than ``GIRDLE_MIN_ELONGATION`` or its width
+    direction lies more than ``GIRDLE_MAX_TURN_DEG`` from t_ell's (the predicted twist).
     """
     if girdle:
         T0, T1, T2 = body.lam_array[PART_INDEX["torso"]]
         u = t_ell.u
         for _ in range(TWIST_ITERATIONS):
-            t = tp.Template(t_ell.anchor, t_ell.axis, u, 2 * (1 - body.h_shoulder) * T2, body.d_shoulder * T1 + 0.5 * s,
+            t = tp.Template(t_ell.anchor, t_ell.axis, u, (1 - body.h_shoulder) * T2, body.d_shoulder * T1 + 0.5 * s,
                             T0 + 0.5 * s)
             u_new, elong = tp.cross_section_axes(pts, t, tp.inside(pts, t))
             settled = u_new @ u > TWIST_CONVERGED or elong < TWIST_MIN_ELONGATION
             u = u_new
             if settled:
                 break
-        if elong >= GIRDLE_MIN_ELONGATION:
+        if elong >= GIRDLE_MIN_ELONGATION and abs(u @ t_ell.u) >= GIRDLE_MAX_TURN_COS:
             return u, elong
     return tp.cross_section_axes(pts, t_ell, in_ell)
 
