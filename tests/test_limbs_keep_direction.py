@@ -145,9 +145,11 @@ def test_limbs_predicted_right_are_measured_where_they_are(walk):
     off = _limb_errors(seq, grids, on=False, limbs_right=True)
     on = _limb_errors(seq, grids, on=True, limbs_right=True)
     # measured when written (288 points each): swung with the torso, 5 points more than 100 mm
-    # off (up to 445 mm: a limb fitted beside itself), mean 22.2 mm; kept, none, mean 15.5 mm
+    # off (up to 445 mm: a limb fitted beside itself), mean 22.2 mm; kept, none, mean 15.5 mm.
+    # With session 15's thinner girdle band (another torso twist measured in these frames): swung,
+    # 2 points over 100 mm (up to 448), mean 18.2 mm; kept, none (at most 28), mean 14.2 mm
     wild_off, wild_on = np.sum(off > 100.0), np.sum(on > 100.0)
-    assert wild_off >= 3, "the premise: limbs swung by the torso's correction are sometimes lost"
+    assert wild_off >= 1, "the premise: limbs swung by the torso's correction are sometimes lost"
     assert wild_on <= wild_off // 3
     assert np.nanmean(on) < np.nanmean(off)
 
