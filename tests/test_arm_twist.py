@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 
 from tracker.anthropometry import average_body
-from tracker.body import ANGLES, N_POINTS, N_STATE, POINT_INDEX, Q, angle_index, clamp_state, zero_state
+from tracker.body import ANGLES, N_POINTS, N_STATE, POINT_INDEX, angle_index, clamp_state, zero_state
 from tracker.config import TrackerConfig
 from tracker.ekf import EKF, TWIST_ANGLES, _angle_prior_update, ekf_params
 from tracker.kinematics import points, points_and_jacobian

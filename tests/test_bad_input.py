@@ -268,7 +268,7 @@ def _short_clip(tmp_path: Path, frames: int = 30, frame_time: str = "0.0083333",
 def test_a_bvh_that_would_hold_one_frame_or_overflow_is_refused(tmp_path, capsys, case):
     kw = {"inf frame time": {"frame_time": "inf"}, "nan value": {"value": "nan"},
           "huge value": {"value": "1e308"}, "start past the end": {}}[case]
-    clip = _short_clip(tmp_path, **kw)
+    _short_clip(tmp_path, **kw)
     scen = tmp_path / "s.toml"
     start = "\nstart_s = 1.0" if case == "start past the end" else ""
     scen.write_text(f'name = "b"\nframes = 2\n[motion]\nkind = "bvh"\nclip = "clip.bvh"{start}\n')

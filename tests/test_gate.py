@@ -133,7 +133,7 @@ def test_a_baseline_that_would_check_nothing_or_holds_no_number_is_refused(tmp_p
 
 def test_the_gate_compares_the_mean_over_seeds(tmp_path):
     from bench.judge.gate import load_results
-    from test_sweep import _write_sweep, fake_run
+    from test_sweep import fake_run
     from bench.sweep import run_sweep as rs
     sw = tmp_path / "sw.toml"
     (tmp_path / "base.toml").write_text('name = "b"\nframes = 5\n[motion]\nkind = "static"\n')

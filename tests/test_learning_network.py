@@ -136,7 +136,7 @@ def test_the_prior_enters_once_so_a_persistent_measurement_is_followed():
     given measurements 8 % longer than the table's thigh and a small persistent error, moves
     most of the way there (the data are believed in proportion to what they resolve)."""
     subject = next(_subjects(1, seed0=900))
-    truth, H = _truth(subject), _height(subject)
+    H = _height(subject)
     prior = _net().update([], H)
     target = 1.08 * prior["Thigh"]
     net = _net()

@@ -8,7 +8,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from tracker import Tracker, TrackerConfig
 from tracker.body import POINT_INDEX, POINT_NAMES, Q, BodyModel, angle_index, zero_state
 from tracker.geometry import normalised_distances
 from tracker.grid import VoxelGrid
