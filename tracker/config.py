@@ -141,9 +141,10 @@ class TrackerConfig:
     #: no twist (kept from the prediction) and labels the voxels inside it
     torso_elliptic: bool | None = None
     #: beyond the paper (with torso_elliptic): the twist from the cross-section of the shoulder
-    #: girdle alone (from the neck down to as far below the shoulder joints, as wide as them), measured
+    #: girdle alone (from the neck down to the shoulder joints' level, as wide as them), measured
     #: again in a crop turned to its axes until they settle; a section elongated by less than
-    #: 1.5 is not a girdle and gives way to the whole torso's (``labeling.torso_twist``); without
+    #: 1.5, or whose twist lies more than 45° from the predicted one, gives way to the whole
+    #: torso's (``labeling.torso_twist``); without
     #: it, from the whole torso inside the elliptic template at the predicted twist, which keeps
     #: half of a lagging prediction's error
     twist_from_shoulders: bool | None = None
