@@ -14,7 +14,8 @@ carved as a run does (Mitsuba, four and six cameras, a subject and seed no shipp
 every frame of the walk after the acquisition pose, from predictions that are the true state with
 the torso turned by +-15° about the vertical. Measured when written: the shoulder girdle leaves
 a median 9 % of the lag on the ring of four and 19 % on six cameras (90th percentile 54 / 46 %);
-the whole torso 46 / 59 % (86 / 98 %). And on synthetic lattice torsos: a girdle turned from the
+the whole torso 46 / 59 % (86 / 98 %); with session 15's band (down to the joints' level, half as
+deep) 9 / 8 % (43 / 28 %). And on synthetic lattice torsos: a girdle turned from the
 prediction is found within 3°, and a band that is no girdle (round: a neck, where a misplaced
 neck puts the band) or a girdle turned more than GIRDLE_MAX_TURN_DEG from the prediction gives
 way to the whole torso's twist.
