@@ -206,7 +206,9 @@ def test_acquire_is_the_steps_in_order(frame, steps):
     np.testing.assert_array_equal(acq.x, ekf.x)
     np.testing.assert_array_equal(acq.points, steps["z"])
     assert acq.body == steps["body"] and acq.lengths == steps["lengths"]
-    assert acq.stature_m == steps["torso"].stature
+    # the stature corrected to standing straight by the fitted legs (``stature_upright``)
+    assert acq.stature_m == A.upright_stature(steps["body"], ekf.x, steps["torso"].up, steps["torso"].stature)
+    assert acq.height_m == acq.stature_m - steps["body"].length("head")
 
 
 @pytest.mark.parametrize("on", [True, False])

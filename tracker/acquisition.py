@@ -3,8 +3,8 @@
 Steps, as the paper orders them. The additions beyond the paper have their own switches
 (``TrackerConfig``; off in the ``paper`` profile): ``head_profile`` (step 1), ``torso_width_run``,
 ``torso_width_fine``, ``torso_growth_bound``, ``torso_length_floor`` (step 3), ``joined_limbs``,
-``legs_from_torso_end`` and ``joint_on_limb_axis`` (step 4), and ``head_centre_cuts``
-(``tracker.head``). The rest is the paper or a choice where it is silent: the upright head
+``legs_from_torso_end`` and ``joint_on_limb_axis`` (step 4), ``stature_upright`` (step 6), and
+``head_centre_cuts`` (``tracker.head``). The rest is the paper or a choice where it is silent: the upright head
 search, the stature, the extension of the torso until the legs part (the paper's "growth will
 stop at the place where legs part"), telling arms from legs and left from right, the sleeve
 test for the lower part, the straight-limb split and the radii band, and the iterated EKF fit
@@ -106,6 +106,23 @@ Each step is a function of its own, fed the previous steps' results: ``find_head
 6. **EKF fit**: from the measured torso frame with zero angles, the iterated EKF update with a
    broad prior fits the model to the 23 measured points; the angles are clamped after each
    of ``FIT_ROUNDS`` rounds, so the posture is kinematically valid (Fig. 8j).
+   Beyond the paper (switch ``stature_upright``): the stature of step 2 is the extent of the
+   body *in the acquisition pose*, and the network takes it for the stature standing straight
+   (Height). The pose the paper asks for has the legs apart, which lowers the head: 12° at each
+   hip, 18 mm by the legs' geometry on a 1.75 m subject, and every length the network infers from Height
+   (the torso's, which no frame measures) came out that much short (held-out captures, 25 mm:
+   the acquisition's stature 13.5 mm short on average, sd 4.9, and the torso 25, 2 and 5 mm
+   short on three sets of 15 to 75 runs). ``upright_stature`` adds how far the fitted pose's
+   legs lower the body: per leg, its straight length (thigh + calf) less its hip-to-ankle extent
+   along the torso's up, the smaller of the two legs' (the leg reaching lower sets the extent).
+   Measured on the same sets (with ``labeling``'s ``neck_at_head_end``, made with it): the torso
+   -25 / -2 / -5 -> -13 / +9 / +5 mm, unbiased across them; what is left is each subject's own
+   torso against its legs, which the network still takes from the prior (the legs' leaves are
+   measured from the model's hip, which hangs from the torso).
+   The correction assumes the feet stay flat, as a person's do; the bench's humanoid, with no
+   ankle joint, tilts them with the legs onto their inner edges, which raises its ankles about
+   8 mm, so on its captures the stature comes out that much long (the held-out sets of seeds 101 / 207: -13.5 -> +8.7
+   and +10.0 mm, sd 7.4 / 5.0).
 """
 
 from __future__ import annotations
@@ -120,12 +137,13 @@ from .body import N_STATE, PART_INDEX, PART_NAMES, POINT_INDEX, POINT_NAMES, Q, 
 from .config import TrackerConfig
 from .ekf import EKF
 from .head import UP, find_head, head_profile
+from .kinematics import points as model_points
 from .limb_acquisition import BENT_DEG, MIN_LIMB_VOXELS, Limb, find_limbs, fit_limb, place_joints
 from .rotations import frame_from_axes, matrix_to_quat
 from .voxels import VoxelSet
 
 __all__ = ["Acquired", "acquire", "HeadFound", "TorsoFit", "Limb", "find_head_part", "head_dimensions", "fit_torso", "find_limbs",
-           "place_joints", "fit_limb", "orient", "dimensions", "measured_points", "initial_pose",
+           "place_joints", "fit_limb", "orient", "dimensions", "measured_points", "initial_pose", "upright_stature",
            "FIT_ROUNDS", "BENT_DEG"]
 
 FIT_ROUNDS = 6
@@ -476,5 +494,20 @@ def acquire(vs: VoxelSet, *, head_min_diameter: float, head_max_diameter: float,
     ekf = initial_pose(body, z, meas, R_torso, ekf_kwargs)
     x = ekf.x
     ekf.update(body, z, meas, iterations=1)
+    stature = upright_stature(body, x, torso.up, torso.stature) if switches.stature_upright else torso.stature
     return Acquired(body=body, x=x, P=ekf.P, points=z, measured=meas, lengths=lengths_m,
-                    height_m=torso.stature - 2 * body.lam[PART_INDEX["head"]][2], stature_m=torso.stature)
+                    height_m=stature - 2 * body.lam[PART_INDEX["head"]][2], stature_m=stature)
+
+
+def upright_stature(body: BodyModel, x: np.ndarray, up: np.ndarray, stature: float) -> float:
+    """Returns the stature standing straight (m): stature, the body's extent along up (3,) in
+    the pose x (23,) of body, plus what that pose lowers the head by its legs (module docstring,
+    step 6): the smaller over the legs of the straight leg's length (hip to knee to ankle) less
+    its hip-to-ankle extent along up, never negative."""
+    p = model_points(body, x)
+    drops = []
+    for side in ("l", "r"):
+        hip, knee, ankle = (p[POINT_INDEX[f"{side}_{joint}"]] for joint in ("hip", "knee", "foot"))
+        straight = np.linalg.norm(knee - hip) + np.linalg.norm(ankle - knee)
+        drops.append(straight - float((hip - ankle) @ np.asarray(up, float)))
+    return stature + max(min(drops), 0.0)

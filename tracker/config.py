@@ -172,6 +172,12 @@ class TrackerConfig:
     #: ``neck_dir``); the paper: of the whole border, which arms raised beside the head and the
     #: hull's ghost volume between them pull up toward the head's centre
     neck_cone: bool | None = None
+    #: beyond the paper: while tracking, the measured neck lies at the head's end: the head's border
+    #: mean moved toward its centre to the head's half length λH2 from it, where it lies farther
+    #: (``labeling.neck_at_head_end``); the paper: the border's mean itself, up to a voxel beyond
+    #: the head's end (the head sphere is cut a voxel wider than the head), and the torso hangs
+    #: from it that much low
+    neck_at_head_end: bool | None = None
     #: beyond the paper: acquisition measures the head's length and radius from its cross-section
     #: profile (``head.head_profile``); the paper: the head voxels' extent from the neck
     head_profile: bool | None = None
@@ -209,6 +215,10 @@ class TrackerConfig:
     #: them in some view); the frame is lost and the next one acquired. The paper: any frame
     #: with a head and a torso is acquired
     complete_legs: bool | None = None
+    #: beyond the paper: the stature measured on the acquisition frame is corrected to standing
+    #: straight by how much the acquired legs' pose lowers the head (``acquisition.upright_stature``:
+    #: the legs apart, 12° at each hip, lower it about 20 mm); the paper: the hull's extent
+    stature_upright: bool | None = None
     #: beyond the paper: the length network learns from its measurements (``bayes_net.
     #: LearningLengthNetwork``: each measured leaf with a persistent and a per-frame error, the
     #: prior applied once, outliers gated) and a straight limb is measured too (its extent to
@@ -266,8 +276,8 @@ BENCH_KEYS: tuple[str, ...] = ("impl", "options")
 #: the switch fields: the additions beyond the paper, in the order of the dataclass
 SWITCHES: tuple[str, ...] = ("ekf_iterations", "ekf_converge", "limb_repair", "limb_attachment", "head_fallback", "head_hold", "lost_track",
                              "cheap_reacquisition", "torso_from_prediction", "torso_elliptic", "twist_from_shoulders", "limbs_keep_direction",
-                             "joint_flesh_to_torso", "part_fit_restart", "part_min_flesh", "head_centre_cuts", "neck_cone", "head_profile",
-                             "torso_width_run", "torso_width_fine", "torso_growth_bound", "torso_length_floor", "joined_limbs", "legs_from_torso_end", "joint_on_limb_axis", "complete_legs",
+                             "joint_flesh_to_torso", "part_fit_restart", "part_min_flesh", "head_centre_cuts", "neck_cone", "neck_at_head_end", "head_profile",
+                             "torso_width_run", "torso_width_fine", "torso_growth_bound", "torso_length_floor", "joined_limbs", "legs_from_torso_end", "joint_on_limb_axis", "complete_legs", "stature_upright",
                              "length_error_model", "width_refinement", "head_refinement", "stature_prior", "bend_joint_lengths", "bend_joint_arms", "twist_prior",
                              "torso_velocity")
 #: each switch's value per profile: "paper" turns every addition off, "full" turns it on

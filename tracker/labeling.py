@@ -12,7 +12,16 @@ Given the predicted state x̂ and the body dimensions, one frame is labeled in t
    searched with the known head size (with the world's up, as at acquisition: ``tracker.head``).
    Beyond the paper (switch ``neck_cone``): the neck is the mean of the head's border voxels
    within ``head.NECK_CONE_DEG`` of the predicted neck direction, not of the whole border
-   (``tracker.head``). Beyond the paper (switch ``head_hold``): when no centre near the
+   (``tracker.head``). Beyond the paper (switch ``neck_at_head_end``): the measured neck, from
+   which the torso hangs (step 2), is the border's mean moved toward the head's centre to the
+   head's half length λH2 from it (``neck_at_head_end``): the border voxels lie on the head
+   sphere, cut a voxel wider than the head, so their mean lies up to a voxel beyond the head's
+   end, and the torso, the shoulders and the hips hung from it that much low (at 40 mm the
+   estimated neck 16 mm low, the whole upper body 11-16 mm; at 25 mm the neck 10 mm). A mean
+   nearer the centre than λH2 is kept: a head bowed onto the chest touches it beside the chin,
+   and the border's mean lies there, short of the neck and off its direction; carried out to
+   λH2 along that direction, it took the torso down with it (head_bow 26.9 -> 61 mm).
+   Beyond the paper (switch ``head_hold``): when no centre near the
    prediction is head-like, the centre is searched within the head's radius λH0 of the
    prediction only, and the whole volume's head replaces it only when its neck lies within
    ``head.NECK_CONE_DEG`` of the predicted neck direction. Arms raised round the head (a dance,
@@ -137,7 +146,7 @@ from . import templates as tp
 from .rotations import frame_from_axes, matrix_to_quat, quat_to_matrix
 from .voxels import VoxelSet
 
-__all__ = ["FrameLabels", "label_paper", "limbs_kept_in_world", "LIMBS", "MIN_VOXELS"]
+__all__ = ["FrameLabels", "label_paper", "limbs_kept_in_world", "neck_at_head_end", "LIMBS", "MIN_VOXELS"]
 
 MIN_VOXELS = 3
 ATTACH_MIN_FRACTION = 0.25
@@ -236,7 +245,9 @@ def label_paper(vs: VoxelSet, body: BodyModel, x_pred: np.ndarray, *, head_searc
         head_mask = head.mask
         neck = head.neck if head.neck is not None else p_pred[POINT_INDEX["neck"]]
         if head.neck is not None:
-            z[POINT_INDEX["neck"]], meas[POINT_INDEX["neck"]] = head.neck, True
+            if sw.neck_at_head_end:
+                neck = neck_at_head_end(head.centre, head.neck, lam_head[2])
+            z[POINT_INDEX["neck"]], meas[POINT_INDEX["neck"]] = neck, True
     else:
         head_mask = np.zeros(vs.M, bool)
         neck = p_pred[POINT_INDEX["neck"]]
@@ -369,6 +380,16 @@ def torso_twist(pts: np.ndarray, t_ell: tp.Template, in_ell: np.ndarray, body: B
         if elong >= GIRDLE_MIN_ELONGATION and abs(u @ t_ell.u) >= GIRDLE_MAX_TURN_COS:
             return u, elong
     return tp.cross_section_axes(pts, t_ell, in_ell)
+
+
+def neck_at_head_end(centre: np.ndarray, border_mean: np.ndarray, half_length: float) -> np.ndarray:
+    """Returns the neck (3,): the border's mean (3,) moved toward the head's centre (3,) to
+    half_length (the head's λH2, m) from it, or the border's mean itself where it lies nearer
+    (module docstring, step 1; switch ``neck_at_head_end``)."""
+    border_mean = np.asarray(border_mean, float)
+    d = border_mean - centre
+    n = float(np.linalg.norm(d))
+    return centre + d * (half_length / n) if n > half_length else border_mean
 
 
 def _neck_along(head: HeadResult, direction: np.ndarray) -> bool:
