@@ -35,9 +35,10 @@ def clean(tmp_path_factory):
 #: 11.8 mm), since session 11's carve without a tolerance 1.23x (14.2 against 11.5), since session
 #: 13's twist_from_shoulders 1.54x (15.3 against 9.9: the clean walk improved, the noisy one
 #: did not): a strict xfail again; session 14's part_min_flesh and limbs_keep_direction 1.53x
-#: (15.2 against 9.9), session 15's thinner girdle band 1.56x (14.8 against 9.5). On
-#: noise.toml's 3 seeds every 2 px row is within 1.5x (1.15-1.37x in session 14, 1.21-1.40x in
-#: session 15); on a held-out capture of five motions it is not (1.62-1.89x in session 15):
+#: (15.2 against 9.9), session 15's thinner girdle band 1.56x (14.8 against 9.5), session 16's
+#: neck at the head's end and upright stature 1.51x (16.2 against 10.7). On noise.toml's 3 seeds
+#: every 2 px row is within 1.5x (1.15-1.37x in session 14, 1.21-1.40x in session 15, 1.22-1.42x
+#: in session 16); on a held-out capture of five motions it is not (1.62-1.89x in session 15):
 #: README "Where it is hard".
 
 
@@ -46,7 +47,7 @@ def clean(tmp_path_factory):
     ["silhouettes.salt_pepper_rate=0.01"],
     pytest.param(["silhouettes.salt_pepper_rate=0.01", "silhouettes.boundary_px=2", "voxels.boundary_offset_px=2"],
                  marks=pytest.mark.xfail(strict=True, reason="issue 14: since session 13 this walk's 2 px + 1 % "
-                                         "speckle run is 1.53-1.56x of its improved clean run (14.8 against 9.5 mm)"))],
+                                         "speckle run is 1.51-1.56x of its improved clean run (16.2 against 10.7 mm)"))],
     ids=["speckle", "boundary-2px-and-speckle"])
 def test_noisy_silhouettes_are_tracked_within_1_5x_of_clean(tmp_path, clean, sets):
     mpjpe, lost = _mpjpe(tmp_path, "noisy", sets)
