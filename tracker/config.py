@@ -178,6 +178,11 @@ class TrackerConfig:
     #: the head's end (the head sphere is cut a voxel wider than the head), and the torso hangs
     #: from it that much low
     neck_at_head_end: bool | None = None
+    #: beyond the paper: while tracking, a head centre found below the plane through the predicted
+    #: neck across the predicted torso axis is no head (a shoulder under a raised arm); the search
+    #: near the prediction is made again without such candidates (``labeling``, step 1); the
+    #: paper: the best crust score near the prediction, wherever it lies
+    head_above_neck: bool | None = None
     #: beyond the paper: acquisition measures the head's length and radius from its cross-section
     #: profile (``head.head_profile``); the paper: the head voxels' extent from the neck
     head_profile: bool | None = None
@@ -276,7 +281,7 @@ BENCH_KEYS: tuple[str, ...] = ("impl", "options")
 #: the switch fields: the additions beyond the paper, in the order of the dataclass
 SWITCHES: tuple[str, ...] = ("ekf_iterations", "ekf_converge", "limb_repair", "limb_attachment", "head_fallback", "head_hold", "lost_track",
                              "cheap_reacquisition", "torso_from_prediction", "torso_elliptic", "twist_from_shoulders", "limbs_keep_direction",
-                             "joint_flesh_to_torso", "part_fit_restart", "part_min_flesh", "head_centre_cuts", "neck_cone", "neck_at_head_end", "head_profile",
+                             "joint_flesh_to_torso", "part_fit_restart", "part_min_flesh", "head_centre_cuts", "neck_cone", "neck_at_head_end", "head_above_neck", "head_profile",
                              "torso_width_run", "torso_width_fine", "torso_growth_bound", "torso_length_floor", "joined_limbs", "legs_from_torso_end", "joint_on_limb_axis", "complete_legs", "stature_upright",
                              "length_error_model", "width_refinement", "head_refinement", "stature_prior", "bend_joint_lengths", "bend_joint_arms", "twist_prior",
                              "torso_velocity")

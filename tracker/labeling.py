@@ -21,6 +21,17 @@ Given the predicted state x̂ and the body dimensions, one frame is labeled in t
    nearer the centre than λH2 is kept: a head bowed onto the chest touches it beside the chin,
    and the border's mean lies there, short of the neck and off its direction; carried out to
    λH2 along that direction, it took the torso down with it (head_bow 26.9 -> 61 mm).
+   Beyond the paper (switch ``head_above_neck``): no candidate centre below the plane through the
+   predicted neck across the predicted torso axis is taken near the prediction (the neck flexes
+   at most 70°, so a head's centre lies above it; a shoulder under a raised arm lies below). A
+   held-out noisy dance (2 px) with its arms raised to 80° had such a shoulder score 17 open bins
+   200 mm from the head, which the arms and their ghost volume enclosed (under 15): the torso hung
+   from it tilted 46° and the run turned round (44.9 -> 321 mm); whether something near the
+   prediction looked head-like (the hold and the fallback below) is still judged from the first,
+   unrestricted search; the hold's search is restricted too. Re-tracked: the held-out noise
+   capture 22.12 -> 18.21 mm (two dances better, 321 -> 22 and 46 -> 31 mm, no run worse); clean
+   captures (paper.toml, three held-out sets, the postures, the rigs, the CMU clips) within
+   0.15 mm of before in every run.
    Beyond the paper (switch ``head_hold``): when no centre near the
    prediction is head-like, the centre is searched within the head's radius λH0 of the
    prediction only, and the whole volume's head replaces it only when its neck lies within
@@ -231,6 +242,14 @@ def label_paper(vs: VoxelSet, body: BodyModel, x_pred: np.ndarray, *, head_searc
                    neck_dir=neck_dir if sw.neck_cone else None)
     head = find_head(vs, r_in, r_out, near=p_head, search_radius=head_search_radius, **near_kw)
     near_open = -1 if head is None else head.open_bins
+    if sw.head_above_neck:
+        # no head centre lies below the plane through the predicted neck across the predicted
+        # torso axis (a shoulder under a raised arm does): the searches near the prediction take
+        # none; near_open stays the first search's (something near the prediction was head-like)
+        neck_pred, up_pred = p_pred[POINT_INDEX["neck"]], R_pred[:, 2]
+        near_kw["exclude"] = (pts - neck_pred) @ up_pred < 0.0
+        if head is not None and float((head.centre - neck_pred) @ up_pred) < 0.0:
+            head = find_head(vs, r_in, r_out, near=p_head, search_radius=head_search_radius, **near_kw) or head
     if sw.head_hold and 0 <= near_open < HEAD_MIN_OPEN_BINS:
         # no centre is head-like: the score no longer tells the head from what surrounds it
         head = find_head(vs, r_in, r_out, near=p_head, search_radius=r_in, **near_kw) or head
