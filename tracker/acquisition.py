@@ -4,10 +4,10 @@ Steps, as the paper orders them. The additions beyond the paper have their own s
 (``TrackerConfig``; off in the ``paper`` profile): ``head_profile`` (step 1), ``torso_width_run``,
 ``torso_width_fine``, ``torso_growth_bound``, ``torso_length_floor`` (step 3), ``joined_limbs``,
 ``legs_from_torso_end`` and ``joint_on_limb_axis`` (step 4), ``stature_upright`` (step 6), and
-``head_centre_cuts`` (``tracker.head``). The rest is the paper or a choice where it is silent: the upright head
-search, the stature, the extension of the torso until the legs part (the paper's "growth will
-stop at the place where legs part"), telling arms from legs and left from right, the sleeve
-test for the lower part, the straight-limb split and the radii band, and the iterated EKF fit
+``head_centre_cuts`` (``tracker.head``). The rest is the paper or a choice where it is silent:
+the upright head search, the stature, the extension of the torso until the legs part (the
+paper's "growth will stop at the place where legs part"), telling arms from legs and left from
+right, the sleeve test for the lower part, the straight-limb split and the radii band, and the iterated EKF fit
 of step 6 (the paper's "adjusted to the data using the EKF", from a zero-angle start).
 
 Each step is a function of its own, fed the previous steps' results: ``find_head_part`` (1),
@@ -109,8 +109,9 @@ Each step is a function of its own, fed the previous steps' results: ``find_head
    Beyond the paper (switch ``stature_upright``): the stature of step 2 is the extent of the
    body *in the acquisition pose*, and the network takes it for the stature standing straight
    (Height). The pose the paper asks for has the legs apart, which lowers the head: 12° at each
-   hip, 18 mm by the legs' geometry on a 1.75 m subject, and every length the network infers from Height
-   (the torso's, which no frame measures) came out that much short (held-out captures, 25 mm:
+   hip, 18 mm by the legs' geometry on a 1.75 m subject, and every length the network infers
+   from Height (the torso's, which no frame measures) came out that much short (held-out
+   captures, 25 mm:
    the acquisition's stature 13.5 mm short on average, sd 4.9, and the torso 25, 2 and 5 mm
    short on three sets of 15 to 75 runs). ``upright_stature`` adds how far the fitted pose's
    legs lower the body: per leg, its straight length (thigh + calf) less its hip-to-ankle extent
@@ -121,8 +122,8 @@ Each step is a function of its own, fed the previous steps' results: ``find_head
    measured from the model's hip, which hangs from the torso).
    The correction assumes the feet stay flat, as a person's do; the bench's humanoid, with no
    ankle joint, tilts them with the legs onto their inner edges, which raises its ankles about
-   8 mm, so on its captures the stature comes out that much long (the held-out sets of seeds 101 / 207: -13.5 -> +8.7
-   and +10.0 mm, sd 7.4 / 5.0).
+   8 mm, so on its captures the stature comes out that much long (the held-out sets of seeds
+   101 / 207: -13.5 -> +8.7 and +10.0 mm, sd 7.4 / 5.0).
 """
 
 from __future__ import annotations

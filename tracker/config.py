@@ -222,7 +222,7 @@ class TrackerConfig:
     complete_legs: bool | None = None
     #: beyond the paper: the stature measured on the acquisition frame is corrected to standing
     #: straight by how much the acquired legs' pose lowers the head (``acquisition.upright_stature``:
-    #: the legs apart, 12° at each hip, lower it about 20 mm); the paper: the hull's extent
+    #: the legs apart, 12° at each hip, lower it about 18 mm at 1.75 m); the paper: the hull's extent
     stature_upright: bool | None = None
     #: beyond the paper: the length network learns from its measurements (``bayes_net.
     #: LearningLengthNetwork``: each measured leaf with a persistent and a per-frame error, the
