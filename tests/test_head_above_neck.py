@@ -16,6 +16,8 @@ at frame 26, above the plane, with or without it.
 
 from __future__ import annotations
 
+from itertools import islice
+
 import numpy as np
 import pytest
 
@@ -34,7 +36,7 @@ def test_a_shoulder_under_a_raised_arm_is_not_taken_for_the_head():
                                                  "seed=101", "silhouettes.mode=noisy", "silhouettes.boundary_px=2",
                                                  "voxels.boundary_offset_px=2"])
     seq = generate_sequence(s)
-    grids = [fr.hull.grid for f, fr in zip(range(RAISED.stop), Capture(s, seq).frames())]
+    grids = [fr.hull.grid for fr in islice(Capture(s, seq).frames(), RAISED.stop)]     # rendered up to RAISED only
     err = {}
     for on in (False, True):
         tr = Tracker(TrackerConfig(head_above_neck=on))
